@@ -456,5 +456,11 @@ def design_channel(plant: RollPlant, ch: str, **kw: Any) -> ChannelDesign:
     return design_siso(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L, name=ch, **kw)
 
 
-# the autopilot (both actuators on one loop) lives in its own module; re-exported here
-from .autopilot import AutopilotDesign, design_autopilot  # noqa: E402
+# the autopilot (both actuators on one loop) lives in its own module; re-exported here on
+# first access (PEP 562), so that importing either module first works
+def __getattr__(name: str) -> Any:
+    if name in ("AutopilotDesign", "design_autopilot"):
+        from . import autopilot
+
+        return getattr(autopilot, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
