@@ -6,7 +6,7 @@ import importlib
 import pytest
 
 MODULES = ["gpcpid.pid", "gpcpid.plant.roll", "gpcpid.reduction", "gpcpid.tuning.gpc",
-           "gpcpid.design", "gpcpid.tuning.ziegler_nichols"]
+           "gpcpid.design", "gpcpid.tuning.ziegler_nichols", "gpcpid.lti"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -135,14 +135,16 @@ class AutopilotDesign:
         return loop_controller({ch: (cd.gains, cd.post, cd.derivative_on, cd.setpoint_weight)
                                 for ch, cd in self.channels.items()}, self.Ts)
 
-    def _branches(self) -> list[tuple[Any, Any, float]]:
-        import control
+    def _branches(self) -> list[Any]:
+        """Each channel's loop response ``Cy_i Gd_i`` (:class:`gpcpid.margins._LoopFR`, built
+        from coefficients: no python-control objects)."""
+        from .margins import _LoopFR
 
         out = []
         for ch, cd in self.channels.items():
-            _, (ny, dy) = cd.controller_coefficients()
-            G, L = self.plant.channel(ch)
-            out.append((control.tf(ny, dy, self.Ts), G, L))
+            _, cy = cd.controller_coefficients()
+            num, den, L = self.plant.channel_coeffs(ch)
+            out.append(_LoopFR.from_coeffs(cy, (num, den), L, self.Ts))
         return out
 
     def margins(self) -> dict[str, dict[str, Any]]:
@@ -150,14 +152,14 @@ class AutopilotDesign:
         other channel closed, and of the whole loop broken at the sensor (key ``"loop"``); each
         carries ``"stable"`` (closed-loop eigenvalues) and margins are ``null`` when the loop
         is unstable."""
-        from .margins import loop_margins_at_input, loop_margins_multi
+        from .margins import _margins_at_input, _margins_multi
 
         br = self._branches()
         st = self.stable
         out = {}
         for i, ch in enumerate(self.channels):
-            out[ch] = loop_margins_at_input(br, i, self.Ts, stable=st).to_dict()
-        out["loop"] = loop_margins_multi(br, self.Ts, stable=st).to_dict()
+            out[ch] = _margins_at_input(br, i, self.Ts, stable=st).to_dict()
+        out["loop"] = _margins_multi(br, self.Ts, stable=st).to_dict()
         return out
 
     def _channel_dict(self, ch: str, margins: dict[str, Any]) -> dict[str, Any]:
@@ -366,9 +368,9 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
     reduction = kw.get("reduction", "dominant")
     prep = {}
     for ch in names:
-        G, L = plant.channel(ch)
-        prep[ch] = _prepare(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L, Ts, reduction,
-                            kw.get("w_max"), kw.get("delay_rule", "round"))
+        num, den, L = plant.channel_coeffs(ch)
+        prep[ch] = _prepare(num, den, L, Ts, reduction, kw.get("w_max"),
+                            kw.get("delay_rule", "round"))
     models: list[DiscreteModel] = [prep[ch][1] for ch in names]
     limits = [plant.actuator(ch).limit for ch in names]
     joint = allocation == "joint"

@@ -104,16 +104,14 @@ class DiscreteModel:
 
 
 def discretize_reduced(red: ReducedModel, Ts: float, delay_rule: str = "round") -> DiscreteModel:
-    """ZOH discretisation of the reduced model (python-control ``c2d``); the delay becomes
-    ``h = rule(L / Ts)`` samples."""
-    import control
+    """ZOH discretisation of the reduced model (:func:`gpcpid.lti.c2d_zoh`, python-control's
+    ``c2d`` algorithm); the delay becomes ``h = rule(L / Ts)`` samples."""
+    from .lti import c2d_zoh
 
     Ts = check_positive("Ts", Ts)
     if delay_rule not in DELAY_RULES:
         raise InputError("delay_rule", f"must be one of {list(DELAY_RULES)}", delay_rule)
-    d = control.c2d(control.tf(red.num, red.den), Ts, "zoh")
-    num = np.atleast_1d(np.asarray(d.num[0][0], dtype=float))
-    den = np.atleast_1d(np.asarray(d.den[0][0], dtype=float))
+    num, den = c2d_zoh(red.num, red.den, Ts)
     num, den = num / den[0], den / den[0]
     num = np.concatenate([np.zeros(max(0, 3 - len(num))), num])[-3:]
     if abs(num[0]) > 1e-12 * max(1.0, np.max(np.abs(num))):
@@ -452,8 +450,8 @@ def design_channel(plant: RollPlant, ch: str, **kw: Any) -> ChannelDesign:
     """Design the PID of one actuator channel of ``plant`` alone (see :func:`design_siso`)."""
     if ch not in CHANNELS:
         raise InputError("actuators", f"channel must be one of {list(CHANNELS)}", ch)
-    G, L = plant.channel(ch)
-    return design_siso(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L, name=ch, **kw)
+    num, den, L = plant.channel_coeffs(ch)
+    return design_siso(num, den, L, name=ch, **kw)
 
 
 # the autopilot (both actuators on one loop) lives in its own module; re-exported here on

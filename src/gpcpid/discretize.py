@@ -23,7 +23,8 @@ from scipy.linalg import expm
 
 from .errors import InputError, check_nonneg, check_positive
 
-__all__ = ["delayed_ss", "delayed_ss_mimo", "split_delay", "zoh", "zoh_input_delays"]
+__all__ = ["delayed_ss", "delayed_ss_matrices", "delayed_ss_mimo", "split_delay", "zoh",
+           "zoh_input_delays"]
 
 
 def zoh(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -88,10 +89,20 @@ def delayed_ss(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, T: fl
     ``(A, B, C, D)`` with input delay ``delay`` under ZOH.
 
     The delayed inputs are extra states (a shift register), so the result is an ordinary
-    LTI discrete system whose frequency response, poles and margins are exact.
+    LTI discrete system whose frequency response, poles and margins are exact. Its matrices
+    are those of :func:`delayed_ss_matrices`.
     """
     import control
 
+    return control.ss(*delayed_ss_matrices(A, B, C, D, T, delay), T)
+
+
+def delayed_ss_matrices(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, T: float,
+                        delay: float
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(Ad, Bd, Cd, Dd)`` of :func:`delayed_ss` as arrays (no python-control object): the
+    exact ZOH discretisation of the SISO ``(A, B, C, D)`` with input delay ``delay``, the
+    delayed inputs as a shift register."""
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0]
     B = np.asarray(B, dtype=float).reshape(n, 1)
@@ -126,7 +137,7 @@ def delayed_ss(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, T: fl
         else:
             j = d + (1 if eps_nonzero else 0)
             Cd[0, n + j - 1] += Dm
-    return control.ss(Ad, Bd, Cd, Dd, T)
+    return Ad, Bd, Cd, Dd
 
 
 def delayed_ss_mimo(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: float,

@@ -207,6 +207,15 @@ class _ControllerFR:
         self.num = np.asarray(Cy.num[0][0], dtype=float)
         self.den = np.asarray(Cy.den[0][0], dtype=float)
 
+    @classmethod
+    def from_coeffs(cls, num: np.ndarray, den: np.ndarray, Ts: float) -> _ControllerFR:
+        """From ``(num, den)`` in descending powers of z (trusted: not checked)."""
+        self = cls.__new__(cls)
+        self.Ts = Ts
+        self.num = np.asarray(num, dtype=float)
+        self.den = np.asarray(den, dtype=float)
+        return self
+
     def __call__(self, w: np.ndarray) -> np.ndarray:
         z = _z(np.atleast_1d(w), self.Ts)
         return np.polyval(self.num, z) / np.polyval(self.den, z)
@@ -217,16 +226,37 @@ class _PlantFR:
 
     def __init__(self, plant, delay: float, Ts: float, field: str = "plant_tf") -> None:
         sys = _check_plant(plant, field)
+        self._setup(sys.A, sys.B, sys.C, sys.D, delay, Ts)
+
+    @classmethod
+    def from_coeffs(cls, num: np.ndarray, den: np.ndarray, delay: float, Ts: float
+                    ) -> _PlantFR:
+        """From a proper continuous ``num/den`` (descending powers of s) and its delay,
+        realised by :func:`gpcpid.lti.tf2ss` (the realisation ``control.ss`` gives)."""
+        from .lti import tf2ss
+
+        return cls.from_ss(*tf2ss(num, den), delay, Ts)
+
+    @classmethod
+    def from_ss(cls, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, delay: float,
+                Ts: float) -> _PlantFR:
+        """From a continuous SISO ``(A, B, C, D)`` and its input delay (trusted: not
+        checked)."""
+        self = cls.__new__(cls)
+        self._setup(A, B, C, D, delay, Ts)
+        return self
+
+    def _setup(self, A, B, C, D, delay: float, Ts: float) -> None:
         self.Ts = Ts
-        A = np.asarray(sys.A, dtype=float)
+        A = np.asarray(A, dtype=float)
         self.n = A.shape[0] if A.ndim == 2 else 0
-        self.D = (float(np.asarray(sys.D, dtype=float).reshape(-1)[0])
-                  if np.size(sys.D) else 0.0)
+        self.D = (float(np.asarray(D, dtype=float).reshape(-1)[0])
+                  if np.size(D) else 0.0)
         self.d, eps = split_delay(delay, Ts)
         self.frac = eps > 0
         if self.n > 0:
-            B = np.asarray(sys.B, dtype=float)
-            self.C = np.asarray(sys.C, dtype=float)[0].astype(complex)
+            B = np.asarray(B, dtype=float)
+            self.C = np.asarray(C, dtype=float)[0].astype(complex)
             self.Phi, G0, G1, _ = zoh_input_delays(A, B, Ts, [delay])
             self.G0, self.G1 = G0[:, 0], G1[:, 0]
 
@@ -282,6 +312,17 @@ class _LoopFR:
         delay = check_nonneg(f"{prefix}delay", delay)
         self.c = _ControllerFR(Cy, Ts, f"{prefix}Cy")
         self.g = _PlantFR(plant, delay, Ts, f"{prefix}plant_tf")
+
+    @classmethod
+    def from_coeffs(cls, Cy: tuple[np.ndarray, np.ndarray], plant: tuple[np.ndarray, np.ndarray],
+                    delay: float, Ts: float) -> _LoopFR:
+        """From ``Cy = (num, den)`` (discrete, powers of z) and ``plant = (num, den)``
+        (continuous, powers of s) with the plant's input delay: the design's own arrays,
+        trusted (not checked), no python-control objects."""
+        self = cls.__new__(cls)
+        self.c = _ControllerFR.from_coeffs(Cy[0], Cy[1], Ts)
+        self.g = _PlantFR.from_coeffs(plant[0], plant[1], delay, Ts)
+        return self
 
     def __call__(self, w: np.ndarray) -> np.ndarray:
         return self.c(w) * self.g(w)
@@ -555,7 +596,12 @@ def loop_margins_multi(branches: Sequence[Branch], Ts: float, *, w_min: float = 
         loop broken at the measurement).
     """
     Ts = check_positive("Ts", Ts)
-    brs = _check_branches(branches, Ts)
+    return _margins_multi(_check_branches(branches, Ts), Ts, w_min=w_min, n=n, stable=stable)
+
+
+def _margins_multi(brs: list[_LoopFR], Ts: float, *, w_min: float = _W_MIN, n: int = _N_GRID,
+                   stable: bool | None = None) -> Margins:
+    """:func:`loop_margins_multi` of branches already built (:meth:`_LoopFR.from_coeffs`)."""
     return margins_from_function(lambda w: _branch_responses(brs, w).sum(axis=0), Ts,
                                  w_min=w_min, n=n, stable=stable)
 
@@ -588,7 +634,13 @@ def loop_margins_at_input(branches: Sequence[Branch], i: int, Ts: float, *,
     brs = _check_branches(branches, Ts)
     if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < len(brs):
         raise InputError("i", f"must be a branch index in [0, {len(brs) - 1}]", i)
-    i = int(i)
+    return _margins_at_input(brs, int(i), Ts, w_min=w_min, n=n, stable=stable)
+
+
+def _margins_at_input(brs: list[_LoopFR], i: int, Ts: float, *, w_min: float = _W_MIN,
+                      n: int = _N_GRID, stable: bool | None = None) -> Margins:
+    """:func:`loop_margins_at_input` of branches already built
+    (:meth:`_LoopFR.from_coeffs`)."""
 
     def func(w: np.ndarray) -> np.ndarray:
         R = _branch_responses(brs, w)

@@ -35,6 +35,7 @@ from scipy.optimize import least_squares
 
 from .discretize import zoh
 from .errors import InputError, check_nonneg, check_positive
+from .lti import tf2ss
 
 __all__ = ["FAST_POLE", "REAL_TOL", "REDUCTION_METHODS", "FitErrors", "ReducedModel",
            "freqresp_delay", "reduce"]
@@ -151,11 +152,8 @@ def _step(num: np.ndarray, den: np.ndarray, delay: float, horizon: float, Ts: fl
     from the first non-negative shifted time ``tau_j = j Ts - delay`` with the ZOH matrices
     (a step is constant, so the recursion is exact).
     """
-    import control
-
-    sys = control.ss(control.tf(num, den))
-    A, B = np.asarray(sys.A), np.asarray(sys.B)
-    C, D = np.asarray(sys.C)[0], float(np.asarray(sys.D).reshape(-1)[0])
+    A, B, Cm, Dm = tf2ss(num, den)
+    C, D = Cm[0], float(Dm[0, 0])
     n = round(horizon / Ts) + 1
     y = np.zeros(n)
     j = math.ceil(delay / Ts - 1e-12)

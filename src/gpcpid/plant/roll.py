@@ -137,15 +137,27 @@ class RollPlant:
 
         return control.tf([self.effectiveness(ch)], [1.0, self.A2, 0.0])
 
-    def channel(self, ch: str):
-        """Full-order channel ``actuator x rigid body x sensor`` as a continuous python-control
-        transfer function (without the delay) and its transport delay [s]."""
-        import control
+    def channel_coeffs(self, ch: str) -> tuple[np.ndarray, np.ndarray, float]:
+        """Full-order channel ``actuator x rigid body x sensor`` as ``(num, den, delay)``:
+        continuous coefficients (descending powers of s, without the delay) and the transport
+        delay [s]; the coefficients of :meth:`channel`'s transfer function, without importing
+        python-control."""
+        from ..lti import series
 
         act = self.actuator(ch)
-        G = (control.tf(act.num, act.den) * self.rigid_body_tf(ch)
-             * control.tf(self.sensor.num, self.sensor.den))
-        return G, float(act.delay)
+        num, den = series((act.num, act.den),
+                          (np.array([self.effectiveness(ch)]), np.array([1.0, self.A2, 0.0])),
+                          (self.sensor.num, self.sensor.den))
+        return num, den, float(act.delay)
+
+    def channel(self, ch: str):
+        """Full-order channel ``actuator x rigid body x sensor`` as a continuous python-control
+        transfer function (without the delay) and its transport delay [s] (see
+        :meth:`channel_coeffs`)."""
+        import control
+
+        num, den, delay = self.channel_coeffs(ch)
+        return control.tf(num, den), delay
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Continuous full-order model, 8 states.

@@ -82,27 +82,22 @@ class LoopModel:
     @classmethod
     def from_siso(cls, num: Sequence[float], den: Sequence[float], delay: float, Ts: float
                   ) -> LoopModel:
-        """One continuous plant ``num/den e^{-delay s}``."""
-        import control
-
-        from ..discretize import delayed_ss
+        """One continuous plant ``num/den e^{-delay s}`` (realised by
+        :func:`gpcpid.lti.tf2ss`, python-control's ``ss`` of the transfer function)."""
+        from ..discretize import delayed_ss_matrices
+        from ..lti import tf2ss
         from ..margins import _PlantFR
 
-        G = control.tf(list(num), list(den))
-        ss = control.ss(G)
-        A = np.atleast_2d(np.asarray(ss.A, dtype=float))
-        B = np.asarray(ss.B, dtype=float).reshape(A.shape[0], -1)
-        C = np.asarray(ss.C, dtype=float).reshape(-1, A.shape[0])
-        D = np.asarray(ss.D, dtype=float).reshape(1, 1)
+        A, B, C, D = tf2ss(num, den)
         if A.shape[0] == 0:
             raise InputError("tf", "a static gain has no dynamics to tune a PID for; give a "
                              "transfer function with at least one pole")
-        dss = delayed_ss(A, B, C, D, Ts, delay)
-        if np.any(np.asarray(dss.D) != 0):
+        Ad, Bd, Cd, Dd = delayed_ss_matrices(A, B, C, D, Ts, delay)
+        if np.any(Dd != 0):
             raise InputError("tf", "must be strictly proper (or have a delay) for a sampled "
                              "PID loop")
-        fr = _PlantFR(G, delay, Ts)
-        return cls(np.asarray(dss.A), np.asarray(dss.B), np.asarray(dss.C), [fr], Ts)
+        fr = _PlantFR.from_ss(A, B, C, D, delay, Ts)
+        return cls(Ad, Bd, Cd, [fr], Ts)
 
     @classmethod
     def from_roll(cls, plant: object, channels: Sequence[str], Ts: float) -> LoopModel:
@@ -116,8 +111,8 @@ class LoopModel:
         cols = [0 if ch == "fin" else 1 for ch in channels]
         frs = []
         for ch in channels:
-            G, L = plant.channel(ch)  # type: ignore[attr-defined]
-            frs.append(_PlantFR(G, L, Ts))
+            num, den, L = plant.channel_coeffs(ch)  # type: ignore[attr-defined]
+            frs.append(_PlantFR.from_coeffs(num, den, L, Ts))
         return cls(Ap, Bp[:, cols], Cp, frs, Ts)
 
     # ------------------------------------------------------------------ evaluation
