@@ -7,10 +7,11 @@ Starts ``gpcpid serve`` in its own process, then measures
   not seen (so no cached design): moving the fin's R (manual weights; the plant's
   discretisation is reused), changing the plant (A1, so everything is recomputed), with the
   ±30 % A1/A2 runs on, and (where the library has them) moving the Ms target of the automatic
-  weights or changing the plant under them, which runs the library's weight search (10
-  updates each);
-* ``page``: headless Chromium (the system's, via Playwright) on the page, moving the R slider
-  to a new value and waiting for the redraw; reports the time from the input event to the
+  weights or changing the plant under them, which runs the library's weight search (the
+  API's Ms values lie off the page slider's 0.01 grid, so the page's are not cached);
+* ``page``: headless Chromium (the system's, via Playwright) on the page, moving the Ms target
+  slider under the automatic weights, then the R slider under manual weights, to a new value
+  and waiting for the redraw; reports the time from the input event to the
   answer and to the finished redraw (four plotly charts and the table).
 
     python benchmarks/bench_serve.py [--n 60] [--json out.json] [--no-page]
@@ -78,15 +79,15 @@ def bench_api(url: str, n: int) -> dict[str, dict[str, float]]:
     auto = httpx.get(url + "/api/defaults").json()["capabilities"]["auto_weights"]
     if auto:
         cases["api: Ms target, automatic weights (the library's weight search)"] = \
-            lambda i: {"design": {"weights": "auto", "ms": 1.3 + 0.05 * i}}
+            lambda i: {"design": {"weights": "auto", "ms": 1.3005 + 0.011 * i}}
         cases["api: change the plant (A1), automatic weights"] = lambda i: {
-            "plant": {"mode": "custom", "A1": 0.021 + 0.0011 * i},
+            "plant": {"mode": "custom", "A1": 0.021 + 0.00023 * i},
             "design": {"weights": "auto"}}
     with httpx.Client(base_url=url, timeout=120) as c:
         c.post("/api/update", json={})  # the server's own warm-up already ran; one more
         for name, body in cases.items():
             ts, server, cpu = [], [], []
-            for i in range(n if "automatic" not in name else min(n, 10)):
+            for i in range(n):
                 t0 = time.perf_counter()
                 r = c.post("/api/update", json=body(i))
                 ts.append(1000 * (time.perf_counter() - t0))
@@ -113,6 +114,19 @@ def bench_page(url: str, n: int) -> dict[str, dict[str, float]]:
         pg = ctx.new_page()
         pg.goto(url + "/")
         pg.wait_for_function("Number(document.body.dataset.drawn) > 0", timeout=60_000)
+        out: dict[str, dict[str, float]] = {}
+        if pg.locator('[id="design.weights"]').input_value() == "auto":
+            # the Ms target slider under automatic weights: each move is a weight search
+            for i in range(n + 3):
+                drawn = int(pg.evaluate("Number(document.body.dataset.drawn)"))
+                pg.locator("#slider-ms").fill(f"{1.35 + 0.011 * i:.3f}")
+                pg.wait_for_function(f"Number(document.body.dataset.drawn) > {drawn}",
+                                     timeout=60_000)
+            lat = pg.evaluate("window.__gpcpid.latencies")[-n:]
+            out["page: move the Ms slider (automatic weights), until the answer"] = _stats(
+                [x["answer"] for x in lat])
+            out["page: move the Ms slider (automatic weights), until redrawn"] = _stats(
+                [x["drawn"] for x in lat])
         if pg.locator('[id="design.weights"]').input_value() != "manual":
             drawn = int(pg.evaluate("Number(document.body.dataset.drawn)"))
             pg.locator('[id="design.weights"]').select_option("manual")  # the R sliders
@@ -125,8 +139,9 @@ def bench_page(url: str, n: int) -> dict[str, dict[str, float]]:
                                  timeout=60_000)
         lat = pg.evaluate("window.__gpcpid.latencies")[-n:]  # the first 3 are warm-up
         ctx.close()
-    return {"page: move the R slider, until the answer": _stats([x["answer"] for x in lat]),
-            "page: move the R slider, until redrawn": _stats([x["drawn"] for x in lat])}
+    out["page: move the R slider, until the answer"] = _stats([x["answer"] for x in lat])
+    out["page: move the R slider, until redrawn"] = _stats([x["drawn"] for x in lat])
+    return out
 
 
 def main() -> None:

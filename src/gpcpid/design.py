@@ -34,7 +34,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -329,29 +329,60 @@ def _auto_search(model: Any, models: list[DiscreteModel], horizons: list[tuple[i
     n = len(models)
     ip = names.index(integral) if (n == 2 and integral in names) else -1
     problems: dict[tuple[int, int], GpcProblem] = {}
+    with np.errstate(all="ignore"):
+        zi = Ts / (model.z - 1.0)
+        zd = (model.z - 1.0) / ((tau_f + Ts) * model.z - tau_f)
 
-    def objective(x: np.ndarray, p: int, m: int) -> tuple[bool, float, float]:
+    def objective_many(X: np.ndarray, p: int, m: int) -> list[tuple[bool, float, float]]:
         prob = problems.get((p, m))
         if prob is None:
             prob = problems[(p, m)] = GpcProblem(models, p=p, m=m, joint=joint, tail=tail,
                                                  limits=limits, move_weights=move_weights)
-        k = prob.gains(x)
-        Kis = [kk[1] for kk in k]
-        if ip >= 0:  # the pair's integral on the primary
-            Kis = _pair_integral(Kis, bd, ip)
-        gains = [PidGains(kp=kp, ki=ki / Ts, kd=kd * Ts, tf=tau_f)
-                 for (kp, _, kd), ki in zip(k, Kis, strict=True)]
-        tfs = [_pid_cy(g.kp, g.ki, g.kd, tau_f, Ts) for g in gains]
-        ki_loop = _loop_ki(gains, models, ref)
-        if not ki_loop > 0:
-            return False, ki_loop, math.inf
-        A, B, C, D = loop_controller({names[i]: (g, 0.0, "measurement")
-                                      for i, g in enumerate(gains)}, Ts, tuple(names))
-        ok, ms_x = model.feasible(tfs, ms, ss=(A, B[:, 1:], C, D[:, 1:]), mt_target=mt,
-                                  noise=noise)
-        return ok, ki_loop, ms_x
+        K = prob.gains_many(X)  # (B, n, [Kp, Ki, Kd]) discrete
+        Kis = K[:, :, 1]
+        if ip >= 0:  # the pair's integral on the primary (_pair_integral, row by row)
+            tot = sum(Kis[:, i] * bd[i] for i in range(n)) / bd[ip]
+            Kis = np.zeros_like(Kis)
+            Kis[:, ip] = tot
+        kp, ki, kd = K[:, :, 0], Kis / Ts, K[:, :, 2] * Ts
+        ki_loop = sum(ki[:, i] * bd[i] for i in range(n)) / bd[ref]
+        finite = np.all(np.isfinite(kp) & np.isfinite(ki) & np.isfinite(kd), axis=1)
+        live = finite & (ki_loop > 0)
+        out: list[tuple[bool, float, float]] = [(False, -math.inf, math.inf)] * len(X)
+        for b in np.flatnonzero(finite & ~live):
+            out[b] = (False, float(ki_loop[b]), math.inf)
+        idx = np.flatnonzero(live)
+        if idx.size == 0:
+            return out
+        # Cy_i = kp_i + ki_i Ts/(z - 1) + kd_i (z - 1)/((tf + Ts) z - tf) (_pid_cy) on the
+        # grid, and L = sum_i Cy_i G_i: linear in the gains, so a few row operations each
+        Cz = [kp[idx, i, None] + ki[idx, i, None] * zi + kd[idx, i, None] * zd
+              for i in range(n)]
+        L = sum(Cz[i] * model.G[i] for i in range(n))
+        passes, ms_x = model.screen_response(L, ms, mt_target=mt, noise=noise,
+                                             C=np.stack(Cz, axis=1) if noise else None)
+        cand = idx[passes]
+        ctrls = []
+        for b in cand:
+            gains = [PidGains(kp=float(kp[b, i]), ki=float(ki[b, i]), kd=float(kd[b, i]),
+                              tf=tau_f) for i in range(n)]
+            A, B, C, D = loop_controller({names[i]: (g, 0.0, "measurement")
+                                          for i, g in enumerate(gains)}, Ts, tuple(names))
+            ctrls.append((A, B[:, 1:], C, D[:, 1:]))
+        rho = model.spectral_radii(ctrls) if ctrls else np.zeros(0)
+        stable = dict(zip(cand.tolist(), rho.tolist(), strict=True))
+        for b, msb in zip(idx.tolist(), ms_x.tolist(), strict=True):
+            r = stable.get(b)
+            if r is not None and math.isnan(r):  # eigenvalues failed: as an error
+                out[b] = (False, -math.inf, math.inf)
+            else:
+                out[b] = (r is not None and r < 1.0, float(ki_loop[b]), float(msb))
+        return out
 
-    return search_gpc(objective, horizons, ms)
+    def objective(x: np.ndarray, p: int, m: int) -> tuple[bool, float, float]:
+        return objective_many(np.asarray(x, dtype=float)[None, :], p, m)[0]
+
+    return search_gpc(objective, horizons, ms, objective_many)
 
 
 def _prepare(num: Any, den: Any, delay: float, Ts: float, reduction: str, w_max: float | None,
@@ -456,6 +487,10 @@ def design_channel(plant: RollPlant, ch: str, **kw: Any) -> ChannelDesign:
 
 # the autopilot (both actuators on one loop) lives in its own module; re-exported here on
 # first access (PEP 562), so that importing either module first works
+if TYPE_CHECKING:  # pragma: no cover - for type checkers
+    from .autopilot import AutopilotDesign, design_autopilot
+
+
 def __getattr__(name: str) -> Any:
     if name in ("AutopilotDesign", "design_autopilot"):
         from . import autopilot

@@ -26,6 +26,7 @@ largest integral gain subject to ``stable`` and ``Ms <= ms_target``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -202,28 +203,58 @@ class GpcProblem:
             self.groups.append((g, mats, np.repeat(rw, m), Fh))
 
     def gains(self, x: Sequence[float]) -> list[tuple[float, float, float]]:
-        rho, qi = 10.0 ** float(x[0]), 10.0 ** float(x[1])
-        qd = 10.0 ** float(x[2]) if len(x) > 2 else 0.0
-        out: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * len(self.models)
+        """``[(Kp, Ki, Kd)]`` per channel (discrete gains of eq. 24) for the weights ``x``."""
+        K = self.gains_many(np.asarray(x, dtype=float)[None, :])[0]
+        if np.any(np.isnan(K)):
+            raise np.linalg.LinAlgError("Singular matrix")
+        return [(float(a), float(b), float(c)) for a, b, c in K]
+
+    def gains_many(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`gains` of every row of ``X`` (``(B, 2)`` or ``(B, 3)``): ``(B, n_channels,
+        3)`` with ``[..., :] = (Kp, Ki, Kd)``. Each row gets the same operations as alone, so
+        a row's gains do not depend on the other rows."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        B = X.shape[0]
+        rho = 10.0 ** X[:, 0]
+        qi = 10.0 ** X[:, 1]
+        qd = 10.0 ** X[:, 2] if X.shape[1] > 2 else np.zeros(B)
+        out = np.zeros((B, len(self.models), 3))
         for g, mats, rw, Fh in self.groups:
             (Me, re), (Mi, ri), (Md, rd) = mats
-            M = Me + qi * Mi + qd * Md
-            M[np.diag_indices_from(M)] += rho * rw
-            D = np.linalg.solve(M, re + qi * ri + qd * rd)
+            M = Me + qi[:, None, None] * Mi + qd[:, None, None] * Md
+            k = M.shape[-1]
+            M[:, np.arange(k), np.arange(k)] += rho[:, None] * rw
+            rhs = re + qi[:, None, None] * ri + qd[:, None, None] * rd
+            try:
+                D = np.linalg.solve(M, rhs)
+            except np.linalg.LinAlgError:  # a singular row: nan there, the others solved
+                D = np.full(rhs.shape, math.nan)
+                for b in range(B):
+                    with contextlib.suppress(np.linalg.LinAlgError):
+                        D[b] = np.linalg.solve(M[b], rhs[b])
             for j, i in enumerate(g):
-                K1, K2, K3 = D[j * self.m] @ Fh[j]
-                out[i] = (float(-(K1 + K2)), float(-K3), float(K1))
+                d, F = D[:, j * self.m, :], Fh[j]
+                # K = d F, spelled out so that every row sees the same operations
+                K1, K2, K3 = (d[:, 0] * F[0, c] + d[:, 1] * F[1, c] + d[:, 2] * F[2, c]
+                              for c in range(3))
+                out[:, i, 0] = -(K1 + K2)
+                out[:, i, 1] = -K3
+                out[:, i, 2] = K1
         return out
 
 
 def search_gpc(objective: Callable[[np.ndarray, int, int], tuple[bool, float, float]],
-               horizons: Sequence[tuple[int, int]], ms_target: float
+               horizons: Sequence[tuple[int, int]], ms_target: float,
+               objective_many: Callable[[np.ndarray, int, int],
+                                        Sequence[tuple[bool, float, float]]] | None = None
                ) -> tuple[np.ndarray, int, int, int]:
     """Best normalised weights and horizons: ``objective(x, p, m) -> (feasible, ki, ms)``.
 
     Every horizon pair is searched (:func:`gpcpid.tuning.search.maximize` over
     :data:`SEARCH_BOX`); the pair with the largest feasible ``ki`` wins (the first on a tie).
-    Raises a one-line :class:`InputError` naming ``ms`` when no weights meet the target.
+    ``objective_many(X, p, m)``, the same for every row of ``X``, lets the search evaluate
+    candidates in batches (same result). Raises a one-line :class:`InputError` naming ``ms``
+    when no weights meet the target.
     """
     best: tuple[float, np.ndarray, int, int] | None = None
     best_ms = math.inf
@@ -231,7 +262,10 @@ def search_gpc(objective: Callable[[np.ndarray, int, int], tuple[bool, float, fl
     lo = [b[0] for b in SEARCH_BOX]
     hi = [b[1] for b in SEARCH_BOX]
     for p, m in horizons:
-        res = maximize(lambda x, p=p, m=m: objective(x, p, m), lo, hi, step=SEARCH_STEP)
+        many = (None if objective_many is None
+                else (lambda X, p=p, m=m: objective_many(X, p, m)))
+        res = maximize(lambda x, p=p, m=m: objective(x, p, m), lo, hi, step=SEARCH_STEP,
+                       batch=many)
         n_eval += res.evaluations
         best_ms = min(best_ms, res.best_ms)
         if res.x is not None and (best is None or res.value > best[0]):

@@ -15,11 +15,14 @@ eigenvalue problem per candidate controller ``u_i = -Cy_i(z) y``:
 :func:`maximize` is the search used by every "largest integral gain subject to ``Ms <= target``"
 tuner of the package (the GPC weights, MIGO): a coarse grid over the box, then a compass
 (pattern) search with halving steps from the best feasible point. It is deterministic: same
-inputs, same answer.
+inputs, same answer. Given a batch form of the objective it evaluates the grid in one call and
+the compass step's neighbours speculatively in batches, and takes exactly the same path
+(:func:`maximize`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -28,9 +31,19 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["LoopEvaluation", "LoopModel", "SearchResult", "maximize"]
+__all__ = ["LoopEvaluation", "LoopModel", "SearchResult", "maximize", "polyval_rows"]
 
 _N_GRID = 1200
+
+
+def polyval_rows(coeffs: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Every row of ``coeffs`` (``(..., k)``, descending powers) evaluated at ``z`` (``(N,)``):
+    ``(..., N)``, by Horner's rule with the operations of :func:`numpy.polyval`."""
+    c = np.asarray(coeffs, dtype=float)
+    y = np.zeros((*c.shape[:-1], np.size(z)), dtype=complex)
+    for k in range(c.shape[-1]):
+        y = y * z + c[..., k, None]
+    return y
 
 
 @dataclass(frozen=True)
@@ -120,6 +133,77 @@ class LoopModel:
                             z: np.ndarray | None = None) -> np.ndarray:
         zz = self.z if z is None else z
         return np.array([np.polyval(n, zz) / np.polyval(d, zz) for n, d in tfs])
+
+    def screen(self, nums: np.ndarray, dens: np.ndarray, ms_target: float,
+               mt_target: float | None = None,
+               noise: tuple[float, Sequence[float]] | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """The frequency-domain checks of :meth:`feasible` for ``B`` candidates at once.
+
+        ``nums``/``dens`` (``(B, n_u, k)``, descending powers of z) are every candidate's
+        ``Cy_i``. Returns ``(passes, ms)`` (``(B,)`` each): ``Ms <= ms_target`` [and
+        ``Mt <= mt_target``] [and each command's noise RMS below its cap] on the grid, and the
+        grid's ``Ms`` (``inf`` where the response is not finite)."""
+        nums = np.asarray(nums, dtype=float)
+        dens = np.asarray(dens, dtype=float)
+        n_u = self.Bp.shape[1]
+        if nums.ndim != 3 or nums.shape[1] != n_u or dens.shape[:2] != nums.shape[:2]:
+            raise InputError("controllers", f"need (B, {n_u}, k) coefficient arrays",
+                             nums.shape)
+        with np.errstate(all="ignore"):
+            C = polyval_rows(nums, self.z) / polyval_rows(dens, self.z)
+            L = np.sum(C * self.G, axis=1)
+        return self.screen_response(L, ms_target, mt_target, noise, C)
+
+    def screen_response(self, L: np.ndarray, ms_target: float,
+                        mt_target: float | None = None,
+                        noise: tuple[float, Sequence[float]] | None = None,
+                        C: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`screen` from the loop responses ``L`` (``(B, N)`` on the grid) computed by
+        the caller (and, for the noise caps, the controllers' ``C`` (``(B, n_u, N)``))."""
+        with np.errstate(all="ignore"):
+            Sc = 1.0 / (1.0 + L)
+            S = np.abs(Sc)
+            finite = np.all(np.isfinite(S), axis=1)
+            ms = np.full(S.shape[0], math.inf)
+            ms[finite] = np.max(S[finite], axis=1)
+            ok = ms <= ms_target
+            if mt_target is not None:
+                ok &= np.max(np.abs(L * Sc), axis=1) <= mt_target
+            if noise is not None and noise[0] > 0:
+                if C is None:
+                    raise InputError("noise", "the noise caps need the controllers' responses")
+                rms = self._noise(C, Sc[:, None, :], noise[0])
+                ok &= np.all(rms <= np.asarray(noise[1]), axis=1)
+        return ok, ms
+
+    def spectral_radii(self, ctrls: Sequence[tuple[np.ndarray, ...]]) -> np.ndarray:
+        """Closed-loop spectral radius with each controller state space ``(A, B, C, D)`` from
+        ``y`` to ``u`` (the feedback sign included, as in :meth:`closed_loop_poles`): ``(B,)``,
+        ``nan`` where the closed-loop matrix is not finite or its eigenvalues do not converge.
+        Eigenvalue problems of one size are solved in one stacked call."""
+        from ..analysis import feedback_matrix
+
+        out = np.full(len(ctrls), math.nan)
+        with np.errstate(all="ignore"):
+            mats = [feedback_matrix(self.Ap, self.Bp, self.Cp, *c, negative=False)
+                    for c in ctrls]
+        sizes: dict[int, list[int]] = {}
+        for i, M in enumerate(mats):
+            if np.all(np.isfinite(M)):
+                sizes.setdefault(M.shape[0], []).append(i)
+        for n, idx in sizes.items():
+            if n == 0:
+                out[idx] = 0.0
+                continue
+            try:
+                ev = np.linalg.eigvals(np.stack([mats[i] for i in idx]))
+                out[idx] = np.max(np.abs(ev), axis=1)
+            except np.linalg.LinAlgError:  # one failed: the others one by one
+                for i in idx:
+                    with contextlib.suppress(np.linalg.LinAlgError):
+                        out[i] = float(np.max(np.abs(np.linalg.eigvals(mats[i]))))
+        return out
 
     def loop_response(self, tfs: Sequence[tuple[np.ndarray, np.ndarray]],
                       w: np.ndarray | None = None) -> np.ndarray:
@@ -238,14 +322,23 @@ class SearchResult:
 
 
 def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Sequence[float],
-             upper: Sequence[float], step: float = 0.5, tol: float = 1.0 / 64.0
+             upper: Sequence[float], step: float = 0.5, tol: float = 1.0 / 64.0, *,
+             batch: Callable[[np.ndarray], Sequence[tuple[bool, float, float]]] | None = None
              ) -> SearchResult:
     """Maximise ``value`` over the box subject to ``feasible``, with
     ``func(x) -> (feasible, value, ms)``.
 
     A full grid of spacing ``step`` over ``[lower, upper]``, then a compass search (the
-    ``3^n - 1`` neighbours at the current step, step halved when none improves) from the
-    best feasible grid point down to ``tol``. Points outside the box are not tried.
+    ``3^n - 1`` neighbours at the current step, taken in a fixed order, moving to the first
+    that improves; the step halved when none does) from the best feasible grid point down to
+    ``tol``. Points outside the box are not tried.
+
+    ``batch(X) -> [func(x) for x in X]`` (``X`` of shape ``(k, n)``), when given, must return
+    what ``func`` returns for each row; it serves the grid in one call and, in the compass
+    stage, every neighbour still to be tried from the current point in one call (points that
+    the sequential search then never consults are computed but ignored). The search's path, its
+    result and the reported ``evaluations`` (points consulted) and ``best_ms`` are those of the
+    sequential search with ``func``.
     """
     lo = np.asarray(lower, dtype=float)
     hi = np.asarray(upper, dtype=float)
@@ -254,23 +347,51 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
     best_v = -math.inf
     best_ms = math.inf
     n_eval = 0
-    cache: dict[tuple[float, ...], tuple[bool, float, float]] = {}
+    failed = (False, -math.inf, math.inf)
+    computed: dict[tuple[float, ...], tuple[bool, float, float]] = {}
+    consulted: set[tuple[float, ...]] = set()
+
+    def key(x: np.ndarray) -> tuple[float, ...]:
+        return tuple(np.round(x, 12))
+
+    def compute(X: np.ndarray) -> None:
+        todo = [x for x in X if key(x) not in computed]
+        if not todo:
+            return
+        if batch is not None and len(todo) > 1:
+            try:
+                rs = list(batch(np.array(todo)))
+            except (InputError, np.linalg.LinAlgError, FloatingPointError, ValueError):
+                rs = [None] * len(todo)  # find the culprit one by one
+            for x, r in zip(todo, rs, strict=True):
+                computed[key(x)] = r if r is not None else _one(x)
+        else:
+            for x in todo:
+                computed[key(x)] = _one(x)
+
+    def _one(x: np.ndarray) -> tuple[bool, float, float]:
+        try:
+            return func(x)
+        except (InputError, np.linalg.LinAlgError, FloatingPointError, ValueError):
+            return failed
 
     def call(x: np.ndarray) -> tuple[bool, float, float]:
         nonlocal n_eval, best_ms
-        key = tuple(np.round(x, 12))
-        if key not in cache:
-            try:
-                r = func(x)
-            except (InputError, np.linalg.LinAlgError, FloatingPointError, ValueError):
-                r = (False, -math.inf, math.inf)
-            cache[key] = r
+        k = key(x)
+        if k not in computed:
+            compute(x[None, :])
+        r = computed[k]
+        if k not in consulted:
+            consulted.add(k)
             n_eval += 1
             if math.isfinite(r[2]):
                 best_ms = min(best_ms, r[2])
-        return cache[key]
+        return r
 
-    for pt in np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T:
+    grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T
+    if batch is not None:
+        compute(grid)
+    for pt in grid:
         ok, v, _ = call(pt)
         if ok and v > best_v:
             best_x, best_v = pt.copy(), v
@@ -278,15 +399,22 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
         return SearchResult(None, -math.inf, best_ms, n_eval)
     dirs = np.array([d for d in np.ndindex(*(3,) * len(axes)) if any(c != 1 for c in d)],
                     dtype=float) - 1.0
+
+    def inside(x: np.ndarray) -> bool:
+        return not (np.any(x < lo - 1e-12) or np.any(x > hi + 1e-12))
+
     h = step / 2.0
     while h >= tol:
         improved = True
         while improved:
             improved = False
-            for d in dirs:
+            for j, d in enumerate(dirs):
                 x = best_x + h * d
-                if np.any(x < lo - 1e-12) or np.any(x > hi + 1e-12):
+                if not inside(x):
                     continue
+                if batch is not None and key(x) not in computed:
+                    ahead = [y for y in (best_x + h * dirs[j:]) if inside(y)]
+                    compute(np.array(ahead))
                 ok, v, _ = call(x)
                 if ok and v > best_v * (1.0 + 1e-12):
                     best_x, best_v, improved = x, v, True

@@ -502,11 +502,10 @@ async function start() {
   for (const sl of document.querySelectorAll("[data-log-for]")) {
     sl.addEventListener("input", () => { fromSlider(sl); schedule(); });
   }
-  // the Ms target starts a weight search (seconds): follow the drag in the text box, ask on
-  // release
+  // the Ms target runs the library's weight search (0.1-0.2 s on this machine): live while
+  // dragged, like the other sliders; a newer request supersedes an older one
   for (const sl of document.querySelectorAll("[data-lin-for]")) {
-    sl.addEventListener("input", () => { el(sl.dataset.linFor).value = sl.value; });
-    sl.addEventListener("change", () => { el(sl.dataset.linFor).value = sl.value; schedule(); });
+    sl.addEventListener("input", () => { el(sl.dataset.linFor).value = sl.value; schedule(); });
   }
   el("export-design").addEventListener("click", () => download("/api/export/design", "design.json"));
   el("export-scenario").addEventListener("click", () => download("/api/export/scenario?which=gpc", "scenario.toml"));
