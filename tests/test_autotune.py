@@ -227,7 +227,9 @@ def test_weight_flags_imply_manual_and_keep_old_meaning():
 
 # ------------------------------------------------------------------- bounds and reference model
 @pytest.mark.parametrize(("step", "a", "m"), [(20.0, 0.1, 1.25), (20.0, 1.0, 201.05),
-                                              (5.0, 0.0, 2.0), (-20.0, 0.1, 10.35)])
+                                              (5.0, 0.0, 2.0), (-20.0, 0.1, 10.35),
+                                              (20.0, -0.5, 3.0), (20.0, -0.3, 1.25),
+                                              (20.0, 6.0, 3.0)])
 def test_bang_bang_time_against_ode_integration(step, a, m):
     """Integrating v' = -a v + u with the bang-bang switching of bang_bang_time reaches
     |step| with zero rate (scipy solve_ivp, tight tolerances)."""

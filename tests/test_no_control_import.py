@@ -1,5 +1,6 @@
 """The design path and the campaign command never import python-control (nor what it pulls in:
-``scipy.signal``, ``scipy.stats``, ``matplotlib``; about a second of start-up), and the numpy
+``scipy.signal``, ``scipy.stats``, ``matplotlib``; about a second of start-up; the campaign
+not ``scipy.optimize`` either, ~0.5 s, which only the exact margins need), and the numpy
 replacements they use (:mod:`gpcpid.lti`, :meth:`RollPlant.channel_coeffs`, the coefficient
 paths of :mod:`gpcpid.margins` and :class:`gpcpid.tuning.search.LoopModel`) give python-control's
 numbers (python-control is the independent reference here)."""
@@ -31,12 +32,12 @@ from gpcpid.reduction import reduce
 from gpcpid.tuning.search import LoopModel
 
 HEAVY = ("control", "scipy.signal", "scipy.stats", "matplotlib")
-PROBE = ("import sys\nbad = sorted(m for m in sys.modules if any(m == h or m.startswith(h + '.')"
-         f" for h in {HEAVY!r}))\nprint('LOADED', ' '.join(bad))")
 
 
-def _loaded(code: str) -> list[str]:
-    out = subprocess.run([sys.executable, "-c", f"{code}\n{PROBE}"], capture_output=True,
+def _loaded(code: str, heavy: tuple[str, ...] = HEAVY) -> list[str]:
+    probe = ("import sys\nbad = sorted(m for m in sys.modules if any(m == h or "
+             f"m.startswith(h + '.') for h in {heavy!r}))\nprint('LOADED', ' '.join(bad))")
+    out = subprocess.run([sys.executable, "-c", f"{code}\n{probe}"], capture_output=True,
                          text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("LOADED")][-1]
@@ -57,7 +58,7 @@ def test_campaign_command_imports_no_control(tmp_path: Path) -> None:
     code = (f"import sys\nsys.argv = {argv!r}\nimport gpcpid.cli\ntry:\n"
             "    gpcpid.cli.main()\nexcept SystemExit as e:\n"
             "    assert e.code in (0, None), e.code")
-    assert _loaded(code) == []
+    assert _loaded(code, (*HEAVY, "scipy.optimize")) == []
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 50 and summary["diverged"] == 0
 

@@ -15,8 +15,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from scipy.optimize import brentq
-
 from .errors import InputError, check_finite
 
 __all__ = ["TimeOptimal", "bang_bang_time", "time_optimal"]
@@ -46,7 +44,11 @@ def bang_bang_time(step: float, a: float, m_max: float) -> tuple[float, float]:
     from rest to rest over ``|step|``.
 
     Phase 1 (``+m``): ``v1 = m (1 - e^{-a t1})/a``; phase 2 (``-m``) until ``v = 0``:
-    ``t2 = ln(1 + a v1/m)/a``; ``t1`` solves ``phi(t1) + phi(t2) = |step|``. For ``a = 0``:
+    ``t2 = ln(1 + a v1/m)/a``. With ``q = e^{-a t1}`` the distance covered is
+    ``-(m/a^2) ln(q (2 - q))``, so ``q (2 - q) = e^{-|step| a^2/m}`` in closed form:
+    ``s = sqrt(1 - e^{-|step| a^2/m})``, ``q = 1 - s`` (``a > 0``) or ``1 + s`` (``a < 0``, an
+    unstable rigid body), i.e. with ``T = ln(1 + s)/|a|``: ``t2 = T``, ``t1 = T + |step| a/m``
+    for ``a > 0`` and ``t1 = T``, ``t2 = T + |step| |a|/m`` for ``a < 0``. For ``a = 0``:
     ``t1 = t2 = sqrt(|step|/m)``.
     """
     d = abs(check_finite("step", step))
@@ -59,24 +61,10 @@ def bang_bang_time(step: float, a: float, m_max: float) -> tuple[float, float]:
     if abs(a) < 1e-12:
         t = math.sqrt(d / m)
         return t, t
-
-    def dist(t1: float) -> float:
-        v1 = m * (-math.expm1(-a * t1)) / a
-        p1 = (m / a) * (t1 + math.expm1(-a * t1) / a)
-        if v1 + m / a <= 0:  # a < 0 (unstable) and beyond the reachable rate
-            return math.inf
-        t2 = math.log1p(a * v1 / m) / a
-        p2 = -m * t2 / a + (v1 + m / a) * (-math.expm1(-a * t2)) / a
-        return p1 + p2 - d
-
-    hi = math.sqrt(d / m)
-    while dist(hi) < 0:
-        hi *= 2.0
-        if hi > 1e9:
-            raise InputError("step", "cannot be reached with this authority and damping", step)
-    t1 = brentq(dist, 0.0, hi, xtol=1e-13, rtol=1e-13)
-    v1 = m * (-math.expm1(-a * t1)) / a
-    return t1, math.log1p(a * v1 / m) / a
+    s = math.sqrt(-math.expm1(-d * a * a / m))
+    T = math.log1p(s) / abs(a)
+    extra = d * abs(a) / m
+    return (T + extra, T) if a > 0 else (T, T + extra)
 
 
 def time_optimal(plant: Any, step: float = 20.0, actuators: tuple[str, ...] = ("fin", "thruster")

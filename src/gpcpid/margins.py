@@ -61,7 +61,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .discretize import split_delay, zoh_input_delays
 from .errors import InputError, check_nonneg, check_positive
@@ -179,6 +178,14 @@ def _check_plant(plant, field: str = "plant_tf"):
         return plant
     raise InputError(field, "must be a continuous python-control TransferFunction",
                      type(plant).__name__)
+
+
+def _brentq() -> Callable[..., float]:
+    """:func:`scipy.optimize.brentq`, imported on first use (scipy.optimize costs ~0.5 s of
+    start-up that the design and the campaign do not need)."""
+    from scipy.optimize import brentq
+
+    return brentq
 
 
 def _grid(Ts: float, w_min: float, n: int) -> np.ndarray:
@@ -407,7 +414,7 @@ def _compute(w: np.ndarray, L: np.ndarray, exact: Callable[[float], complex] | N
         elif fb == 0.0:
             w180s.append(float(w[i + 1]))
         elif fa * fb < 0:
-            w180s.append(float(brentq(f, w[i], w[i + 1], xtol=1e-14 * w[i], rtol=1e-14)))
+            w180s.append(float(_brentq()(f, w[i], w[i + 1], xtol=1e-14 * w[i], rtol=1e-14)))
         else:  # phase wrap inside a coarse bracket; take the interpolated point
             dp = phase[i + 1] - phase[i]
             t = (target - phase[i]) / dp if dp != 0 else 0.5
@@ -445,7 +452,7 @@ def _compute(w: np.ndarray, L: np.ndarray, exact: Callable[[float], complex] | N
                 return math.log(abs(exact(x)))
         else:
             h = interp_lmag
-        wcs.append(float(brentq(h, w[i], w[i + 1], xtol=1e-14 * w[i], rtol=1e-14)))
+        wcs.append(float(_brentq()(h, w[i], w[i + 1], xtol=1e-14 * w[i], rtol=1e-14)))
     if lmag[0] == 0.0:
         wcs.insert(0, float(w[0]))
     gx["gain_crossovers"] = tuple(wcs)

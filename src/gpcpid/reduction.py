@@ -31,7 +31,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .discretize import zoh
 from .errors import InputError, check_nonneg, check_positive
@@ -362,6 +361,8 @@ def _fit_frequency(start: ReducedModel, k: int, K0: float, w_max: float) -> Redu
         x0 = np.array([np.log(max(start.alpha1, 1e-9)), 0.0, start.delay])
     else:
         x0 = np.array([0.0, start.delay])
+    from scipy.optimize import least_squares  # only this method needs scipy.optimize
+
     sol = least_squares(resid, x0, method="lm", max_nfev=2000)
     c, d, a1, a0, L = build(sol.x)
     return ReducedModel(c=float(c), d=float(d), alpha1=float(a1), alpha0=float(a0),
