@@ -260,6 +260,41 @@ def test_design_error_from_the_library_is_mapped_to_its_field(client):
                                             "'ceil'] (got 'nearest')"}
 
 
+def test_default_page_runs_what_the_library_runs(client):
+    """With the page's defaults (automatic weights, the library's anti-windup) the GPC-PID is
+    run as the library runs its design: the design's PIDs (conditional integration) and its
+    reference model, so the table shows gpcpid's own default result (the 20-degree step at
+    high altitude settles in about 11 s, not the 40 s of the bare max-ki PID)."""
+    r = _post(client, "/api/update", {"baseline": {"method": "none"}})
+    assert r.status_code == 200, r.text
+    g = r.json()["controllers"]["gpc"]
+    d = design_autopilot(condition("high"), "both", p=30, m=6, ms=1.6)
+    assert d.reference_model is not None
+    res = simulate(condition("high"), d, duration=200.0, reference="step:20")
+    met = jsonable(res.metrics.run(0))
+    for k, v in met.items():
+        assert _close(g["runs"][0]["metrics"][k], v, rel=1e-12) if v is not None and not \
+            isinstance(v, bool) else g["runs"][0]["metrics"][k] == v, k
+    assert met["settling_time"] < 15.0 and met["overshoot"] < 10.0
+
+
+def test_export_of_the_default_page_round_trips(client, tmp_path):
+    """The default (automatic weights) GPC-PID exported as a scenario: gpcpid simulate designs
+    the same controller and gives the page's metrics."""
+    body = {"scenario": {"duration": 60}}
+    r = _post(client, "/api/export/scenario?which=gpc", body)
+    assert r.status_code == 200, r.text
+    assert "anti_windup" not in r.text  # the design's own, as on the page
+    path = tmp_path / "s.toml"
+    path.write_text(r.text)
+    res = CliRunner().invoke(main, ["simulate", str(path), "--out", str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    got = json.loads((tmp_path / "out" / "metrics.json").read_text())["metrics"]
+    page = _post(client, "/api/update", body).json()["controllers"]["gpc"]["runs"][0]["metrics"]
+    for k in ("iae", "overshoot", "settling_time", "energy_fin", "energy_thruster", "rise_time"):
+        assert _close(page[k], got[k], rel=1e-12), k
+
+
 def test_automatic_weights_when_the_library_has_them(client):
     body = {"design": {"weights": "auto", "ms": 1.6}, "scenario": {"duration": 20},
             "baseline": {"method": "none"}}

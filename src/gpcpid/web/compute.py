@@ -12,7 +12,7 @@ The request (what the page sends, every key optional, unknown keys refused)::
                 "weights": "auto" | "manual", "ms": 1.6,
                 "R_fin": 125, "R_thruster": 250, "q_integral": 1e-5, "kappa": 1e-5,
                 "allocation": null, "options": {}},
-     "controller": {"anti_windup": "back-calculation"},
+     "controller": {"anti_windup": "design"},
      "baseline": {"method": "zn"},
      "scenario": {"step": 20, "duration": 200, "limits": true, "disturbance": false,
                   "noise_var": 0, "seed": 0, "uncertainty": false}}
@@ -104,13 +104,16 @@ DEFAULTS: dict[str, Any] = {
     "design": {"actuators": "both", "p": 30, "m": 6, "Ts": 0.01, "weights": None, "ms": 1.6,
                "R_fin": None, "R_thruster": None, "q_integral": None, "kappa": None,
                "allocation": None, "options": {}},
-    "controller": {"anti_windup": "back-calculation"},
+    "controller": {"anti_windup": "design"},
     "baseline": {"method": "zn"},
     "scenario": {"step": 20.0, "duration": 200.0, "limits": True, "disturbance": False,
                  "noise_var": 0.0, "seed": 0, "uncertainty": False},
 }
 
-ANTI_WINDUP = ("back-calculation", "conditional", "none")
+ANTI_WINDUP = ("design", "back-calculation", "conditional", "none")
+"""Anti-windup choices of the page; ``"design"``: the library's own (the design's: conditional
+integration with automatic weights, back-calculation with manual weights and for the
+Ziegler–Nichols baselines, as ``gpcpid simulate`` without ``controller.anti_windup``)."""
 # design keywords the page sets itself (never through design.options)
 _OWN = {"plant", "actuators", "p", "m", "Ts", "R_fin", "R_thruster", "q_integral", "kappa",
         "ms", "weights", "allocation", "num", "den", "delay", "name", "R", "Q", "kw"}
@@ -434,6 +437,7 @@ class Controller:
     name: str
     pids: dict[str, DiscretePid]
     info: dict[str, Any]
+    reference_model: Any = None  # the design's (gpcpid.reference_model), None for none
 
     def feedback(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """``Cy(z)`` of each channel (``u = Cr r - Cy y``), descending powers of z."""
@@ -444,16 +448,20 @@ class Controller:
 
 def _design_pids(d: AutopilotDesign, anti_windup: str) -> dict[str, DiscretePid]:
     """The PIDs that run the design (``design.pids()`` where the library has it: it sets the
-    pair's shared integral), with the page's anti-windup."""
+    pair's shared integral), with the page's anti-windup (``"design"``: the design's own)."""
+    kw = {} if anti_windup == "design" else {"anti_windup": anti_windup}
     pids = getattr(d, "pids", None)
     if callable(pids):
-        return dict(pids(anti_windup=anti_windup))
-    return {ch: cd.pid(anti_windup=anti_windup) for ch, cd in d.channels.items()}
+        return dict(pids(**kw))
+    return {ch: cd.pid(**kw) for ch, cd in d.channels.items()}
 
 
 def gpc_controller(inp: Inputs) -> tuple[Controller, AutopilotDesign]:
+    """The GPC-PID as the library runs it: the design's PIDs and its reference model (the
+    2-DOF autopilot of the automatic weights; none with manual weights)."""
     d = design_of(inp)
-    return Controller("GPC-PID", _design_pids(d, inp.anti_windup), {"weights": inp.weights}), d
+    return Controller("GPC-PID", _design_pids(d, inp.anti_windup), {"weights": inp.weights},
+                      getattr(d, "reference_model", None)), d
 
 
 @lru_cache(maxsize=64)
@@ -480,7 +488,7 @@ def baseline_controller(inp: Inputs) -> Controller | None:
                 kw["weights"] = "manual"
             d = _design(inp.plant, inp.actuators, tuple(sorted(kw.items())))
             return Controller("GPC-PID (paper weights)", _design_pids(d, inp.anti_windup),
-                              {"R": Rd, "design_kw": kw})
+                              {"R": Rd, "design_kw": kw}, getattr(d, "reference_model", None))
         chans = ("fin",) if method == "zn-fin" else inp.channels
         kind = "pi" if method == "zn-pi" else "pid"
         scale = 0.5 if method == "zn-split" else 1.0
@@ -488,7 +496,8 @@ def baseline_controller(inp: Inputs) -> Controller | None:
         for ch in chans:
             g, ku, tu = _zn(inp.plant, ch, kind)
             g = PidGains(kp=g.kp * scale, ki=g.ki * scale, kd=g.kd * scale, tf=g.tf)
-            pids[ch] = DiscretePid(g, Ts, anti_windup=inp.anti_windup)
+            aw = "back-calculation" if inp.anti_windup == "design" else inp.anti_windup
+            pids[ch] = DiscretePid(g, Ts, anti_windup=aw)
             info[ch] = {"ku": ku, "tu": tu}
         label = {"zn": "ZN-PID", "zn-pi": "ZN-PI", "zn-split": "ZN-PID (halved)",
                  "zn-fin": "ZN-PID (fin only)"}[method]
@@ -712,7 +721,9 @@ def simulate_controller(inp: Inputs, ctl: Controller) -> dict[str, Any]:
         res = simulate([p for _, p in fam], [ctl.pids] * len(fam), duration=inp.duration,
                        reference=Step(inp.step), disturbances=_disturbances(inp),
                        noise_var=inp.noise_var, seed=inp.seed, limits=inp.limits,
-                       metric_options=MetricOptions())
+                       metric_options=MetricOptions(),
+                       reference_model=(False if ctl.reference_model is None
+                                        else ctl.reference_model))
     t = res.t
     runs = []
     for i, (label, _) in enumerate(fam):
@@ -728,7 +739,7 @@ def simulate_controller(inp: Inputs, ctl: Controller) -> dict[str, Any]:
 
 # ------------------------------------------------------------------ the update
 def _pids_key(ctl: Controller) -> tuple[Any, ...]:
-    return tuple(sorted(ctl.pids.items()))
+    return (*sorted(ctl.pids.items()), ("reference_model", ctl.reference_model))
 
 
 def _scenario_key(inp: Inputs) -> tuple[Any, ...]:
@@ -989,7 +1000,9 @@ def export_scenario(inp: Inputs, which: str = "gpc") -> str:
     doc: dict[str, Any] = {}
     comments = ["scenario written by gpcpid serve; run it with: gpcpid simulate FILE --out DIR"]
     kw = dict(inp.design_kw)
-    ctl: dict[str, Any] = {"anti_windup": inp.anti_windup}
+    # "design": no key, so that gpcpid simulate takes the design's own (explicit gains:
+    # back-calculation), as the page does
+    ctl: dict[str, Any] = {} if inp.anti_windup == "design" else {"anti_windup": inp.anti_windup}
     where = "custom plant" if inp.plant_mode != "preset" else f"{inp.base} altitude"
     pids: Mapping[str, DiscretePid] | None
     if which == "gpc":

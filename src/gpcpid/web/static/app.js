@@ -467,7 +467,7 @@ async function start() {
   const bl = el("baseline.method");
   for (const [k, label] of Object.entries(meta.baselines)) bl.add(new Option(label, k));
   const aw = el("controller.anti_windup");
-  for (const k of meta.anti_windup) aw.add(new Option(k, k));
+  for (const k of meta.anti_windup) aw.add(new Option(k === "design" ? "library default" : k, k));
   const wsel = el("design.weights");
   if (!caps.auto_weights) {
     wsel.querySelector('option[value="auto"]').disabled = true;
