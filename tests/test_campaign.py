@@ -97,3 +97,36 @@ def test_definition_round_trip_and_validation():
         _spec(runs=0)
     with pytest.raises(InputError, match="i1"):
         run_chunk(spec, 0, 99)
+
+
+def test_campaign_runs_the_design_with_its_reference_model(tmp_path):
+    """`gpcpid campaign` runs the autopilot as designed: the design's PIDs AND its reference
+    model (the 2-DOF autopilot of the automatic weights), so a row equals
+    simulate(dispersed plant, design) -- which uses the design's reference model -- and the
+    nominal step settles as the design does (about 11 s at high altitude), not as the bare
+    max-ki PIDs (~33 s, 40 % overshoot)."""
+    from click.testing import CliRunner
+
+    from gpcpid.cli import main
+    from gpcpid.design import design_autopilot
+
+    out = tmp_path / "c"
+    r = CliRunner().invoke(main, ["campaign", "--runs", "6", "--duration", "40", "--out",
+                                  str(out), "--quiet"])
+    assert r.exit_code == 0, r.output
+    df = pd.read_parquet(out / "runs.parquet").sort_values("run")
+    summ = json.loads((out / "summary.json").read_text())
+    d = design_autopilot(condition("high"), "both", p=30, m=6)
+    assert d.reference_model is not None
+    assert summ["definition"]["reference_model"]["accel"] == d.reference_model.accel
+    spec = CampaignSpec.from_definition(summ["definition"])
+    assert spec.reference_model == d.reference_model
+    for _, row in df.iloc[[0, 5]].iterrows():
+        plant = condition("high").replace(A1=float(row["A1"]), A2=float(row["A2"]))
+        res = simulate(plant, d, duration=40.0, reference="step:20", record=False)
+        assert res.metrics.iae[0] == row["iae"]
+        assert res.metrics.settling_time[0] == row["settling_time"]
+    assert float(df["settling_time"].max()) < 15.0
+    assert float(df["overshoot"].max()) < 5.0
+    with pytest.raises(InputError, match="reference_model"):
+        _spec(reference_model="fast")

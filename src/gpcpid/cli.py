@@ -492,7 +492,7 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                         runs=runs, seed=seed, uncertainty=uncertainty, duration=duration,
                         reference=ref, noise_var=noise,
                         disturbances=Disturbances.paper() if disturbance else Disturbances(),
-                        limits=not no_limits,
+                        limits=not no_limits, reference_model=design.reference_model,
                         **thruster_from_flags(thruster, km=km, tm=tm, u_on=u_on, u_off=u_off,
                                               min_on=min_on, substeps=substeps))
     from .campaign.distributed import run_campaign_dir, summary_line
@@ -507,7 +507,11 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                             summary_extra={"definition": spec.to_definition(),
                                            "design": {"condition": condition,
                                                       "actuators": actuators, "p": p, "m": m,
-                                                      "gains": gains}})
+                                                      "gains": gains,
+                                                      "reference_model": (
+                                                          None if design.reference_model
+                                                          is None else
+                                                          design.reference_model.to_dict())}})
     click.echo(summary_line(summ), err=True)
     click.echo(f"gpcpid campaign: {runs} runs, {summ['diverged']} diverged; wrote "
                f"{out}/runs.parquet and {out}/summary.json")

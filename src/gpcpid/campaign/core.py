@@ -54,6 +54,9 @@ class CampaignSpec:
 
     ``plant`` is the nominal plant (the one the controllers were designed for); each run
     disperses ``A1`` and ``A2`` uniformly by ``+-uncertainty`` (relative) around it.
+    ``reference_model`` is the design's (:class:`gpcpid.reference_model.ReferenceModel`,
+    ``AutopilotDesign.reference_model``; the controllers see its trajectory, the metrics the
+    raw reference), None for none.
     """
 
     plant: RollPlant
@@ -70,6 +73,7 @@ class CampaignSpec:
     divergence_bound: float = 1e4
     thruster: str = "continuous"
     pwpf: Any = None
+    reference_model: Any = None
 
     def __post_init__(self) -> None:
         check_int_range("runs", self.runs, 1, MAX_RUNS)
@@ -84,6 +88,12 @@ class CampaignSpec:
             raise InputError("noise", "variance must be >= 0", self.noise_var)
         if not self.controllers:
             raise InputError("controllers", "need at least one actuator's controller")
+        if self.reference_model is not None:
+            from ..reference_model import ReferenceModel
+
+            if not isinstance(self.reference_model, ReferenceModel):
+                raise InputError("reference_model", "must be a ReferenceModel or None",
+                                 type(self.reference_model).__name__)
         object.__setattr__(self, "reference", parse_reference(self.reference))
         from ..actuators.pwpf import THRUSTER_MODELS, PwpfSettings
 
@@ -137,6 +147,10 @@ class CampaignSpec:
         if self.thruster == "pwpf":  # (absent for the continuous valve: older definitions)
             d["thruster"] = "pwpf"
             d["pwpf"] = self.pwpf.to_dict()
+        if self.reference_model is not None:  # (absent without one: older definitions)
+            rm = self.reference_model
+            d["reference_model"] = {"accel": float(rm.accel),
+                                    "omega": None if rm.omega is None else float(rm.omega)}
         return d
 
     @classmethod
@@ -173,7 +187,16 @@ class CampaignSpec:
                    limits=d["limits"], metric_options=opts,
                    divergence_bound=d["divergence_bound"],
                    thruster=d.get("thruster", "continuous"),
-                   pwpf=_pwpf_from(d.get("pwpf")))
+                   pwpf=_pwpf_from(d.get("pwpf")),
+                   reference_model=_reference_model_from(d.get("reference_model")))
+
+
+def _reference_model_from(d: dict[str, Any] | None) -> Any:
+    if d is None:
+        return None
+    from ..reference_model import ReferenceModel
+
+    return ReferenceModel(accel=d["accel"], omega=d.get("omega"))
 
 
 def _pwpf_from(d: dict[str, Any] | None) -> Any:
@@ -219,7 +242,9 @@ def run_chunk(spec: CampaignSpec | dict[str, Any], i0: int, i1: int):
                        reference=spec.reference, disturbances=spec.disturbances,
                        noise_var=spec.noise_var, seed=seeds, limits=spec.limits,
                        record=False, metric_options=spec.metric_options,
-                       divergence_bound=spec.divergence_bound, **spec._sim_thruster())
+                       divergence_bound=spec.divergence_bound,
+                       reference_model=(False if spec.reference_model is None
+                                        else spec.reference_model), **spec._sim_thruster())
         cols.update(res.metrics.columns())
     else:
         cols.update({name: np.zeros(0, dtype=bool if name == "diverged" else float)
