@@ -39,7 +39,8 @@ def _load() -> str:
 
 
 def capture(runs: int, duration: float, noise: bool) -> tuple:
-    """The kernel arguments of ``simulate(plants, ctl, record=False, ...)``."""
+    """The kernel arguments of ``simulate(plants, ctl, record=False, reference_model=...)``
+    (the campaign's loop)."""
     from gpcpid.design import design_autopilot
     from gpcpid.plant import condition
     from gpcpid.signals import Disturbances
@@ -52,7 +53,9 @@ def capture(runs: int, duration: float, noise: bool) -> tuple:
     rng = np.random.default_rng(0)
     plants = [perturb(plant, A1=plant.A1 * f1, A2=plant.A2 * f2)
               for f1, f2 in rng.uniform(0.7, 1.3, size=(runs, 2))]
-    kw: dict = {"duration": duration, "record": False}
+    # what gpcpid campaign runs: the design's PIDs and its reference model
+    kw: dict = {"duration": duration, "record": False,
+                "reference_model": design.reference_model or False}
     if noise:
         kw.update(noise_var=0.09, seed=list(range(runs)), disturbances=Disturbances.paper())
     got: dict = {}

@@ -130,3 +130,37 @@ def test_campaign_runs_the_design_with_its_reference_model(tmp_path):
     assert float(df["overshoot"].max()) < 5.0
     with pytest.raises(InputError, match="reference_model"):
         _spec(reference_model="fast")
+
+
+def test_columns_path_writes_and_reads_what_pandas_does(tmp_path):
+    """The pandas-free chunk path (run_chunk_columns -> campaign.arrow) writes the same
+    Parquet values and types as a DataFrame through pa.Table.from_pandas, and read_column
+    reads back what pandas.read_parquet reads (NaN, infinity and booleans included)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from gpcpid.campaign.arrow import read_column, table_from_columns
+    from gpcpid.campaign.core import run_chunk_columns
+
+    spec = _spec(runs=13)
+    cols = {k: np.array(v) for k, v in run_chunk_columns(spec, 2, 13).items()}
+    cols["A1"][3] = np.nan
+    cols["iae"][4] = np.inf
+    df = pd.DataFrame(cols)
+    pq.write_table(table_from_columns(cols), tmp_path / "a.parquet")
+    pq.write_table(pa.Table.from_pandas(df, preserve_index=False), tmp_path / "b.parquet")
+    a = pd.read_parquet(tmp_path / "a.parquet")
+    b = pd.read_parquet(tmp_path / "b.parquet")
+    pd.testing.assert_frame_equal(a, b)
+    pd.testing.assert_frame_equal(a, df)
+    for name in ("run", "seed", "A1", "iae", "diverged"):
+        got = read_column([tmp_path / "a.parquet", tmp_path / "b.parquet"], name)
+        want = np.concatenate([df[name].to_numpy(), df[name].to_numpy()])
+        assert got.dtype == want.dtype, name
+        np.testing.assert_array_equal(got, want)
+    # a sliced (offset) array and a bool column longer than a byte
+    t = table_from_columns({"x": np.arange(20, dtype=np.float64),
+                            "b": np.arange(20) % 3 == 0}).slice(5, 9)
+    pq.write_table(t, tmp_path / "c.parquet")
+    np.testing.assert_array_equal(read_column([tmp_path / "c.parquet"], "b"),
+                                  (np.arange(5, 14) % 3 == 0))

@@ -216,14 +216,14 @@ def test_campaign_full_disk_later_resumes(capsys, tmp_path, monkeypatch, camp_re
 def test_campaign_worker_exception(capsys, tmp_path, monkeypatch):
     import gpcpid.campaign.core as core
 
-    real = core.run_chunk
+    real = core.run_chunk_columns  # the chunk function of gpcpid campaign (CHUNK_FN)
 
     def chunk(spec, a, b):
         if a >= 2:
             raise ZeroDivisionError("a bug in a worker")
         return real(spec, a, b)
 
-    monkeypatch.setattr(core, "run_chunk", chunk)
+    monkeypatch.setattr(core, "run_chunk_columns", chunk)
     out = tmp_path / "c"
     code, _, err = run(capsys, [*CAMP, str(out)])
     line = one_line(err)
@@ -234,14 +234,14 @@ def test_campaign_worker_exception(capsys, tmp_path, monkeypatch):
 def test_campaign_sigterm_in_process(capsys, tmp_path, monkeypatch):
     import gpcpid.campaign.core as core
 
-    real = core.run_chunk
+    real = core.run_chunk_columns  # the chunk function of gpcpid campaign (CHUNK_FN)
 
     def chunk(spec, a, b):
         if a >= 4:
             _raise("sigterm")
         return real(spec, a, b)
 
-    monkeypatch.setattr(core, "run_chunk", chunk)
+    monkeypatch.setattr(core, "run_chunk_columns", chunk)
     out = tmp_path / "c"
     code, _, err = run(capsys, [*CAMP, str(out)])
     assert code == 143 and "SIGTERM" in one_line(err)
@@ -352,8 +352,9 @@ def test_staged_output_modes_follow_umask(tmp_path):
 
 # ---- real driver processes ---------------------------------------------------------------
 
-SLOW = ("import sys, time; import gpcpid.campaign.core as c; real = c.run_chunk; "
-        "c.run_chunk = lambda d, a, b: (time.sleep(1.0 if a >= 4 else 0), real(d, a, b))[1]; "
+SLOW = ("import sys, time; import gpcpid.campaign.core as c; real = c.run_chunk_columns; "
+        "c.run_chunk_columns = lambda d, a, b: "
+        "(time.sleep(1.0 if a >= 4 else 0), real(d, a, b))[1]; "
         "from gpcpid.cli import main; main(sys.argv[1:])")
 BIG = ["campaign", "--runs", "60", "--duration", "2", "--chunk-size", "2", "--quiet", "--out"]
 

@@ -58,7 +58,8 @@ def test_campaign_command_imports_no_control(tmp_path: Path) -> None:
     code = (f"import sys\nsys.argv = {argv!r}\nimport gpcpid.cli\ntry:\n"
             "    gpcpid.cli.main()\nexcept SystemExit as e:\n"
             "    assert e.code in (0, None), e.code")
-    assert _loaded(code, (*HEAVY, "scipy.optimize")) == []
+    # nor pandas (~0.4 s): the chunks are written from their columns with pyarrow
+    assert _loaded(code, (*HEAVY, "scipy.optimize", "pandas")) == []
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 50 and summary["diverged"] == 0
 

@@ -231,7 +231,7 @@ def check_campaign(spec: Any, out: str) -> None:
     """``gpcpid campaign``: output rule, samples per run, free disk (about 400 bytes per run),
     then one run of the campaign in this process (whatever a worker would refuse is refused
     here, before the directory is created)."""
-    from .campaign.core import run_chunk
+    from .campaign.core import run_chunk_columns
 
     check_out(out, "campaign")
     Ts = next(iter(spec.controllers.values())).Ts
@@ -239,7 +239,7 @@ def check_campaign(spec: Any, out: str) -> None:
     check_free_space(Path(out).absolute().parent, spec.runs * 400 + (1 << 20), "--out")
     with flag_names({"duration": "--duration", "reference": "--reference",
                      "noise_var": "--noise", "noise": "--noise", "seed": "--seed"}):
-        run_chunk(spec, 0, 1)
+        run_chunk_columns(spec, 0, 1)
 
 
 def check_sweep(out: str, ts: float, p: int | None, m: int | None, r_fin: float | None,

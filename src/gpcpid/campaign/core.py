@@ -38,6 +38,7 @@ __all__ = [
     "CampaignSpec",
     "run_campaign",
     "run_chunk",
+    "run_chunk_columns",
     "sample_runs",
     "summarize",
     "summarize_columns",
@@ -221,12 +222,11 @@ def sample_runs(spec: CampaignSpec, i0: int, i1: int) -> dict[str, np.ndarray]:
             "A2": spec.plant.A2 * (1.0 + unc * (2.0 * u2 - 1.0))}
 
 
-def run_chunk(spec: CampaignSpec | dict[str, Any], i0: int, i1: int):
-    """Runs ``[i0, i1)`` of a campaign as a pandas DataFrame, one row per run: ``run``,
-    ``seed``, ``A1``, ``A2`` and every metric of :data:`gpcpid.metrics.METRIC_NAMES`
-    (including ``diverged``)."""
-    import pandas as pd
-
+def run_chunk_columns(spec: CampaignSpec | dict[str, Any], i0: int, i1: int
+                      ) -> dict[str, np.ndarray]:
+    """The rows of :func:`run_chunk` as columns (name -> 1-D array, in :func:`run_chunk`'s
+    order): what ``gpcpid campaign`` writes, without pandas (whose import costs ~0.4 s of the
+    command's start-up)."""
     from ..simulate import simulate
 
     if isinstance(spec, dict):
@@ -249,7 +249,16 @@ def run_chunk(spec: CampaignSpec | dict[str, Any], i0: int, i1: int):
     else:
         cols.update({name: np.zeros(0, dtype=bool if name == "diverged" else float)
                      for name in METRIC_NAMES})
-    return pd.DataFrame(cols)
+    return cols
+
+
+def run_chunk(spec: CampaignSpec | dict[str, Any], i0: int, i1: int):
+    """Runs ``[i0, i1)`` of a campaign as a pandas DataFrame, one row per run: ``run``,
+    ``seed``, ``A1``, ``A2`` and every metric of :data:`gpcpid.metrics.METRIC_NAMES`
+    (including ``diverged``); the columns of :func:`run_chunk_columns`."""
+    import pandas as pd
+
+    return pd.DataFrame(run_chunk_columns(spec, i0, i1))
 
 
 def summarize_columns(col: Callable[[str], np.ndarray], has: Callable[[str], bool]

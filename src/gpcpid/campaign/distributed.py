@@ -5,9 +5,11 @@ result, plus the package version): run ``i`` draws everything random from its ow
 (seeded from the campaign seed and ``i``), so a run's row does not depend on which chunk, worker
 or attempt computed it. This module only decides *where* and *in which pieces* the runs are
 computed and how the pieces are stored; what a run is comes from a *chunk function*
-``fn(definition, start, stop) -> pandas.DataFrame`` (one row per run ``start <= run < stop``,
-a ``run`` column, a boolean ``diverged`` column), importable by name so that Dask workers can
-run it.
+``fn(definition, start, stop) -> pandas.DataFrame`` or a mapping of equal-length column arrays
+(one row per run ``start <= run < stop``, a ``run`` column, a boolean ``diverged`` column),
+importable by name so that Dask workers can run it. ``gpcpid campaign`` uses
+:func:`gpcpid.campaign.core.run_chunk_columns` (columns: no pandas, whose import costs ~0.4 s
+of the command's start-up); the files are the same.
 
 Layout of an output directory ``DIR``::
 
@@ -58,10 +60,12 @@ import uuid
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 from ..errors import InputError
 from ..jsonio import dumps
@@ -94,7 +98,7 @@ _PART_RE = re.compile(r"^part-(\d{10})-(\d{10})\.parquet$")
 DEFAULT_CHUNK_SIZE = 1000
 MAX_CHUNK_SIZE = 10_000_000
 
-ChunkFn = Callable[[dict[str, Any], int, int], pd.DataFrame]
+ChunkFn = Callable[[dict[str, Any], int, int], Any]  # -> DataFrame or {column: array}
 
 
 # ---------------------------------------------------------------------------------------
@@ -226,18 +230,25 @@ class CampaignStore:
                     out.append((a, b))
         return sorted(out)
 
-    def write_part(self, start: int, stop: int, df: pd.DataFrame) -> Path:
-        """Write the rows of runs ``[start, stop)`` atomically as one part."""
-        runs = df["run"].to_numpy()
-        if len(df) != stop - start or not np.array_equal(runs, np.arange(start, stop)):
-            raise RuntimeError(f"chunk [{start}, {stop}) returned runs "
-                               f"{runs[:3].tolist()}...; expected {stop - start} rows in order")
+    def write_part(self, start: int, stop: int, df: Any) -> Path:
+        """Write the rows of runs ``[start, stop)`` atomically as one part (``df``: a
+        DataFrame or a mapping of column arrays)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
+        if isinstance(df, dict):
+            from .arrow import table_from_columns
+
+            table = table_from_columns(df)
+            runs = np.asarray(df.get("run", np.zeros(0)))
+        else:
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            runs = df["run"].to_numpy() if "run" in df else np.zeros(0)
+        if table.num_rows != stop - start or not np.array_equal(runs, np.arange(start, stop)):
+            raise RuntimeError(f"chunk [{start}, {stop}) returned runs "
+                               f"{runs[:3].tolist()}...; expected {stop - start} rows in order")
         path = self.parts_dir / part_name(start, stop)
         tmp = self.parts_dir / f".{path.name}.tmp-{uuid.uuid4().hex}"
-        table = pa.Table.from_pandas(df, preserve_index=False)
         meta = dict(table.schema.metadata or {})
         meta[PART_TAG] = self.digest.encode()
         try:
@@ -343,6 +354,8 @@ def chunk_ranges(gaps: list[tuple[int, int]], chunk_size: int) -> list[tuple[int
 
 def load_runs(root: str | os.PathLike[str], columns: list[str] | None = None) -> pd.DataFrame:
     """All runs of ``root``'s dataset, sorted by ``run`` (fresh index)."""
+    import pandas as pd
+
     df = pd.read_parquet(Path(root) / PARTS, columns=columns)
     if "run" in df.columns:
         df = df.sort_values("run", kind="stable")
@@ -637,7 +650,7 @@ class ChunkError(RuntimeError):
 # ---------------------------------------------------------------------------------------
 # gpcpid campaigns on a directory
 
-CHUNK_FN = "gpcpid.campaign.core:run_chunk"
+CHUNK_FN = "gpcpid.campaign.core:run_chunk_columns"
 
 
 # the modules whose code decides a run's numbers (fingerprinted into the definition)
@@ -678,8 +691,13 @@ def summarize_dir(root: str | os.PathLike[str]) -> dict[str, Any]:
 
     parts = Path(root) / PARTS
 
+    from .arrow import read_column
+
+    # the parts in name (= run) order, as pandas.read_parquet(parts) reads them
+    files = sorted(p for p in parts.iterdir() if _PART_RE.match(p.name))
+
     def col(name: str) -> np.ndarray:
-        return pd.read_parquet(parts, columns=[name])[name].to_numpy()
+        return read_column(files, name)
 
     return summarize_columns(col, lambda name: True)
 
