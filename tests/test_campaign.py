@@ -7,6 +7,8 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gpcpid.campaign import CampaignSpec, run_campaign, run_chunk, sample_runs, summarize
 from gpcpid.errors import InputError
@@ -164,3 +166,19 @@ def test_columns_path_writes_and_reads_what_pandas_does(tmp_path):
     pq.write_table(t, tmp_path / "c.parquet")
     np.testing.assert_array_equal(read_column([tmp_path / "c.parquet"], "b"),
                                   (np.arange(5, 14) % 3 == 0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.one_of(st.integers(0, 2**32 + 5), st.integers(0, 2**64 - 1)),
+       i0=st.one_of(st.integers(0, 100), st.integers(2**32 - 3, 2**32 + 3),
+                    st.integers(0, 2**40)),
+       n=st.integers(1, 9))
+def test_compiled_run_words_are_numpy_seedsequence(seed, i0, n):
+    """campaign.seeding.run_words is numpy's SeedSequence([seed, i]).generate_state(3) bit for
+    bit (the reference is numpy itself), for 32- and 64-bit seeds and indices around 2^32."""
+    from gpcpid.campaign.seeding import run_words
+
+    got = run_words(seed, i0, i0 + n)
+    want = np.array([np.random.SeedSequence([seed, i]).generate_state(3, np.uint64)
+                     for i in range(i0, i0 + n)])
+    np.testing.assert_array_equal(got, want)

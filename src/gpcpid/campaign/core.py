@@ -210,10 +210,10 @@ def _pwpf_from(d: dict[str, Any] | None) -> Any:
 
 def sample_runs(spec: CampaignSpec, i0: int, i1: int) -> dict[str, np.ndarray]:
     """The random draws of runs ``[i0, i1)``: ``run``, ``seed`` (uint64), ``A1``, ``A2``."""
-    n = i1 - i0
-    words = np.empty((n, 3), dtype=np.uint64)
-    for j, i in enumerate(range(i0, i1)):
-        words[j] = np.random.SeedSequence([int(spec.seed), i]).generate_state(3, np.uint64)
+    from .seeding import run_words
+
+    # row j: SeedSequence([seed, i0 + j]).generate_state(3, uint64), compiled (seeding.py)
+    words = run_words(int(spec.seed), i0, i1)
     u1 = (words[:, 1] >> np.uint64(11)).astype(np.float64) * _INV53
     u2 = (words[:, 2] >> np.uint64(11)).astype(np.float64) * _INV53
     unc = float(spec.uncertainty)

@@ -655,8 +655,8 @@ CHUNK_FN = "gpcpid.campaign.core:run_chunk_columns"
 
 # the modules whose code decides a run's numbers (fingerprinted into the definition)
 NUMERIC_MODULES = ("_kernel", "_kernel_lanes", "simulate", "pid", "metrics", "discretize",
-                   "signals", "plant/roll", "campaign/core", "actuators/pwpf",
-                   "actuators/subgrid")
+                   "signals", "plant/roll", "campaign/core", "campaign/seeding",
+                   "actuators/pwpf", "actuators/subgrid")
 
 
 def code_fingerprint() -> str:
