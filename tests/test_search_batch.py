@@ -55,7 +55,7 @@ def _reference_maximize(func, lo, hi, step, tol):
                 if np.any(x < lo - 1e-12) or np.any(x > hi + 1e-12):
                     continue
                 ok, v, _ = f(x)
-                if ok and v > best_v * (1.0 + 1e-12):
+                if ok and v > best_v + 1e-12 * abs(best_v):
                     best_x, best_v, improved = x, v, True
         h /= 2.0
     return best_x, best_v, len(seen)
@@ -184,3 +184,11 @@ def test_vehicle_design_is_the_same_with_and_without_batches(cond, monkeypatch):
     assert fast.tuning.to_dict() == slow.tuning.to_dict()
     for ch in fast.channels:
         assert fast.channels[ch].gains == slow.channels[ch].gains
+
+
+def test_search_ends_on_a_negative_plateau():
+    """A flat negative objective: no neighbour improves, so the search stops (it used to cycle
+    between equal points when the best value was negative)."""
+    r = maximize(lambda x: (True, -1.0, 1.0), [-2, -2], [2, 2], step=1.0, tol=1 / 8)
+    np.testing.assert_array_equal(r.x, [-2.0, -2.0])
+    assert r.value == -1.0 and r.evaluations == 25 + 3 * 3  # 3 neighbours in the box per step

@@ -330,8 +330,8 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
 
     A full grid of spacing ``step`` over ``[lower, upper]``, then a compass search (the
     ``3^n - 1`` neighbours at the current step, taken in a fixed order, moving to the first
-    that improves; the step halved when none does) from the best feasible grid point down to
-    ``tol``. Points outside the box are not tried.
+    that improves the value by more than ``1e-12`` relative; the step halved when none does)
+    from the best feasible grid point down to ``tol``. Points outside the box are not tried.
 
     ``batch(X) -> [func(x) for x in X]`` (``X`` of shape ``(k, n)``), when given, must return
     what ``func`` returns for each row; it serves the grid in one call and, in the compass
@@ -416,7 +416,11 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
                     ahead = [y for y in (best_x + h * dirs[j:]) if inside(y)]
                     compute(np.array(ahead))
                 ok, v, _ = call(x)
-                if ok and v > best_v * (1.0 + 1e-12):
+                # a relative improvement of more than 1e-12 (for a negative best too: with
+                # best * (1 + 1e-12) alone an equal or slightly worse value would count as an
+                # improvement and the search could cycle between equal points)
+                need = best_v * (1.0 + 1e-12) if best_v >= 0 else best_v * (1.0 - 1e-12)
+                if ok and v > need:
                     best_x, best_v, improved = x, v, True
         h /= 2.0
     return SearchResult(best_x, best_v, best_ms, n_eval)
