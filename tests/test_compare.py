@@ -94,3 +94,19 @@ def test_simulate_controller_writes_the_outputs_of_today(tmp_path):
                        str(tmp_path / "p")])
     assert code == 2 and text.startswith("gpcpid: error: --thruster") and not (
         tmp_path / "p").exists()
+
+
+def test_joint_gpc_pid_runs_with_its_reference_model_on_a_custom_plant():
+    """The joint GPC-PID of compare runs as gpcpid simulate runs it (its reference model) on a
+    custom plant too, not only at the preset conditions; the independent pair sees the raw
+    reference like the other baselines."""
+    from gpcpid.controllers.registry import build
+    from gpcpid.design import design_autopilot
+    from gpcpid.plant import condition as make_condition
+
+    plant = make_condition("middle").replace(A1=0.9, name="custom")
+    b = build("gpc-pid-joint", plant)
+    d = design_autopilot(plant, "both", p=30, m=6)
+    assert d.reference_model is not None
+    assert b.sim_kwargs["reference_model"] == d.reference_model
+    assert build("gpc-pid-independent", plant).sim_kwargs["reference_model"] is False

@@ -158,8 +158,11 @@ def build(name: str, plant: RollPlant, *, Ts: float = 0.01, actuators: str = "bo
         pids = {ch: cd.pid() for ch, cd in d.channels.items()}
         A, B, C, D = d.loop_controller()
         lin = StateSpaceController(Ts, A, B, C, D, channels=tuple(d.channels), name="pid")
-        return Built(name, pids, lin, d.to_dict(), pids=pids,
-                     sim_kwargs={"reference_model": False})
+        # the joint autopilot runs as gpcpid simulate runs it (its reference model, as for the
+        # preset conditions above); the independent pair sees the raw reference, like the
+        # other baselines
+        rm = (d.reference_model or False) if name == "gpc-pid-joint" else False
+        return Built(name, pids, lin, d.to_dict(), pids=pids, sim_kwargs={"reference_model": rm})
     if name in ("zn", "simc", "amigo"):
         pids, info = _baseline(plant, name, Ts, chans)
         lin = _pid_linear(pids, Ts)
