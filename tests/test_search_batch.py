@@ -21,7 +21,7 @@ from gpcpid.design import _prepare, design_autopilot
 from gpcpid.pid import PidGains, loop_controller, pid_tf_coefficients
 from gpcpid.plant import condition
 from gpcpid.tuning.gpc_auto import GpcProblem
-from gpcpid.tuning.search import LoopModel, maximize, polyval_rows
+from gpcpid.tuning.search import LoopModel, maximize
 
 
 def _reference_maximize(func, lo, hi, step, tol):
@@ -151,7 +151,9 @@ def test_screen_and_spectral_radii_agree_with_python_control():
                                       for ch, g in zip(("fin", "thruster"), gs, strict=True)},
                                      Ts)
         ctrls.append((A, B[:, 1:], C, D[:, 1:]))
-    ok, ms = model.screen(np.array(nums), np.array(dens), 1e9)
+    L = np.array([model.loop_response([(np.array(nums[i][j]), np.array(dens[i][j]))
+                                       for j in range(2)]) for i in range(len(cands))])
+    ok, ms = model.screen_response(L, 1e9)
     rho = model.spectral_radii(ctrls)
     assert np.all(ok == np.isfinite(ms))
     for i in range(len(cands)):
@@ -163,10 +165,6 @@ def test_screen_and_spectral_radii_agree_with_python_control():
         K = control.ss(*ctrls[i], Ts)  # y -> u, sign included
         cl = control.feedback(P, K, sign=+1)
         assert rho[i] == pytest.approx(float(np.max(np.abs(cl.poles()))), rel=1e-9)
-    # polyval_rows is numpy's polyval row by row
-    z = model.z[::97]
-    np.testing.assert_array_equal(polyval_rows(np.array(nums)[:, 0], z)[2],
-                                  np.polyval(nums[2][0], z))
 
 
 @pytest.mark.parametrize("cond", ["high", "low"])

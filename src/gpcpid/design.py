@@ -279,11 +279,18 @@ def _runtime_integral(gpcs: list[GpcPid], models: list[DiscreteModel], integral:
     return ki, ovf
 
 
-def _pair_integral(Kis: list[float], bd: list[float], ip: int) -> list[float]:
+def _integral_on(Kis: list[Any], bd: list[float], ref: int) -> Any:
+    """``sum_i Ki_i bd_i / bd_ref``: the channels' integral gains as one integral moment on
+    the rigid body, in units of channel ``ref``'s command. ``Kis`` may be numbers or arrays
+    (one candidate per element)."""
+    return sum(k * b for k, b in zip(Kis, bd, strict=True)) / bd[ref]
+
+
+def _pair_integral(Kis: list[Any], bd: list[float], ip: int) -> list[Any]:
     """Discrete integral gains with the pair's whole integral action on channel ``ip``:
-    ``sum_i Ki_i bd_i / bd_ip`` there (the same integral moment on the rigid body), 0 on the
+    :func:`_integral_on` ``ip`` there (the same integral moment on the rigid body), 0 on the
     other channels."""
-    total = sum(k * b for k, b in zip(Kis, bd, strict=True)) / bd[ip]
+    total = _integral_on(Kis, bd, ip)
     return [total if i == ip else 0.0 for i in range(len(Kis))]
 
 
@@ -295,8 +302,7 @@ def _running_gains(gpcs: list[GpcPid], ki_run: list[float | None]) -> list[PidGa
 def _loop_ki(gains: list[PidGains], models: list[DiscreteModel], ref: int) -> float:
     """Integral action of the loop in units of channel ``ref`` (rigid-body moment per unit
     of ``ref``'s command)."""
-    bd = [dm.b1 + dm.b2 for dm in models]
-    return sum(g.ki * b for g, b in zip(gains, bd, strict=True)) / bd[ref]
+    return _integral_on([g.ki for g in gains], [dm.b1 + dm.b2 for dm in models], ref)
 
 
 def _pid_cy(kp: float, ki: float, kd: float, tf: float, Ts: float
@@ -340,12 +346,11 @@ def _auto_search(model: Any, models: list[DiscreteModel], horizons: list[tuple[i
                                                  limits=limits, move_weights=move_weights)
         K = prob.gains_many(X)  # (B, n, [Kp, Ki, Kd]) discrete
         Kis = K[:, :, 1]
-        if ip >= 0:  # the pair's integral on the primary (_pair_integral, row by row)
-            tot = sum(Kis[:, i] * bd[i] for i in range(n)) / bd[ip]
-            Kis = np.zeros_like(Kis)
-            Kis[:, ip] = tot
+        if ip >= 0:  # the pair's integral on the primary
+            Kis = np.column_stack([np.broadcast_to(k, Kis.shape[:1]) for k in
+                                   _pair_integral(list(Kis.T), bd, ip)])
         kp, ki, kd = K[:, :, 0], Kis / Ts, K[:, :, 2] * Ts
-        ki_loop = sum(ki[:, i] * bd[i] for i in range(n)) / bd[ref]
+        ki_loop = _integral_on(list(ki.T), bd, ref)  # (_loop_ki, row by row)
         finite = np.all(np.isfinite(kp) & np.isfinite(ki) & np.isfinite(kd), axis=1)
         live = finite & (ki_loop > 0)
         out: list[tuple[bool, float, float]] = [(False, -math.inf, math.inf)] * len(X)

@@ -20,8 +20,8 @@ import numpy as np
 
 __all__ = ["read_column", "table_from_columns"]
 
-_TYPES = {np.dtype(np.float64): "float64", np.dtype(np.int64): "int64",
-          np.dtype(np.uint64): "uint64"}
+# numpy dtype -> the pyarrow type factory of the same name (both directions use this table)
+_TYPES = {np.dtype(name): name for name in ("float64", "int64", "uint64")}
 
 
 def _array(v: Any) -> Any:
@@ -48,15 +48,15 @@ def _to_numpy(arr: Any) -> np.ndarray:
     import pyarrow as pa
 
     t = arr.type
-    if arr.null_count == 0 and (t == pa.bool_() or t in (pa.float64(), pa.int64(),
-                                                          pa.uint64())):
+    if arr.null_count == 0:
         buf = arr.buffers()[1]
         n, off = len(arr), arr.offset
         if t == pa.bool_():
             bits = np.unpackbits(np.frombuffer(buf, dtype=np.uint8), bitorder="little")
             return bits[off:off + n].astype(bool)
-        dt = {pa.float64(): np.float64, pa.int64(): np.int64, pa.uint64(): np.uint64}[t]
-        return np.frombuffer(buf, dtype=dt, count=n, offset=off * 8).copy()
+        for dt, name in _TYPES.items():
+            if t == getattr(pa, name)():
+                return np.frombuffer(buf, dtype=dt, count=n, offset=off * dt.itemsize).copy()
     return arr.to_numpy(zero_copy_only=False)
 
 

@@ -149,9 +149,7 @@ class CampaignSpec:
             d["thruster"] = "pwpf"
             d["pwpf"] = self.pwpf.to_dict()
         if self.reference_model is not None:  # (absent without one: older definitions)
-            rm = self.reference_model
-            d["reference_model"] = {"accel": float(rm.accel),
-                                    "omega": None if rm.omega is None else float(rm.omega)}
+            d["reference_model"] = self.reference_model.to_dict()
         return d
 
     @classmethod

@@ -31,19 +31,9 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["LoopEvaluation", "LoopModel", "SearchResult", "maximize", "polyval_rows"]
+__all__ = ["LoopEvaluation", "LoopModel", "SearchResult", "maximize"]
 
 _N_GRID = 1200
-
-
-def polyval_rows(coeffs: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Every row of ``coeffs`` (``(..., k)``, descending powers) evaluated at ``z`` (``(N,)``):
-    ``(..., N)``, by Horner's rule with the operations of :func:`numpy.polyval`."""
-    c = np.asarray(coeffs, dtype=float)
-    y = np.zeros((*c.shape[:-1], np.size(z)), dtype=complex)
-    for k in range(c.shape[-1]):
-        y = y * z + c[..., k, None]
-    return y
 
 
 @dataclass(frozen=True)
@@ -134,33 +124,16 @@ class LoopModel:
         zz = self.z if z is None else z
         return np.array([np.polyval(n, zz) / np.polyval(d, zz) for n, d in tfs])
 
-    def screen(self, nums: np.ndarray, dens: np.ndarray, ms_target: float,
-               mt_target: float | None = None,
-               noise: tuple[float, Sequence[float]] | None = None
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """The frequency-domain checks of :meth:`feasible` for ``B`` candidates at once.
-
-        ``nums``/``dens`` (``(B, n_u, k)``, descending powers of z) are every candidate's
-        ``Cy_i``. Returns ``(passes, ms)`` (``(B,)`` each): ``Ms <= ms_target`` [and
-        ``Mt <= mt_target``] [and each command's noise RMS below its cap] on the grid, and the
-        grid's ``Ms`` (``inf`` where the response is not finite)."""
-        nums = np.asarray(nums, dtype=float)
-        dens = np.asarray(dens, dtype=float)
-        n_u = self.Bp.shape[1]
-        if nums.ndim != 3 or nums.shape[1] != n_u or dens.shape[:2] != nums.shape[:2]:
-            raise InputError("controllers", f"need (B, {n_u}, k) coefficient arrays",
-                             nums.shape)
-        with np.errstate(all="ignore"):
-            C = polyval_rows(nums, self.z) / polyval_rows(dens, self.z)
-            L = np.sum(C * self.G, axis=1)
-        return self.screen_response(L, ms_target, mt_target, noise, C)
-
     def screen_response(self, L: np.ndarray, ms_target: float,
                         mt_target: float | None = None,
                         noise: tuple[float, Sequence[float]] | None = None,
                         C: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`screen` from the loop responses ``L`` (``(B, N)`` on the grid) computed by
-        the caller (and, for the noise caps, the controllers' ``C`` (``(B, n_u, N)``))."""
+        """The frequency-domain checks of :meth:`feasible` for ``B`` candidates at once, from
+        their loop responses ``L`` (``(B, N)`` on the grid) and, for the noise caps, their
+        controllers' responses ``C`` (``(B, n_u, N)``). Returns ``(passes, ms)`` (``(B,)``
+        each): ``Ms <= ms_target`` [and ``Mt <= mt_target``] [and each command's noise RMS
+        below its cap] on the grid, and the grid's ``Ms`` (``inf`` where the response is not
+        finite)."""
         with np.errstate(all="ignore"):
             Sc = 1.0 / (1.0 + L)
             S = np.abs(Sc)
@@ -277,21 +250,13 @@ class LoopModel:
         with np.errstate(all="ignore"):
             C = self.controller_response(tfs)
             L = np.sum(C * self.G, axis=0)
-            Sc = 1.0 / (1.0 + L)
-            S = np.abs(Sc)
-        ms = float(np.max(S)) if np.all(np.isfinite(S)) else math.inf
-        if not ms <= ms_target:
-            return False, ms
-        if mt_target is not None and not float(np.max(np.abs(L * Sc))) <= mt_target:
-            return False, ms
-        if noise is not None and noise[0] > 0:
-            rms = self._noise(C, Sc, noise[0])
-            if np.any(rms > np.asarray(noise[1])):
-                return False, ms
+        ok, ms = self.screen_response(L[None], ms_target, mt_target, noise, C[None])
+        if not ok[0]:
+            return False, float(ms[0])
         with np.errstate(all="ignore"):
             poles = self.closed_loop_poles(tfs, ss)
         rho = float(np.max(np.abs(poles))) if poles.size else 0.0
-        return bool(rho < 1.0), ms
+        return bool(rho < 1.0), float(ms[0])
 
     def _refine(self, tfs: Sequence[tuple[np.ndarray, np.ndarray]], j: int,
                 f: Callable[[np.ndarray], np.ndarray]) -> tuple[float, float]:
@@ -346,7 +311,6 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
     best_x: np.ndarray | None = None
     best_v = -math.inf
     best_ms = math.inf
-    n_eval = 0
     failed = (False, -math.inf, math.inf)
     computed: dict[tuple[float, ...], tuple[bool, float, float]] = {}
     consulted: set[tuple[float, ...]] = set()
@@ -376,14 +340,13 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
             return failed
 
     def call(x: np.ndarray) -> tuple[bool, float, float]:
-        nonlocal n_eval, best_ms
+        nonlocal best_ms
         k = key(x)
         if k not in computed:
             compute(x[None, :])
         r = computed[k]
         if k not in consulted:
             consulted.add(k)
-            n_eval += 1
             if math.isfinite(r[2]):
                 best_ms = min(best_ms, r[2])
         return r
@@ -396,7 +359,7 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
         if ok and v > best_v:
             best_x, best_v = pt.copy(), v
     if best_x is None:
-        return SearchResult(None, -math.inf, best_ms, n_eval)
+        return SearchResult(None, -math.inf, best_ms, len(consulted))
     dirs = np.array([d for d in np.ndindex(*(3,) * len(axes)) if any(c != 1 for c in d)],
                     dtype=float) - 1.0
 
@@ -423,4 +386,4 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
                 if ok and v > need:
                     best_x, best_v, improved = x, v, True
         h /= 2.0
-    return SearchResult(best_x, best_v, best_ms, n_eval)
+    return SearchResult(best_x, best_v, best_ms, len(consulted))

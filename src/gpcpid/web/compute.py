@@ -446,10 +446,16 @@ class Controller:
             for ch, p in self.pids.items()}
 
 
+def _anti_windup_kw(anti_windup: str) -> dict[str, str]:
+    """``{"anti_windup": ...}`` for the PIDs and the scenario's ``[controller]``, empty for
+    ``"design"`` (the library's own default then applies)."""
+    return {} if anti_windup == "design" else {"anti_windup": anti_windup}
+
+
 def _design_pids(d: AutopilotDesign, anti_windup: str) -> dict[str, DiscretePid]:
     """The PIDs that run the design (``design.pids()`` where the library has it: it sets the
     pair's shared integral), with the page's anti-windup (``"design"``: the design's own)."""
-    kw = {} if anti_windup == "design" else {"anti_windup": anti_windup}
+    kw = _anti_windup_kw(anti_windup)
     pids = getattr(d, "pids", None)
     if callable(pids):
         return dict(pids(**kw))
@@ -496,8 +502,7 @@ def baseline_controller(inp: Inputs) -> Controller | None:
         for ch in chans:
             g, ku, tu = _zn(inp.plant, ch, kind)
             g = PidGains(kp=g.kp * scale, ki=g.ki * scale, kd=g.kd * scale, tf=g.tf)
-            aw = "back-calculation" if inp.anti_windup == "design" else inp.anti_windup
-            pids[ch] = DiscretePid(g, Ts, anti_windup=aw)
+            pids[ch] = DiscretePid(g, Ts, **_anti_windup_kw(inp.anti_windup))
             info[ch] = {"ku": ku, "tu": tu}
         label = {"zn": "ZN-PID", "zn-pi": "ZN-PI", "zn-split": "ZN-PID (halved)",
                  "zn-fin": "ZN-PID (fin only)"}[method]
@@ -1002,7 +1007,7 @@ def export_scenario(inp: Inputs, which: str = "gpc") -> str:
     kw = dict(inp.design_kw)
     # "design": no key, so that gpcpid simulate takes the design's own (explicit gains:
     # back-calculation), as the page does
-    ctl: dict[str, Any] = {} if inp.anti_windup == "design" else {"anti_windup": inp.anti_windup}
+    ctl: dict[str, Any] = dict(_anti_windup_kw(inp.anti_windup))
     where = "custom plant" if inp.plant_mode != "preset" else f"{inp.base} altitude"
     pids: Mapping[str, DiscretePid] | None
     if which == "gpc":
