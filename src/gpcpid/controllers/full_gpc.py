@@ -42,7 +42,7 @@ import numpy as np
 from ..design import ACTUATOR_SETS
 from ..errors import InputError, check_int_range, check_nonneg, check_positive
 from ..plant.roll import CHANNELS, RollPlant
-from .statespace import StateSpaceController
+from .statespace import StateSpaceController, embed_channels
 
 __all__ = ["DEFAULT_FULL_HORIZONS", "FullGpc", "PredictionModel", "design_full_gpc",
            "prediction_model"]
@@ -196,13 +196,7 @@ class FullGpc:
         Bc = np.zeros((n + nu, 2))
         Bc[:n, 1] = (md.Aa @ Lk)[:, 0]
         Bc += Bu @ Dc
-        rows = [CHANNELS.index(ch) for ch in self.channels]
-        C2 = np.zeros((2, n + nu))
-        D2 = np.zeros((2, 2))
-        K2 = np.zeros((n + nu, 2))
-        C2[rows] = Cc
-        D2[rows] = Dc
-        K2[:, rows] = Bu
+        C2, D2, K2 = embed_channels(Cc, Dc, Bu, self.channels)
         return StateSpaceController(self.Ts, Ac, Bc, C2, D2, K=K2, channels=self.channels,
                                     name="full-gpc", info=self.to_info(),
                                     reference_model=self.reference_model)

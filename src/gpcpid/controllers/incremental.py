@@ -61,8 +61,8 @@ import numpy as np
 from ..design import ACTUATOR_SETS, DiscreteModel
 from ..errors import InputError, check_int_range, check_nonneg, check_positive
 from ..pid import DiscretePid, PidGains
-from ..plant.roll import CHANNELS, RollPlant
-from .statespace import StateSpaceController
+from ..plant.roll import RollPlant
+from .statespace import StateSpaceController, embed_channels
 
 __all__ = ["IncrementalGpc", "design_incremental", "incremental_gpc"]
 
@@ -172,13 +172,7 @@ class IncrementalGpc:
             Ac[j] += Cc[i]
             Bc[j] += Dc[i]
             Kaw[j, i] = 1.0
-        rows = [CHANNELS.index(ch) for ch in self.channels]
-        C2 = np.zeros((2, n))
-        D2 = np.zeros((2, 2))
-        K2 = np.zeros((n, 2))
-        C2[rows] = Cc
-        D2[rows] = Dc
-        K2[:, rows] = Kaw
+        C2, D2, K2 = embed_channels(Cc, Dc, Kaw, self.channels)
         return StateSpaceController(self.Ts, Ac, Bc, C2, D2, K=K2, channels=self.channels,
                                     name="incremental", info=self.to_info(),
                                     reference_model=self.reference_model)

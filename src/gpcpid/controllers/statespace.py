@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import InputError
 from ..plant.roll import CHANNELS, RollPlant
 
-__all__ = ["ChannelLimits", "StateSpaceController", "pack", "step"]
+__all__ = ["ChannelLimits", "StateSpaceController", "embed_channels", "pack", "step"]
 
 
 @dataclass(frozen=True)
@@ -173,6 +173,22 @@ class StateSpaceController:
                 "D": self.D.tolist(), "anti_windup": {"form": "observer",
                                                       "K": self.K.tolist()},
                 "x0": self.x0.tolist(), **({"info": self.info} if self.info else {})}
+
+
+def embed_channels(C: np.ndarray, D: np.ndarray, K: np.ndarray, channels: tuple[str, ...]
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A controller's output rows ``C``, ``D`` and anti-windup columns ``K`` of its
+    ``channels`` placed into the kernel's two outputs ``[u_fin, u_thruster]`` (zero for a
+    channel not in use): ``(C2 (2, n), D2 (2, 2), K2 (n, 2))``."""
+    rows = [CHANNELS.index(ch) for ch in channels]
+    n = C.shape[1]
+    C2 = np.zeros((2, n))
+    D2 = np.zeros((2, 2))
+    K2 = np.zeros((n, 2))
+    C2[rows] = C
+    D2[rows] = D
+    K2[:, rows] = K
+    return C2, D2, K2
 
 
 def pack(ctl: StateSpaceController, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
