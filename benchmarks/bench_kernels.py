@@ -1,5 +1,5 @@
-"""The scalar loop kernel (``gpcpid._kernel.run_batch``) against the lane-group SIMD kernel
-(``gpcpid._kernel_lanes``) on the same batch, in the same process, best of N.
+"""The scalar loop kernel (``gpcpid.sim.kernel.run_batch``) against the lane-group SIMD kernel
+(``gpcpid.sim.lanes``) on the same batch, in the same process, best of N.
 
     python benchmarks/bench_kernels.py                  # 4000 runs x 200 s, best of 3
     python benchmarks/bench_kernels.py --runs 2000 --repeat 5 --json out.json
@@ -41,12 +41,12 @@ def _load() -> str:
 def capture(runs: int, duration: float, noise: bool) -> tuple:
     """The kernel arguments of ``simulate(plants, ctl, record=False, reference_model=...)``
     (the campaign's loop)."""
-    from gpcpid.design import design_autopilot
+    from gpcpid.gpc.channel import design_autopilot
     from gpcpid.plant import condition
-    from gpcpid.signals import Disturbances
-    from gpcpid.simulate import perturb, simulate
+    from gpcpid.sim.signals import Disturbances
+    from gpcpid.sim.simulate import perturb, simulate
 
-    sim = sys.modules["gpcpid.simulate"]
+    sim = sys.modules["gpcpid.sim.simulate"]
     plant = condition("high")
     design = design_autopilot(plant, "both", p=30, m=6)
     ctl = {ch: cd.pid() for ch, cd in design.channels.items()}
@@ -69,7 +69,8 @@ def capture(runs: int, duration: float, noise: bool) -> tuple:
 
 
 def bench(args: tuple, repeat: int) -> dict:
-    from gpcpid import _kernel, _kernel_lanes
+    import gpcpid.sim.kernel as _kernel
+    import gpcpid.sim.lanes as _kernel_lanes
 
     a = list(args)
     acc_old = np.zeros_like(a[16])
@@ -93,7 +94,7 @@ def bench(args: tuple, repeat: int) -> dict:
     # thruster), relative per run; a run that sits on its limits amplifies the rounding
     # differences (which samples saturate can change), so the largest is given beside the
     # median and 99th percentile over the runs
-    from gpcpid import _kernel as k
+    import gpcpid.sim.kernel as k
 
     cols = [k.ACC.index(c) for c in ("sum_abs_e", "sum_sq_e", "u2_fin", "u2_thr", "uabs_thr")]
     o, w = acc_old[:, cols], acc_new[:, cols]
@@ -146,14 +147,16 @@ def count_flops() -> dict:
     """Floating-point operations per run-step of the lane kernel, counted in its source: the
     lane loops (``for ln in range(G)``) of ``_kernel_lanes._steps`` with the PID functions it
     inlines (``pid_update``, ``pair_update``, ``pid_core``, ``pid_integrate`` of
-    ``gpcpid.pid``), per pair mode. An FMA counts 2 (a multiply and an add); compares, selects,
+    ``gpcpid.control.pid``), per pair mode. An FMA counts 2 (a multiply and an add); compares,
+    selects,
     ``abs``, min/max and integer index arithmetic are not counted; every operation of a
     branch-free lane is executed whatever the run's options (the vector code computes both
     sides of a select)."""
     import inspect
     import textwrap
 
-    from gpcpid import _kernel_lanes, pid
+    import gpcpid.control.pid as pid
+    import gpcpid.sim.lanes as _kernel_lanes
 
     funcs = {}
     for f in (pid.pid_update, pid.pair_update, pid.pid_core, pid.pid_integrate):

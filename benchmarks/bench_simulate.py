@@ -46,7 +46,7 @@ def _load() -> str:
 
 
 def _paper_setup():
-    from gpcpid.design import design_autopilot
+    from gpcpid.gpc.channel import design_autopilot
     from gpcpid.plant import condition
 
     plant = condition("high")
@@ -58,8 +58,8 @@ def _paper_setup():
 def bench_kernel(runs: int, reps: int, noise: bool) -> dict[str, float]:
     import numba
 
-    from gpcpid.signals import Disturbances
-    from gpcpid.simulate import perturb, simulate
+    from gpcpid.sim.signals import Disturbances
+    from gpcpid.sim.simulate import perturb, simulate
 
     plant, ctl = _paper_setup()
     rng = np.random.default_rng(0)
@@ -84,8 +84,8 @@ def bench_kernel(runs: int, reps: int, noise: bool) -> dict[str, float]:
 
 
 def bench_single(reps: int) -> dict[str, float]:
-    from gpcpid.signals import Disturbances
-    from gpcpid.simulate import simulate
+    from gpcpid.sim.signals import Disturbances
+    from gpcpid.sim.simulate import simulate
 
     plant, ctl = _paper_setup()
     kw = {"duration": 200.0, "record": True, "noise_var": 0.09, "seed": 1,
@@ -125,9 +125,9 @@ def bench_campaign_cli(runs: int, duration: float) -> dict[str, float]:
 _MEM_CHILD = r"""
 import resource, sys, time
 import numpy as np
-from gpcpid.design import design_autopilot
+from gpcpid.gpc.channel import design_autopilot
 from gpcpid.plant import condition
-from gpcpid.simulate import perturb, simulate
+from gpcpid.sim.simulate import perturb, simulate
 n, dur = int(sys.argv[1]), float(sys.argv[2])
 plant = condition("high")
 ctl = {ch: cd.pid() for ch, cd in design_autopilot(plant, "both").channels.items()}
@@ -153,11 +153,11 @@ def bench_memory(runs: int, duration: float) -> dict[str, float]:
 
 def _pc_loop(plant, ctl, Ts):
     """The same nonlinear loop in python-control: c2d plant, z^-d delays, the PIDs as
-    discrete nonlinear systems stepping gpcpid.pid.pid_step, noise and disturbances as
+    discrete nonlinear systems stepping gpcpid.control.pid.pid_step, noise and disturbances as
     external inputs through summing junctions."""
     import control
 
-    from gpcpid.pid import pid_step
+    from gpcpid.control.pid import pid_step
 
     A, B, C, D = plant.state_space()
     P = control.c2d(control.ss(A, B, C, D), Ts, "zoh")
@@ -188,9 +188,9 @@ def bench_python_control(duration: float, ours_ms_per_200s: float,
                          batch_rate: float) -> dict[str, float]:
     import control
 
-    from gpcpid import _kernel
-    from gpcpid.signals import Disturbances
-    from gpcpid.simulate import SIGNALS, _effective_pid, simulate
+    import gpcpid.sim.kernel as _kernel
+    from gpcpid.sim.signals import Disturbances
+    from gpcpid.sim.simulate import SIGNALS, _effective_pid, simulate
 
     plant, ctl = _paper_setup()
     eff = {ch: _effective_pid(p, plant, ch, True) for ch, p in ctl.items()}

@@ -1,6 +1,6 @@
 """Proof that the lane kernel runs the scalar kernel's equations: compiled *without* FMA
-contraction (strict IEEE, uncached copies of both), ``gpcpid._kernel._run_one`` and
-``gpcpid._kernel_lanes._group`` give the same accumulators bit for bit, on the campaign's loop
+contraction (strict IEEE, uncached copies of both), ``gpcpid.sim.kernel._run_one`` and
+``gpcpid.sim.lanes._group`` give the same accumulators bit for bit, on the campaign's loop
 with noise and the paper's disturbances over 200 s. (With contraction, as shipped, they
 differ by rounding, which loops that sit on their limits amplify; docs/performance.md.)
 
@@ -29,7 +29,8 @@ def main() -> None:
     a = ap.parse_args()
     import bench_kernels
 
-    from gpcpid import _kernel, _kernel_lanes
+    import gpcpid.sim.kernel as _kernel
+    import gpcpid.sim.lanes as _kernel_lanes
 
     args = bench_kernels.capture(a.runs, a.duration, noise=True)
     (W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg, rec, tr, acc,

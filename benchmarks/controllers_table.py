@@ -39,15 +39,16 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--conditions", default="high,middle,low")
     a = ap.parse_args()
-    from gpcpid.compare.core import CompareOptions, _compute
-    from gpcpid.controllers.registry import LABELS
+    from gpcpid.compare.registry import LABELS
+    from gpcpid.compare.runner import CompareOptions, _compute
 
     t0 = time.time()
     parts = [HEADER]
     parts.append(
         "Each condition's controllers are designed for that condition's nominal plant and run "
         "for 200 s: the 20 deg step with the actuators' limits (`step`: settling time to 2 %, "
-        "overshoot, settling time over the time-optimal bound of `gpcpid.bounds` with both "
+        "overshoot, settling time over the time-optimal bound of "
+        "`gpcpid.analysis.time_optimal` with both "
         "actuators at their limits); the paper's input disturbances (1 deg fin, 0.3 deg "
         "thruster at 100 s; `dist IAE`: the IAE the disturbance adds to the step's); sensor "
         "noise of variance 0.09 deg^2 (`noise var`: the error variance after 20 s); the step "

@@ -11,15 +11,15 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
-from gpcpid.bounds import bang_bang_time, time_optimal
-from gpcpid.design import design_autopilot, design_siso
+from gpcpid.analysis.time_optimal import bang_bang_time, time_optimal
+from gpcpid.control.reference_model import shape_reference
 from gpcpid.errors import InputError
+from gpcpid.gpc.channel import design_autopilot, design_siso
+from gpcpid.gpc.law import gpc_gain_multi, gpc_multi_matrices
+from gpcpid.gpc.search import LoopModel
+from gpcpid.gpc.weights import GpcProblem, design_gains
 from gpcpid.plant import condition
-from gpcpid.reference_model import shape_reference
-from gpcpid.simulate import perturb, simulate
-from gpcpid.tuning.gpc import gpc_gain_multi, gpc_multi_matrices
-from gpcpid.tuning.gpc_auto import GpcProblem, design_gains
-from gpcpid.tuning.search import LoopModel
+from gpcpid.sim.simulate import perturb, simulate
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_joint_gain_equals_numerical_minimisation_of_the_two_input_cost():
     F_, G, _ = gpc_multi_matrices(a1, a2, bs, p, m)
     assert np.allclose(G[:3], np.eye(3)) and np.allclose(F_, F)
     # one input reduces to the SISO gain
-    from gpcpid.tuning.gpc import gpc_gain
+    from gpcpid.gpc.law import gpc_gain
 
     np.testing.assert_allclose(gpc_gain_multi(a1, a2, [bs[0]], p, m, Q, [Rs[0]])[0],
                                gpc_gain(a1, a2, bs[0], p, m, Q, Rs[0]), rtol=1e-12)
@@ -77,7 +77,7 @@ def test_joint_gain_equals_numerical_minimisation_of_the_two_input_cost():
 def test_fast_search_path_equals_the_design_path():
     """GpcProblem (precomputed matrices, the search's inner loop) gives the gains design_gains
     (gpc_pid / joint_gpc) gives for the same normalised weights."""
-    from gpcpid.design import _prepare
+    from gpcpid.gpc.channel import _prepare
 
     plant = condition("high")
     models = []
@@ -99,8 +99,8 @@ def test_fast_search_path_equals_the_design_path():
 def test_loop_model_agrees_with_python_control():
     """LoopModel's Ms and closed-loop poles against python-control's feedback of the same
     discrete loop (delayed ZOH plant from delayed_ss, PID from pid_tf)."""
-    from gpcpid.discretize import delayed_ss
-    from gpcpid.pid import PidGains, pid_tf
+    from gpcpid.control.pid import PidGains, pid_tf
+    from gpcpid.lti.zoh import delayed_ss
 
     num, den, L, Ts = [1.0], [1.0, 1.0, 0.0], 0.3, 0.05
     g = PidGains(kp=1.2, ki=0.4, kd=0.8, tf=0.01)
@@ -192,7 +192,7 @@ def test_siso_auto_meets_ms_is_stable_and_offset_free(num, den, L, Ts):
     _, (ny, dy) = cd.controller_coefficients()
     assert np.max(np.abs(model.closed_loop_poles([(ny, dy)]))) < 1.0
     # closed-loop step on the exact ZOH plant settles at the set point (offset-free)
-    from gpcpid.discretize import delayed_ss
+    from gpcpid.lti.zoh import delayed_ss
 
     ss = control.ss(control.tf(num, den))
     P = delayed_ss(np.asarray(ss.A), np.asarray(ss.B), np.asarray(ss.C), np.asarray(ss.D), Ts, L)
@@ -271,7 +271,7 @@ def test_unstable_loop_gets_no_margins():
     """Issue example: tune --tf 1/(1+s) --delay 1 --ts 0.02 --method gpc --r 1e-4 is unstable
     (rho > 1); its margins are null beside stable = false, never positive."""
     cd = design_siso([1.0], [1.0, 1.0], 1.0, Ts=0.02, R=1e-4)
-    from gpcpid.margins import loop_margins
+    from gpcpid.analysis.margins import loop_margins
 
     _, Cy = cd.controller_tf()
     mg = loop_margins(Cy, control.tf([1.0], [1.0, 1.0]), 1.0, 0.02)
@@ -283,7 +283,7 @@ def test_unstable_loop_gets_no_margins():
 def test_margins_agree_with_eigenvalues_over_a_grid():
     """Over a grid of manual designs, a positive gain and phase margin appears only on loops
     the closed-loop eigenvalues call stable."""
-    from gpcpid.margins import loop_margins
+    from gpcpid.analysis.margins import loop_margins
 
     G = control.tf([1.0], [1.0, 1.0])
     for R in (1e-4, 1e-2, 1.0, 1e2):

@@ -11,12 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gpcpid.campaign import CampaignSpec, run_campaign, run_chunk, sample_runs, summarize
+from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.errors import InputError
-from gpcpid.metrics import METRIC_NAMES
-from gpcpid.pid import DiscretePid, PidGains
 from gpcpid.plant import condition
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import simulate
+from gpcpid.sim.metrics import METRIC_NAMES
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import simulate
 
 Ts = 0.01
 CTL = {"fin": DiscretePid(PidGains(2.0, 0.2, 1.5), Ts),
@@ -110,7 +110,7 @@ def test_campaign_runs_the_design_with_its_reference_model(tmp_path):
     from click.testing import CliRunner
 
     from gpcpid.cli import main
-    from gpcpid.design import design_autopilot
+    from gpcpid.gpc.channel import design_autopilot
 
     out = tmp_path / "c"
     r = CliRunner().invoke(main, ["campaign", "--runs", "6", "--duration", "40", "--out",
@@ -142,7 +142,7 @@ def test_columns_path_writes_and_reads_what_pandas_does(tmp_path):
     import pyarrow.parquet as pq
 
     from gpcpid.campaign.arrow import read_column, table_from_columns
-    from gpcpid.campaign.core import run_chunk_columns
+    from gpcpid.campaign.run import run_chunk_columns
 
     spec = _spec(runs=13)
     cols = {k: np.array(v) for k, v in run_chunk_columns(spec, 2, 13).items()}

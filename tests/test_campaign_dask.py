@@ -25,8 +25,8 @@ from gpcpid.campaign.distributed import (
     run_campaign_dir,
     summarize_dir,
 )
+from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.errors import InputError
-from gpcpid.pid import DiscretePid, PidGains
 from gpcpid.plant import condition
 
 N = 1200
@@ -216,7 +216,7 @@ def test_worker_sigkill_costs_only_a_retry(tmp_path, reference):
 
         defn = campaign_definition(_spec())
         # the campaign connects to the running cluster by address (--scheduler)
-        res = execute(tmp_path / "wk", defn, N, "gpcpid.campaign.core:run_chunk",
+        res = execute(tmp_path / "wk", defn, N, "gpcpid.campaign.run:run_chunk",
                       chunk_size=25, scheduler=cluster.scheduler_address, on_part=kill_one)
         assert killed and res.chunks_computed == len(chunk_ranges([(0, N)], 25))
         assert res.scheduler == cluster.scheduler_address

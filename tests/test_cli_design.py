@@ -55,7 +55,7 @@ def test_controller_json_reproduces_gains_and_runs_the_pid(capsys):
     what the discrete PID step runs (independent check through python-control)."""
     import control
 
-    from gpcpid.pid import DiscretePid, PidGains, pid_init_state, pid_step
+    from gpcpid.control.pid import DiscretePid, PidGains, pid_init_state, pid_step
 
     main(["design", "--condition", "middle", "--json"])
     d = json.loads(capsys.readouterr().out)

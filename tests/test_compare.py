@@ -100,8 +100,8 @@ def test_joint_gpc_pid_runs_with_its_reference_model_on_a_custom_plant():
     """The joint GPC-PID of compare runs as gpcpid simulate runs it (its reference model) on a
     custom plant too, not only at the preset conditions; the independent pair sees the raw
     reference like the other baselines."""
-    from gpcpid.controllers.registry import build
-    from gpcpid.design import design_autopilot
+    from gpcpid.compare.registry import build
+    from gpcpid.gpc.channel import design_autopilot
     from gpcpid.plant import condition as make_condition
 
     plant = make_condition("middle").replace(A1=0.9, name="custom")

@@ -12,8 +12,8 @@ from scipy.optimize import minimize
 from gpcpid import condition
 from gpcpid.controllers.incremental import design_incremental, incremental_gpc
 from gpcpid.controllers.linear import analyse
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import simulate
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import simulate
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,9 @@ from scipy.optimize import LinearConstraint, minimize
 from gpcpid import condition
 from gpcpid.controllers.full_gpc import design_full_gpc
 from gpcpid.controllers.mpc import Mpc
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import simulate
+from gpcpid.sim.pyloop import simulate_mpc
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import simulate
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +23,7 @@ def high_mpc():
 
 @pytest.fixture(scope="module")
 def saturating_run(high_mpc):
-    return high_mpc.simulate(condition("high"), duration=12.0, log=True,
+    return simulate_mpc(high_mpc, condition("high"), duration=12.0, log=True,
                              disturbances=Disturbances(fin=1.0, fin_start=6.0,
                                                        thruster=0.3, thruster_start=6.0))
 
@@ -46,7 +47,7 @@ def test_without_active_constraint_equals_the_unconstrained_full_gpc():
     assert np.max(np.abs(tr[:, 4])) < 9.0 and np.max(np.abs(tr[:, 5])) < 2.7
     for shortcut in (True, False):  # the feasibility test, and OSQP (polished) every sample
         mpc = Mpc(g, shortcut=shortcut)
-        res, run = mpc.simulate(pl, duration=10.0, reference="step:0.2",
+        res, run = simulate_mpc(mpc, pl, duration=10.0, reference="step:0.2",
                                 disturbances=Disturbances(fin=0.02, fin_start=5.0))
         assert run.osqp_calls == (0 if shortcut else run.samples)
         for j in (1, 4, 5):  # roll, u_fin, u_thruster: 1e-9 of each signal's range

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from gpcpid import condition, design_autopilot
+from gpcpid.control.statespace import StateSpaceController, step
 from gpcpid.controllers.full_gpc import design_full_gpc, prediction_model
 from gpcpid.controllers.linear import analyse
-from gpcpid.controllers.statespace import StateSpaceController, step
-from gpcpid.discretize import zoh_input_delays
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import simulate
+from gpcpid.lti.zoh import zoh_input_delays
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import simulate
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
 
-from gpcpid.discretize import delayed_ss, split_delay, zoh_input_delays
+from gpcpid.lti.zoh import delayed_ss, split_delay, zoh_input_delays
 
 G = control.tf([2.0, 1.0], [1.0, 3.0, 2.0, 0.0])
 S = control.ss(G)

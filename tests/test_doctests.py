@@ -5,8 +5,8 @@ import importlib
 
 import pytest
 
-MODULES = ["gpcpid.pid", "gpcpid.plant.roll", "gpcpid.reduction", "gpcpid.tuning.gpc",
-           "gpcpid.design", "gpcpid.tuning.ziegler_nichols", "gpcpid.lti"]
+MODULES = ["gpcpid.control.pid", "gpcpid.plant.roll", "gpcpid.lti.reduction", "gpcpid.gpc.law",
+           "gpcpid.gpc.channel", "gpcpid.tuning.ziegler_nichols", "gpcpid.lti.convert"]
 
 
 @pytest.mark.parametrize("name", MODULES)

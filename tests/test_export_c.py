@@ -4,7 +4,8 @@ simulator's traces; a schedule replays the Python interpolation; bad schedules a
 The C is compiled with ``cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -ffp-contract=off``.
 Two references, both independent of the generator:
 
-* the Python controller step (:func:`gpcpid.pid.pid_step` / :func:`gpcpid.pid.pair_step`,
+* the Python controller step (:func:`gpcpid.control.pid.pid_step` /
+  :func:`gpcpid.control.pid.pair_step`,
   strict IEEE) replayed on the trace: the C must agree to 1e-12 relative, sample by sample
   (in fact bit for bit);
 * the trace's own commands (the simulator kernel, which lets LLVM fuse multiply-adds, so it
@@ -24,7 +25,7 @@ import pandas as pd
 import pytest
 
 from gpcpid.cli import main
-from gpcpid.design import design_autopilot
+from gpcpid.control.pid import PidGains
 from gpcpid.errors import InputError
 from gpcpid.export.c import (
     STRICT_CFLAGS,
@@ -37,10 +38,10 @@ from gpcpid.export.c import (
 )
 from gpcpid.export.replay import compare_commands, read_trace
 from gpcpid.export.schedule import cell, lerp2, read_schedule
-from gpcpid.pid import PidGains
+from gpcpid.gpc.channel import design_autopilot
 from gpcpid.plant import condition
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import simulate
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import simulate
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler (cc)")
 
@@ -214,8 +215,8 @@ def test_reference_model_replays_simulator(tmp_path, omega):
     smoothed): the simulator feeds the controllers its trajectory; so does the C."""
     import dataclasses
 
+    from gpcpid.control.reference_model import ReferenceModel
     from gpcpid.export.c import reference_model_for
-    from gpcpid.reference_model import ReferenceModel
 
     plant = condition("middle")
     d = dataclasses.replace(design_autopilot(plant, "both", **R),
@@ -330,8 +331,8 @@ def _fake_sim(plant, designs, cfg):
 def sweep_dir(tmp_path_factory):
     """A real ``gpcpid sweep`` output (3 x 1 aero grid: a one-point axis too; the simulations
     and margins, which do not enter schedule.csv, are skipped to keep the test fast)."""
-    from gpcpid import sweep
-    from gpcpid.sweep import SweepConfig, parse_axis, run_sweep
+    import gpcpid.sweeps.envelope as sweep
+    from gpcpid.sweeps.envelope import SweepConfig, parse_axis, run_sweep
 
     out = tmp_path_factory.mktemp("sweep") / "s"
     cfg = SweepConfig(grid="aero", x=parse_axis("A1", "0.02:2:3:log"),
@@ -572,7 +573,7 @@ EXTRA_WARNINGS = ("-Wshadow", "-Wconversion", "-Wdouble-promotion", "-Wfloat-equ
 def test_autopilot_compiles_under_stricter_warnings(tmp_path):
     """The flight part (not the harness) also compiles with the warnings flight-software
     standards usually add, in double and in single precision."""
-    from gpcpid.reference_model import ReferenceModel
+    from gpcpid.control.reference_model import ReferenceModel
 
     plant, pids = _pair("middle", "thruster")
     exports = [design_export(controllers_for(pids, plant=plant)),

@@ -1,4 +1,4 @@
-"""Tests for the safe rational-function parser :mod:`gpcpid.expr`."""
+"""Tests for the safe rational-function parser :mod:`gpcpid.lti.expr`."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gpcpid.errors import InputError
-from gpcpid.expr import MAX_LENGTH, parse_tf, parse_tf_control
+from gpcpid.lti.expr import MAX_LENGTH, parse_tf, parse_tf_control
 
 
 @pytest.mark.parametrize(

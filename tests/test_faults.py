@@ -99,7 +99,7 @@ WORD = {"enospc": "ENOSPC", "eacces": "EACCES", "erofs": "EROFS", "edquot": "EDQ
 
 @pytest.mark.parametrize("kind", ["enospc", "eacces", "sigterm", "sigint"])
 def test_simulate_fault_keeps_previous_result(capsys, tmp_path, sim_out, kind, monkeypatch):
-    from gpcpid.simulate import SimulationResult
+    from gpcpid.sim.simulate import SimulationResult
 
     out = tmp_path / "o"
     shutil.copytree(sim_out, out)
@@ -120,7 +120,7 @@ def test_simulate_fault_keeps_previous_result(capsys, tmp_path, sim_out, kind, m
 
 @pytest.mark.parametrize("kind", ["erofs", "edquot", "eio"])
 def test_simulate_fault_new_target(capsys, tmp_path, kind, monkeypatch):
-    from gpcpid.simulate import SimulationResult
+    from gpcpid.sim.simulate import SimulationResult
 
     monkeypatch.setattr(SimulationResult, "plot", lambda self, *a, **k: _raise(kind, "roll.png"))
     code, _, err = run(capsys, [*SIM, str(tmp_path / "new")])
@@ -137,7 +137,7 @@ def test_sweep_full_disk(capsys, tmp_path, monkeypatch):
 
 
 def test_sweep_sigterm(capsys, tmp_path, monkeypatch):
-    import gpcpid.sweep as sw
+    import gpcpid.sweeps.envelope as sw
 
     monkeypatch.setattr(sw, "sweep_point", lambda *a, **k: _raise("sigterm"))
     code, _, err = run(capsys, ["sweep", "--a1", "1:2:2", "--a2", "0.5:1:1", "--duration", "1",
@@ -147,7 +147,7 @@ def test_sweep_sigterm(capsys, tmp_path, monkeypatch):
 
 
 def test_stale_temporaries_of_dead_processes_only(tmp_path):
-    from gpcpid.outputs import remove_stale_temps
+    from gpcpid.files.outputs import remove_stale_temps
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()
@@ -214,7 +214,7 @@ def test_campaign_full_disk_later_resumes(capsys, tmp_path, monkeypatch, camp_re
 
 
 def test_campaign_worker_exception(capsys, tmp_path, monkeypatch):
-    import gpcpid.campaign.core as core
+    import gpcpid.campaign.run as core
 
     real = core.run_chunk_columns  # the chunk function of gpcpid campaign (CHUNK_FN)
 
@@ -232,7 +232,7 @@ def test_campaign_worker_exception(capsys, tmp_path, monkeypatch):
 
 
 def test_campaign_sigterm_in_process(capsys, tmp_path, monkeypatch):
-    import gpcpid.campaign.core as core
+    import gpcpid.campaign.run as core
 
     real = core.run_chunk_columns  # the chunk function of gpcpid campaign (CHUNK_FN)
 
@@ -308,7 +308,7 @@ def test_worker_entry_point_validates_definition(capsys, tmp_path, camp_ref):
 
 # ---- locks --------------------------------------------------------------------------------
 
-HOLD = ("import sys, time; from gpcpid.outputs import OutputLock; "
+HOLD = ("import sys, time; from gpcpid.files.outputs import OutputLock; "
         "OutputLock(sys.argv[1], sys.argv[2]).acquire(); print('held', flush=True); "
         "time.sleep(60)")
 
@@ -338,7 +338,7 @@ def test_lock_refuses_then_stale_lock_is_taken_over(capsys, tmp_path):
 
 
 def test_staged_output_modes_follow_umask(tmp_path):
-    from gpcpid.outputs import staged_dir
+    from gpcpid.files.outputs import staged_dir
 
     old = os.umask(0o027)
     try:
@@ -352,7 +352,7 @@ def test_staged_output_modes_follow_umask(tmp_path):
 
 # ---- real driver processes ---------------------------------------------------------------
 
-SLOW = ("import sys, time; import gpcpid.campaign.core as c; real = c.run_chunk_columns; "
+SLOW = ("import sys, time; import gpcpid.campaign.run as c; real = c.run_chunk_columns; "
         "c.run_chunk_columns = lambda d, a, b: "
         "(time.sleep(1.0 if a >= 4 else 0), real(d, a, b))[1]; "
         "from gpcpid.cli import main; main(sys.argv[1:])")
@@ -425,7 +425,7 @@ def test_sigterm_driver_process(tmp_path):
 
 def test_python_api_strict_types():
     from gpcpid import condition, design_autopilot, simulate
-    from gpcpid.campaign.core import CampaignSpec
+    from gpcpid.campaign.run import CampaignSpec
     from gpcpid.scenarios.schema import parse_scenario
 
     with pytest.raises(InputError, match="plant"):
@@ -451,7 +451,7 @@ def test_python_api_strict_types():
 def test_numerical_warnings_are_not_output(capsys):
     import warnings
 
-    from gpcpid.outputs import cli_guard
+    from gpcpid.files.outputs import cli_guard
 
     def noisy():
         warnings.warn("loud", RuntimeWarning, stacklevel=1)

@@ -13,9 +13,8 @@ from hypothesis import strategies as st
 from scipy.optimize import minimize
 
 from gpcpid import InputError, condition
-from gpcpid.analysis import closed_loop_poles, simo_realization
-from gpcpid.design import design_autopilot, design_channel, discretize_reduced
-from gpcpid.pid import (
+from gpcpid.analysis.closed_loop import closed_loop_poles, simo_realization
+from gpcpid.control.pid import (
     DiscretePid,
     PidGains,
     continuous_to_discrete,
@@ -24,8 +23,9 @@ from gpcpid.pid import (
     pid_step,
     pid_tf_coefficients,
 )
-from gpcpid.reduction import reduce
-from gpcpid.tuning.gpc import gpc_gain, gpc_matrices, gpc_pid
+from gpcpid.gpc.channel import design_autopilot, design_channel, discretize_reduced
+from gpcpid.gpc.law import gpc_gain, gpc_matrices, gpc_pid
+from gpcpid.lti.reduction import reduce
 
 MODEL = dict(a1=-1.999, a2=0.999, b1=2e-5)
 
@@ -128,7 +128,7 @@ def test_trap2_two_integrators_have_a_redundant_mode_at_one():
     Ash = simo_realization(tfs)[0]
     assert Ash.shape[0] == sep[0].shape[0]  # one integrator + one filter, shared
     # separate realisation: build the loop by hand, eigenvalue at 1
-    from gpcpid.discretize import delayed_ss_mimo
+    from gpcpid.lti.zoh import delayed_ss_mimo
 
     A, B, C, _ = d.plant.state_space()
     Ap, Bp, Cp = delayed_ss_mimo(A, B[:, :2], C[:1], 0.01, d.plant.input_delays[:2])

@@ -1,5 +1,5 @@
-"""The SIMD lane-group kernel (gpcpid._kernel_lanes): a run's numbers do not depend on its
-batch, lane group or lane, and they agree with the scalar kernel (gpcpid._kernel) to rounding.
+"""The SIMD lane-group kernel (gpcpid.sim.lanes): a run's numbers do not depend on its
+batch, lane group or lane, and they agree with the scalar kernel (gpcpid.sim.kernel) to rounding.
 
 The two kernels run the same equations (pid.pid_update / pair_update inlined, the same plant
 update); they are not bit-identical to each other because LLVM contracts multiply-adds into
@@ -14,13 +14,14 @@ import sys
 import numpy as np
 import pytest
 
-from gpcpid import _kernel, _kernel_lanes
-from gpcpid.pid import DiscretePid, PidGains
+import gpcpid.sim.kernel as _kernel
+import gpcpid.sim.lanes as _kernel_lanes
+from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.plant import condition
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import perturb, simulate
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import perturb, simulate
 
-SIM = sys.modules["gpcpid.simulate"]
+SIM = sys.modules["gpcpid.sim.simulate"]
 Ts = 0.01
 FIN = PidGains(kp=2.0, ki=0.2, kd=1.5, tf=0.01)
 THR = PidGains(kp=1.0, ki=0.05, kd=0.8, tf=0.01)

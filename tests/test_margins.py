@@ -11,9 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gpcpid.discretize import delayed_ss
-from gpcpid.errors import InputError
-from gpcpid.margins import (
+from gpcpid.analysis.margins import (
     Margins,
     controller_response,
     loop_frequency_response,
@@ -24,7 +22,9 @@ from gpcpid.margins import (
     margins_from_response,
     plant_frequency_response,
 )
-from gpcpid.pid import PidGains, pid_tf
+from gpcpid.control.pid import PidGains, pid_tf
+from gpcpid.errors import InputError
+from gpcpid.lti.zoh import delayed_ss
 
 TS = 0.1
 PLANT = control.tf([1], [1, 1, 0])  # 1/(s (s+1))
@@ -279,7 +279,7 @@ def test_conditionally_stable_loop_reports_both_gain_margins() -> None:
     """Ziegler-Nichols PID on 1/(s(s+0.1)) e^{-0.03 s}: two integrators in the loop make it
     conditionally stable. python-control's convention (margin closest to 0 dB) is `gain_db`;
     the upper and lower margins are both given, and the closed loop is stable."""
-    from gpcpid.pid import pid_tf_coefficients
+    from gpcpid.control.pid import pid_tf_coefficients
     from gpcpid.tuning.ziegler_nichols import zn_gains
 
     Ts = 0.01

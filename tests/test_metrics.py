@@ -6,12 +6,12 @@ import math
 
 import pytest
 
+from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.errors import InputError
-from gpcpid.metrics import METRIC_NAMES, MetricOptions, Metrics, metrics_from_trace
-from gpcpid.pid import DiscretePid, PidGains
 from gpcpid.plant import condition
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import simulate
+from gpcpid.sim.metrics import METRIC_NAMES, MetricOptions, Metrics, metrics_from_trace
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import simulate
 
 Ts = 0.01
 FIN = PidGains(kp=2.0, ki=0.2, kd=1.5, tf=0.01)

@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
+from gpcpid.gpc.search import LoopModel
 from gpcpid.tuning.migo import migo_gains
-from gpcpid.tuning.search import LoopModel
 
 TS, TF, MS = 0.05, 0.01, 1.6
 A = math.exp(-TS)  # Gd(z) = (1 - a) / ((z - a) z^20)

@@ -1,8 +1,9 @@
 """The design path and the campaign command never import python-control (nor what it pulls in:
 ``scipy.signal``, ``scipy.stats``, ``matplotlib``; about a second of start-up; the campaign
 not ``scipy.optimize`` either, ~0.5 s, which only the exact margins need), and the numpy
-replacements they use (:mod:`gpcpid.lti`, :meth:`RollPlant.channel_coeffs`, the coefficient
-paths of :mod:`gpcpid.margins` and :class:`gpcpid.tuning.search.LoopModel`) give python-control's
+replacements they use (:mod:`gpcpid.lti.convert`, :meth:`RollPlant.channel_coeffs`, the coefficient
+paths of :mod:`gpcpid.analysis.margins` and :class:`gpcpid.gpc.search.LoopModel`) give
+python-control's
 numbers (python-control is the independent reference here)."""
 
 from __future__ import annotations
@@ -16,10 +17,8 @@ import control
 import numpy as np
 import pytest
 
-from gpcpid import lti
-from gpcpid.design import discretize_reduced
-from gpcpid.discretize import delayed_ss, delayed_ss_matrices
-from gpcpid.margins import (
+import gpcpid.lti.convert as lti
+from gpcpid.analysis.margins import (
     _LoopFR,
     _margins_at_input,
     _margins_multi,
@@ -27,9 +26,11 @@ from gpcpid.margins import (
     loop_margins_at_input,
     loop_margins_multi,
 )
+from gpcpid.gpc.channel import discretize_reduced
+from gpcpid.gpc.search import LoopModel
+from gpcpid.lti.reduction import reduce
+from gpcpid.lti.zoh import delayed_ss, delayed_ss_matrices
 from gpcpid.plant import CONDITIONS, condition
-from gpcpid.reduction import reduce
-from gpcpid.tuning.search import LoopModel
 
 HEAVY = ("control", "scipy.signal", "scipy.stats", "matplotlib")
 

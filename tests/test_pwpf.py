@@ -8,15 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from gpcpid.actuators.pwpf import PwpfSettings, modulate, parse_pwpf, static_characteristic
-from gpcpid.actuators.subgrid import thruster_subgrid
-from gpcpid.discretize import zoh_input_delays
+from gpcpid.control.pid import DiscretePid, PidGains
+from gpcpid.control.pwpf import PwpfSettings, modulate, parse_pwpf, static_characteristic
 from gpcpid.errors import InputError
-from gpcpid.metrics import metrics_from_trace
-from gpcpid.pid import DiscretePid, PidGains
+from gpcpid.lti.zoh import zoh_input_delays
 from gpcpid.plant import condition
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import discretize_plants, perturb, simulate
+from gpcpid.sim.metrics import metrics_from_trace
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import discretize_plants, perturb, simulate
+from gpcpid.sim.subgrid import thruster_subgrid
 
 Ts = 0.01
 ZERO = PidGains(kp=0.0, ki=0.0, kd=0.0, tf=0.01)
@@ -206,7 +206,7 @@ def test_switched_plant_equals_independent_subgrid_simulation():
 
 def test_streaming_metrics_equal_trace_reference():
     """Modulator at the control rate: every streaming metric (the valve's included) equals
-    the whole-trace reference of gpcpid.metrics."""
+    the whole-trace reference of gpcpid.sim.metrics."""
     pl = condition("high")
     ctl = {"fin": DiscretePid(PidGains(2.0, 0.2, 1.5), Ts), "thruster": DiscretePid(THR, Ts)}
     res = simulate(pl, ctl, duration=60.0, noise_var=0.01, seed=1, thruster="pwpf",
@@ -253,7 +253,7 @@ def test_project_design_runs_with_the_modulator():
     """The autopilot designed for the continuous valve (design_autopilot, high altitude,
     both actuators) run with the on/off valve: bounded, and it ends where the continuous
     valve's loop ends (within 0.5 deg), with a limit cycle below 0.5 deg."""
-    from gpcpid.design import design_autopilot
+    from gpcpid.gpc.channel import design_autopilot
 
     pl = condition("high")
     d = design_autopilot(pl, "both")

@@ -8,14 +8,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gpcpid.actuators.pwpf import PwpfSettings
-from gpcpid.campaign.core import CampaignSpec, run_chunk
+from gpcpid.campaign.run import CampaignSpec, run_chunk
 from gpcpid.cli import main
-from gpcpid.pid import DiscretePid, PidGains
+from gpcpid.control.pid import DiscretePid, PidGains
+from gpcpid.control.pwpf import PwpfSettings
 from gpcpid.plant import condition
-from gpcpid.pwpf_sweep import pareto_mask
 from gpcpid.scenarios.schema import build_simulation, parse_scenario
-from gpcpid.simulate import simulate
+from gpcpid.sim.simulate import simulate
+from gpcpid.sweeps.pwpf import pareto_mask
 
 Ts = 0.01
 CTL = {"fin": DiscretePid(PidGains(2.0, 0.2, 1.5), Ts),
@@ -146,7 +146,7 @@ def test_pwpf_sweep_cli(tmp_path, capsys):
     ok = df[df["valid"]]
     assert (ok["thruster_firings"] >= 1).all() and df.loc[~df["valid"], "iae"].isna().all()
     # each valid row equals the single run with its settings
-    from gpcpid.design import design_autopilot
+    from gpcpid.gpc.channel import design_autopilot
 
     pl = condition("high")
     d = design_autopilot(pl, "both")
@@ -169,7 +169,7 @@ def test_pwpf_sweep_cli(tmp_path, capsys):
 
 
 def test_envelope_sweep_with_the_modulator(tmp_path):
-    from gpcpid.sweep import SweepConfig, parse_axis, run_sweep
+    from gpcpid.sweeps.envelope import SweepConfig, parse_axis, run_sweep
 
     cfg = SweepConfig(grid="aero", x=parse_axis("A1", "0.02:0.02:1"),
                       y=parse_axis("A2", "0.1:0.1:1"), duration=20.0, thruster="pwpf",

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gpcpid import InputError, condition
-from gpcpid.reduction import freqresp_delay, reduce
+from gpcpid.lti.reduction import freqresp_delay, reduce
 
 
 @pytest.mark.parametrize("cond", ["high", "middle", "low"])
@@ -68,7 +68,7 @@ def test_fit_errors_step_against_control():
 
 
 def test_exact_step_response_with_delay_against_python_control():
-    from gpcpid.reduction import _step
+    from gpcpid.lti.reduction import _step
 
     G = control.tf([1.0], [1, 3, 3, 1])
     y = _step(np.array([1.0]), np.array([1, 3, 3, 1.0]), 0.05, 5.0, 0.01)

@@ -176,7 +176,7 @@ def test_defaults_are_the_documented_open_points():
 
 
 def test_gpc_is_the_default_design_and_manual_is_the_papers_loop():
-    from gpcpid.design import design_autopilot
+    from gpcpid.gpc.channel import design_autopilot
     from gpcpid.plant import condition
     from gpcpid.report.experiments import design_for
 
@@ -201,7 +201,7 @@ def test_zn_ms_agrees_with_an_independent_frequency_response():
     import control
     import numpy as np
 
-    from gpcpid.margins import controller_response, plant_frequency_response
+    from gpcpid.analysis.margins import controller_response, plant_frequency_response
     from gpcpid.plant import condition
     from gpcpid.report.experiments import zn_controller
 
@@ -235,7 +235,7 @@ def test_comparison_tables_show_ms_and_margins(reduced):
 
 
 def test_time_optimal_bound_marked_on_e2_and_e5(reduced):
-    from gpcpid.bounds import time_optimal
+    from gpcpid.analysis.time_optimal import time_optimal
     from gpcpid.plant import condition
 
     t_opt = time_optimal(condition("high"), 20.0, ("fin", "thruster")).time_s

@@ -16,12 +16,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import gpcpid.tuning.gpc_auto as gpc_auto
-from gpcpid.design import _prepare, design_autopilot
-from gpcpid.pid import PidGains, loop_controller, pid_tf_coefficients
+import gpcpid.gpc.weights as gpc_auto
+from gpcpid.control.pid import PidGains, loop_controller, pid_tf_coefficients
+from gpcpid.gpc.channel import _prepare, design_autopilot
+from gpcpid.gpc.search import LoopModel, maximize
+from gpcpid.gpc.weights import GpcProblem
 from gpcpid.plant import condition
-from gpcpid.tuning.gpc_auto import GpcProblem
-from gpcpid.tuning.search import LoopModel, maximize
 
 
 def _reference_maximize(func, lo, hi, step, tol):

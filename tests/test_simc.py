@@ -8,9 +8,9 @@ import control
 import numpy as np
 import pytest
 
+from gpcpid.analysis.margins import loop_margins
+from gpcpid.control.pid import pid_tf
 from gpcpid.errors import InputError
-from gpcpid.margins import loop_margins
-from gpcpid.pid import pid_tf
 from gpcpid.tuning.simc import SimcDesign, series_to_parallel, simc_gains
 
 

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from gpcpid.discretize import zoh_input_delays
-from gpcpid.pid import DiscretePid, PidGains, pair_step, pid_init_state, pid_step, pid_tf
+from gpcpid.control.pid import DiscretePid, PidGains, pair_step, pid_init_state, pid_step, pid_tf
+from gpcpid.lti.zoh import zoh_input_delays
 from gpcpid.plant import condition
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import SIGNALS, discretize_plants, perturb, simulate
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import SIGNALS, discretize_plants, perturb, simulate
 
 Ts = 0.01
 # hand-made gains that stabilise the loops used here (the design module is tested elsewhere)

@@ -9,11 +9,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from gpcpid import _kernel
-from gpcpid.pid import DiscretePid, PidGains
+import gpcpid.sim.kernel as _kernel
+from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.plant import condition
-from gpcpid.signals import Disturbances
-from gpcpid.simulate import SIGNALS, perturb, simulate
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import SIGNALS, perturb, simulate
 
 Ts = 0.01
 FIN = PidGains(kp=2.0, ki=0.2, kd=1.5, tf=0.01)
@@ -68,7 +68,7 @@ def test_results_do_not_depend_on_thread_count_or_recording():
     finally:
         numba.set_num_threads(n0)
     assert np.array_equal(r1.traces, r2.traces)
-    # without traces the lane kernel runs (gpcpid._kernel_lanes): bit-identical to itself for
+    # without traces the lane kernel runs (gpcpid.sim.lanes): bit-identical to itself for
     # any thread count, equal to the traced kernel to rounding (FMA contraction differs between
     # scalar and packed code; docs/performance.md)
     r3 = simulate(plants, _ctl(), record=False, **kw)
@@ -134,7 +134,7 @@ def test_saturated_commands_stay_within_limits(kp, ki, kd, lim_f, lim_t, aw, rat
 def test_channels_do_not_fight_under_noise(aw):
     """200 s of noise (variance 0.09), both actuators, limits on: no sustained opposite
     saturation (zero net moment), commands bounded, integrators bounded and not drifting."""
-    from gpcpid.design import design_autopilot
+    from gpcpid.gpc.channel import design_autopilot
 
     plant = condition("high")
     # the paper's literal structure (manual weights: two PIDs, two integrals)
@@ -159,7 +159,7 @@ def test_default_pair_has_no_bias_under_noise():
     """The default design (one shared integral, conditional integration) under the paper's
     noise: the roll's mean error after the transient stays small (no standing fight that
     holds the roll off the reference) and the thruster's mean command is near zero."""
-    from gpcpid.design import design_autopilot
+    from gpcpid.gpc.channel import design_autopilot
 
     plant = condition("high")
     d = design_autopilot(plant, "both")

@@ -7,8 +7,8 @@ import pytest
 
 from gpcpid.errors import InputError
 from gpcpid.scenarios import Scenario, build_simulation, parse_scenario
-from gpcpid.signals import Disturbances, Ramp, Square, Step, Table, parse_reference
-from gpcpid.simulate import perturb
+from gpcpid.sim.signals import Disturbances, Ramp, Square, Step, Table, parse_reference
+from gpcpid.sim.simulate import perturb
 
 T = np.arange(0, 1001) * 0.01
 
@@ -87,7 +87,7 @@ def test_scenario_schema_and_build():
         parse_scenario({"simulation": {"seed": -1}})
 
 
-@pytest.mark.parametrize("name", ["gpcpid.signals", "gpcpid.simulate"])
+@pytest.mark.parametrize("name", ["gpcpid.sim.signals", "gpcpid.sim.simulate"])
 def test_docstring_examples(name):
     import doctest
     import importlib

@@ -9,10 +9,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gpcpid.design import design_autopilot
 from gpcpid.errors import InputError
+from gpcpid.gpc.channel import design_autopilot
 from gpcpid.plant import RollPlant, from_physical
-from gpcpid.sweep import PHYSICAL_DEFAULTS, SweepConfig, parse_axis, run_sweep, sweep_point
+from gpcpid.sweeps.envelope import (
+    PHYSICAL_DEFAULTS,
+    SweepConfig,
+    parse_axis,
+    run_sweep,
+    sweep_point,
+)
 
 
 def test_parse_axis():

@@ -14,8 +14,8 @@ import pytest
 
 from gpcpid.cli import main
 from gpcpid.errors import InputError
-from gpcpid.expr import parse_tf
-from gpcpid.reduction import reduce
+from gpcpid.lti.expr import parse_tf
+from gpcpid.lti.reduction import reduce
 from gpcpid.tuning.batch import BATCH, loop_response
 from gpcpid.tuning.tune import tune
 

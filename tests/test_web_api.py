@@ -22,7 +22,7 @@ with warnings.catch_warnings():  # starlette >= 1.x nudges towards httpx2; httpx
 
 from gpcpid import condition, design_autopilot, from_physical, simulate, zn_gains
 from gpcpid.cli import main
-from gpcpid.jsonio import jsonable
+from gpcpid.files.jsonio import jsonable
 from gpcpid.web import compute
 from gpcpid.web.app import MAX_BODY, BusyError, Jobs, create_app
 
@@ -150,8 +150,8 @@ def test_update_matches_library(client):
 
 
 def test_plant_response_and_poles_match_library():
-    from gpcpid.analysis import closed_loop_poles
-    from gpcpid.margins import plant_frequency_response
+    from gpcpid.analysis.closed_loop import closed_loop_poles
+    from gpcpid.analysis.margins import plant_frequency_response
 
     plant = condition("middle").replace(
         fin=condition("middle").fin.__class__(w=60.0, eta=0.6, delay=0.013, limit=10.0,

@@ -31,7 +31,7 @@ from playwright import sync_api  # noqa: E402 - the test extra installs it
 
 from gpcpid import condition, design_autopilot, simulate  # noqa: E402
 from gpcpid.cli import main  # noqa: E402
-from gpcpid.jsonio import jsonable  # noqa: E402
+from gpcpid.files.jsonio import jsonable  # noqa: E402
 
 TIMEOUT_MS = 15_000
 

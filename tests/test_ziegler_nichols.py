@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
+from gpcpid.control.pid import PidGains
 from gpcpid.errors import InputError
-from gpcpid.pid import PidGains
 from gpcpid.tuning.ziegler_nichols import (
     UltimatePoint,
     ZieglerNicholsDesign,
@@ -163,7 +163,7 @@ def test_ultimate_points_against_reference_table() -> None:
     import csv
     from pathlib import Path
 
-    from gpcpid.expr import parse_tf_control
+    from gpcpid.lti.expr import parse_tf_control
 
     path = Path(__file__).parent / "data" / "zn_ultimate.csv"
     rows = [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]

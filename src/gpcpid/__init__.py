@@ -13,51 +13,53 @@ The main entry points, re-exported here:
   :class:`ReproduceOptions`
 """
 
-import sys
-import types
 from typing import TYPE_CHECKING, Any
+
+from gpcpid.version import VERSION
 
 # Public names and the submodule that defines each. They are imported on first access
 # (PEP 562 module __getattr__), so that ``import gpcpid`` -- and ``gpcpid --help`` -- does not
 # pay for numba, scipy, pandas and python-control until a command needs them.
 _EXPORTS = {
     "CampaignSpec": "campaign", "run_campaign": "campaign",
-    "AutopilotDesign": "design", "ChannelDesign": "design", "design_autopilot": "design",
-    "design_siso": "design",
+    "AutopilotDesign": "gpc.autopilot", "design_autopilot": "gpc.autopilot",
+    "ChannelDesign": "gpc.channel", "design_siso": "gpc.channel",
     "InputError": "errors",
-    "parse_tf": "expr",
-    "Margins": "margins", "loop_margins": "margins",
-    "MetricOptions": "metrics", "Metrics": "metrics",
-    "DiscretePid": "pid", "PidGains": "pid", "pid_step": "pid", "pid_tf": "pid",
+    "parse_tf": "lti.expr",
+    "Margins": "analysis.margins", "loop_margins": "analysis.margins",
+    "MetricOptions": "sim.metrics", "Metrics": "sim.metrics",
+    "DiscretePid": "control.pid", "PidGains": "control.pid", "pid_step": "control.pid",
+    "pid_tf": "control.pid",
     "CONDITIONS": "plant", "Actuator": "plant", "RollPlant": "plant", "Sensor": "plant",
     "condition": "plant", "from_physical": "plant",
-    "ReducedModel": "reduction", "reduce": "reduction",
+    "ReducedModel": "lti.reduction", "reduce": "lti.reduction",
     "ReproduceOptions": "report", "reproduce": "report",
     "load_scenario": "scenarios",
-    "Disturbances": "signals", "parse_reference": "signals",
-    "SimulationResult": "simulate", "perturb": "simulate", "simulate": "simulate",
-    "gpc_pid": "tuning.gpc",
+    "Disturbances": "sim.signals", "parse_reference": "sim.signals",
+    "SimulationResult": "sim.simulate", "perturb": "sim.simulate", "simulate": "sim.simulate",
+    "gpc_pid": "gpc.law",
     "simc_gains": "tuning.simc",
     "zn_gains": "tuning.ziegler_nichols",
 }
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
-    from .campaign import CampaignSpec, run_campaign
-    from .design import AutopilotDesign, ChannelDesign, design_autopilot, design_siso
-    from .errors import InputError
-    from .expr import parse_tf
-    from .margins import Margins, loop_margins
-    from .metrics import MetricOptions, Metrics
-    from .pid import DiscretePid, PidGains, pid_step, pid_tf
-    from .plant import CONDITIONS, Actuator, RollPlant, Sensor, condition, from_physical
-    from .reduction import ReducedModel, reduce
-    from .report import ReproduceOptions, reproduce
-    from .scenarios import load_scenario
-    from .signals import Disturbances, parse_reference
-    from .simulate import SimulationResult, perturb, simulate
-    from .tuning.gpc import gpc_pid
-    from .tuning.simc import simc_gains
-    from .tuning.ziegler_nichols import zn_gains
+    from gpcpid.analysis.margins import Margins, loop_margins
+    from gpcpid.campaign import CampaignSpec, run_campaign
+    from gpcpid.control.pid import DiscretePid, PidGains, pid_step, pid_tf
+    from gpcpid.errors import InputError
+    from gpcpid.gpc.autopilot import AutopilotDesign, design_autopilot
+    from gpcpid.gpc.channel import ChannelDesign, design_siso
+    from gpcpid.gpc.law import gpc_pid
+    from gpcpid.lti.expr import parse_tf
+    from gpcpid.lti.reduction import ReducedModel, reduce
+    from gpcpid.plant import CONDITIONS, Actuator, RollPlant, Sensor, condition, from_physical
+    from gpcpid.report import ReproduceOptions, reproduce
+    from gpcpid.scenarios import load_scenario
+    from gpcpid.sim.metrics import MetricOptions, Metrics
+    from gpcpid.sim.signals import Disturbances, parse_reference
+    from gpcpid.sim.simulate import SimulationResult, perturb, simulate
+    from gpcpid.tuning.simc import simc_gains
+    from gpcpid.tuning.ziegler_nichols import zn_gains
 
 
 def __getattr__(name: str) -> Any:
@@ -75,19 +77,6 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_EXPORTS))
 
 
-class _Package(types.ModuleType):
-    """``gpcpid.simulate`` is both a submodule and the function it defines: importing the
-    submodule makes the import system bind the *module* on the package; keep the function
-    there, as the former eager ``from .simulate import simulate`` did."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if (isinstance(value, types.ModuleType) and _EXPORTS.get(name) == name
-                and value.__name__ == f"{__name__}.{name}"):
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [
@@ -128,4 +117,4 @@ __all__ = [
     "zn_gains",
 ]
 
-__version__ = "0.1.0"
+__version__ = VERSION

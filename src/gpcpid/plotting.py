@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
+from gpcpid.errors import InputError
 
 __all__ = ["plot_result"]
 

@@ -1,7 +1,7 @@
-"""Monte Carlo campaigns. :mod:`gpcpid.campaign.core` runs them in process (chunk function
+"""Monte Carlo campaigns. :mod:`gpcpid.campaign.run` runs them in process (chunk function
 :func:`run_chunk`); :mod:`gpcpid.campaign.distributed` stores and distributes chunks."""
 
-from .core import (
+from gpcpid.campaign.run import (
     CampaignResult,
     CampaignSpec,
     run_campaign,

@@ -8,7 +8,7 @@ computed and how the pieces are stored; what a run is comes from a *chunk functi
 ``fn(definition, start, stop) -> pandas.DataFrame`` or a mapping of equal-length column arrays
 (one row per run ``start <= run < stop``, a ``run`` column, a boolean ``diverged`` column),
 importable by name so that Dask workers can run it. ``gpcpid campaign`` uses
-:func:`gpcpid.campaign.core.run_chunk_columns` (columns: no pandas, whose import costs ~0.4 s
+:func:`gpcpid.campaign.run.run_chunk_columns` (columns: no pandas, whose import costs ~0.4 s
 of the command's start-up); the files are the same.
 
 Layout of an output directory ``DIR``::
@@ -67,8 +67,10 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
-from ..errors import InputError
-from ..jsonio import dumps
+from gpcpid.defaults import DEFAULT_CHUNK_SIZE
+from gpcpid.errors import InputError
+from gpcpid.files.jsonio import dumps
+from gpcpid.version import VERSION
 
 __all__ = [
     "CHUNK_FN",
@@ -95,7 +97,6 @@ MANIFEST = "campaign.json"
 PARTS = "runs.parquet"
 PART_TAG = b"gpcpid.campaign"  # Parquet key-value metadata: the definition hash
 _PART_RE = re.compile(r"^part-(\d{10})-(\d{10})\.parquet$")
-DEFAULT_CHUNK_SIZE = 1000
 MAX_CHUNK_SIZE = 10_000_000
 
 ChunkFn = Callable[[dict[str, Any], int, int], Any]  # -> DataFrame or {column: array}
@@ -237,7 +238,7 @@ class CampaignStore:
         import pyarrow.parquet as pq
 
         if isinstance(df, dict):
-            from .arrow import table_from_columns
+            from gpcpid.campaign.arrow import table_from_columns
 
             table = table_from_columns(df)
             runs = np.asarray(df.get("run", np.zeros(0)))
@@ -491,7 +492,7 @@ def execute(root: str | os.PathLike[str], definition: dict[str, Any], n_runs: in
     ``workers`` processes; on an existing cluster at ``scheduler``; or on ``client``. Returns a
     :class:`ChunkResult`; the dataset is then complete (exactly ``n_runs`` rows).
 
-    ``root`` is locked (:class:`gpcpid.outputs.OutputLock`) while this runs: a second driver
+    ``root`` is locked (:class:`gpcpid.files.outputs.OutputLock`) while this runs: a second driver
     gets :class:`InputError` at once. Parts that are damaged, foreign or overlapping are
     reported to ``on_repair`` and recomputed (:meth:`CampaignStore.repair`). If ``root`` did
     not exist and the call fails before its first part, ``root`` is removed again."""
@@ -511,7 +512,7 @@ def execute(root: str | os.PathLike[str], definition: dict[str, Any], n_runs: in
     # refuse a different campaign before anything is written or started
     probe = CampaignStore(root=Path(root), definition=definition, n_runs=int(n_runs))
     probe._check()
-    from ..outputs import OutputLock
+    from gpcpid.files.outputs import OutputLock
 
     root_p = Path(root)
     created = not root_p.exists()
@@ -650,13 +651,13 @@ class ChunkError(RuntimeError):
 # ---------------------------------------------------------------------------------------
 # gpcpid campaigns on a directory
 
-CHUNK_FN = "gpcpid.campaign.core:run_chunk_columns"
+CHUNK_FN = "gpcpid.campaign.run:run_chunk_columns"
 
 
 # the modules whose code decides a run's numbers (fingerprinted into the definition)
-NUMERIC_MODULES = ("_kernel", "_kernel_lanes", "simulate", "pid", "metrics", "discretize",
-                   "signals", "plant/roll", "campaign/core", "campaign/seeding",
-                   "actuators/pwpf", "actuators/subgrid")
+NUMERIC_MODULES = ("sim/kernel", "sim/lanes", "sim/simulate", "control/pid", "sim/metrics",
+                   "lti/zoh", "sim/signals", "plant/roll", "campaign/run", "campaign/seeding",
+                   "control/pwpf", "sim/subgrid")
 
 
 def code_fingerprint() -> str:
@@ -672,26 +673,24 @@ def code_fingerprint() -> str:
 
 
 def campaign_definition(spec: Any) -> dict[str, Any]:
-    """The manifest definition of a :class:`~gpcpid.campaign.core.CampaignSpec`: its JSON
+    """The manifest definition of a :class:`~gpcpid.campaign.run.CampaignSpec`: its JSON
     definition plus the package version and :func:`code_fingerprint` (new code may change the
     numbers, so it is part of what a resumed directory must match)."""
-    from .. import __version__
-
     d = dict(spec.to_definition())
-    d["gpcpid_version"] = __version__
+    d["gpcpid_version"] = VERSION
     d["gpcpid_code"] = code_fingerprint()
     return d
 
 
 def summarize_dir(root: str | os.PathLike[str]) -> dict[str, Any]:
-    """:func:`gpcpid.campaign.core.summarize` of a campaign directory, reading one column at a
+    """:func:`gpcpid.campaign.run.summarize` of a campaign directory, reading one column at a
     time (memory ~16 bytes per run instead of the whole table). Same numbers as
     ``summarize(load_runs(root))``."""
-    from .core import summarize_columns
+    from gpcpid.campaign.run import summarize_columns
 
     parts = Path(root) / PARTS
 
-    from .arrow import read_column
+    from gpcpid.campaign.arrow import read_column
 
     # the parts in name (= run) order, as pandas.read_parquet(parts) reads them
     files = sorted(p for p in parts.iterdir() if _PART_RE.match(p.name))
@@ -722,7 +721,7 @@ def run_campaign_dir(spec: Any, out: str | os.PathLike[str], *,
     ``run_steps`` and ``run_steps_per_s`` (of the runs computed by this call), the chunk counts
     (``chunks_total``, ``chunks_computed``, ``chunks_skipped``), ``chunk_size``, ``workers``,
     ``scheduler`` and the definition ``hash``."""
-    from ..outputs import OutputLock
+    from gpcpid.files.outputs import OutputLock
 
     defn = campaign_definition(spec)
     with OutputLock(out, "campaign", field="out"):  # held until summary.json is written
@@ -780,7 +779,7 @@ def _main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
 
     def run() -> dict[str, Any]:
-        from ..validate import check_campaign
+        from gpcpid.cli.validate import check_campaign
 
         spec = load_definition(a.definition)
         check_campaign(spec, a.out)  # the same checks as `gpcpid campaign`
@@ -788,7 +787,7 @@ def _main(argv: list[str] | None = None) -> int:
                                 scheduler=a.scheduler, progress=a.progress,
                                 on_repair=lambda m: print(f"gpcpid: {m}", file=sys.stderr))
 
-    from ..outputs import cli_guard
+    from gpcpid.files.outputs import cli_guard
 
     s, code = cli_guard(run, lambda line: print(f"gpcpid: error: {line}", file=sys.stderr))
     if code is not None:
@@ -799,10 +798,10 @@ def _main(argv: list[str] | None = None) -> int:
 
 def load_definition(path: str | os.PathLike[str]) -> Any:
     """Read and validate a campaign definition file (JSON of
-    :meth:`~gpcpid.campaign.core.CampaignSpec.to_definition`); every problem is an
+    :meth:`~gpcpid.campaign.run.CampaignSpec.to_definition`); every problem is an
     :class:`InputError` naming ``--definition``."""
-    from ..limits import MAX_SCENARIO_BYTES, check_nesting
-    from .core import CampaignSpec
+    from gpcpid.campaign.run import CampaignSpec
+    from gpcpid.resources import MAX_SCENARIO_BYTES, check_nesting
 
     p = Path(path)
     try:

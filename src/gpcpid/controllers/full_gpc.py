@@ -2,7 +2,7 @@
 
 Model (exact, discrete, ``Ts``): the unreduced 8-state roll plant (rigid body, both actuators,
 sensor) under zero-order hold with each actuator's exact transport delay as a shift register
-(:func:`gpcpid.discretize.delayed_ss_mimo`), augmented with a constant **input disturbance**:
+(:func:`gpcpid.lti.zoh.delayed_ss_mimo`), augmented with a constant **input disturbance**:
 a roll moment ``d`` on the body (the plant's ``M_dis`` input, ``d(k+1) = d(k)``). A constant
 input disturbance on either actuator (the paper's) is, in steady state, such a moment; the
 disturbance state is what makes the controller offset-free. ``xa = [x_plant, registers, d]``::
@@ -22,13 +22,13 @@ State from the current-form steady-state Kalman filter on the sensor reading: me
 noise variance ``noise_var`` (the scenario's; a floor of ``1e-4`` deg^2 keeps it regular),
 process noise ``q_dist`` on ``d`` and ``1e-6`` on the plant inputs. Unconstrained the law
 is linear; :meth:`FullGpc.state_space_controller` gives it as a
-:class:`~gpcpid.controllers.statespace.StateSpaceController` with state ``[x̂(k|k-1), u(k-1)]``
+:class:`~gpcpid.control.statespace.StateSpaceController` with state ``[x̂(k|k-1), u(k-1)]``
 and observer-form anti-windup (the filter and the ``u(k-1)`` register see the applied,
 saturated command). Weights (``weights="auto"``): ``(log10 rho, log10 q_dist)`` maximising the
 loop's low-frequency gain (:func:`gpcpid.controllers.linear.low_frequency_gain`) subject to a
 stable loop with ``Ms <= ms`` on the full-order plant and a bounded noise RMS of each command
 (``noise_authority``), by the GPC-PID's deterministic search
-(:func:`gpcpid.tuning.search.maximize`).
+(:func:`gpcpid.gpc.search.maximize`).
 """
 
 from __future__ import annotations
@@ -39,15 +39,15 @@ from typing import Any
 
 import numpy as np
 
-from ..design import ACTUATOR_SETS
-from ..errors import InputError, check_int_range, check_nonneg, check_positive
-from ..plant.roll import CHANNELS, RollPlant
-from .statespace import StateSpaceController, embed_channels
+from gpcpid.control.statespace import StateSpaceController, embed_channels
+from gpcpid.defaults import DEFAULT_FULL_HORIZONS
+from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
+from gpcpid.gpc.channel import ACTUATOR_SETS
+from gpcpid.plant.roll import CHANNELS, RollPlant
 
 __all__ = ["DEFAULT_FULL_HORIZONS", "FullGpc", "PredictionModel", "design_full_gpc",
            "prediction_model"]
 
-DEFAULT_FULL_HORIZONS = (100, 5)
 _SEARCH_BOX = ((-10.0, 8.0), (-10.0, 0.0))
 _NOISE_FLOOR = 1e-4
 _Q_INPUT = 1e-6
@@ -81,7 +81,7 @@ class PredictionModel:
 def prediction_model(plant: RollPlant, channels: tuple[str, ...], Ts: float
                      ) -> PredictionModel:
     """Exact augmented model of the full-order plant (module docstring)."""
-    from ..discretize import delayed_ss_mimo, zoh
+    from gpcpid.lti.zoh import delayed_ss_mimo, zoh
 
     A, B, C, _ = plant.state_space()
     Ap, Bp, Cp = delayed_ss_mimo(A, B[:, :2], C[:1], Ts, plant.input_delays[:2])
@@ -292,7 +292,7 @@ def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = 0.
         ``"auto"``: the one the GPC-PID autopilot would use on this plant (half the
         actuators' authority); the controller then sees its trajectory.
     """
-    from ..tuning.search import LoopModel, maximize
+    from gpcpid.gpc.search import LoopModel, maximize
 
     if actuators not in ACTUATOR_SETS:
         raise InputError("actuators", f"must be one of {list(ACTUATOR_SETS)}", actuators)
@@ -325,7 +325,7 @@ def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = 0.
         caps = check_positive("noise_authority", noise_authority) * np.array(lims)
 
         def objective(x: np.ndarray) -> tuple[bool, float, float]:
-            from .linear import low_frequency_gain
+            from gpcpid.controllers.linear import low_frequency_gain
 
             g = _build(plant, model, p, m, 10.0 ** x[0], 10.0 ** x[1], hold, nv, lims, mw,
                        pre)
@@ -362,13 +362,13 @@ def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = 0.
 
 def _reference_model(plant: RollPlant, chans: tuple[str, ...], spec: Any) -> Any:
     """The reference model of the autopilot (half the actuators' authority), or ``spec``."""
-    from ..reference_model import ReferenceModel
+    from gpcpid.control.reference_model import ReferenceModel
 
     if spec is None or isinstance(spec, ReferenceModel):
         return spec
     if spec != "auto":
         raise InputError("reference_model", "must be 'auto', a ReferenceModel or None", spec)
-    from ..bounds import time_optimal
+    from gpcpid.analysis.time_optimal import time_optimal
 
     try:
         m_max = time_optimal(plant, 20.0, chans).m_max

@@ -2,7 +2,7 @@
 integral action built in (no integral weight).
 
 Model (each actuator ``i`` in use: its reduced, ZOH-discretised channel
-``(b1 z + b2)/(z^2 + a1 z + a2) z^{-h}`` of :mod:`gpcpid.design`; with two actuators the
+``(b1 z + b2)/(z^2 + a1 z + a2) z^{-h}`` of :mod:`gpcpid.gpc.channel`; with two actuators the
 channels share ``a1, a2``, one rigid body), in incremental (CARIMA, integrated-noise) form::
 
     Δy(k+1) = -a1 Δy(k) - a2 Δy(k-1) + sum_i b1_i Δu_i(k-h_i) + b2_i Δu_i(k-h_i-1)
@@ -33,7 +33,7 @@ PID form (:meth:`IncrementalGpc.pid_form`): one actuator, ``numerator="lump"`` a
 make ``ζ = [y(k), y(k-1), y(k-2)]`` and the law ``Δu = kr r - k0 y(k) - k1 y(k-1) - k2 y(k-2)``,
 ``kr = k0 + k1 + k2``, which IS the velocity-form PID ``Δu = Ki e(k) - Kp Δy(k) - Kd Δ²y(k)``
 (``Kd = k2``, ``Kp = -k1 - 2 k2``, ``Ki = kr``), i.e. the project's
-:class:`~gpcpid.pid.DiscretePid` with ``kp = Kp + Ki``, set-point weight ``Ki / (Kp + Ki)``,
+:class:`~gpcpid.control.pid.DiscretePid` with ``kp = Kp + Ki``, set-point weight ``Ki / (Kp + Ki)``,
 ``ki = Ki / Ts``, ``kd = Kd Ts``, ``tf = 0``, derivative on the measurement: exact. With a dead
 time (``h > 0``), ``numerator="exact"`` or two actuators the law also feeds back past moves;
 the PID form then drops those terms and is **truncated** (``exact: false``; reported, not
@@ -43,7 +43,7 @@ Weights (``weights="auto"``): ``(log10 lam, log10 q_rate)`` (and the horizons am
 paper's ``(30, 6)`` and ``(80, 4)``) maximising the loop's low-frequency gain subject to a
 stable loop, ``Ms <= ms`` on the FULL-order plant and, when ``noise_var > 0`` (default 0, as
 the GPC-PID's), each command's noise RMS under ``noise_var`` below ``noise_authority`` times
-its limit (the GPC-PID's search, :func:`gpcpid.tuning.search.maximize`). The law differences
+its limit (the GPC-PID's search, :func:`gpcpid.gpc.search.maximize`). The law differences
 the raw measurement (``Δ²y`` terms, no observer polynomial ``T``): its noise gain is high, and
 with the noise constraint at the scenario's variance 0.09 no weight is feasible on the roll
 channel; a ``T`` filter (Clarke & Mohtadi 1989) is the known remedy, not implemented here.
@@ -58,11 +58,11 @@ from typing import Any
 
 import numpy as np
 
-from ..design import ACTUATOR_SETS, DiscreteModel
-from ..errors import InputError, check_int_range, check_nonneg, check_positive
-from ..pid import DiscretePid, PidGains
-from ..plant.roll import RollPlant
-from .statespace import StateSpaceController, embed_channels
+from gpcpid.control.pid import DiscretePid, PidGains
+from gpcpid.control.statespace import StateSpaceController, embed_channels
+from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
+from gpcpid.gpc.channel import ACTUATOR_SETS, DiscreteModel
+from gpcpid.plant.roll import RollPlant
 
 __all__ = ["IncrementalGpc", "design_incremental", "incremental_gpc"]
 
@@ -326,10 +326,10 @@ def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float =
                        reference_model: Any = "auto") -> IncrementalGpc:
     """Design the incremental GPC of the actuators in use (module docstring); ``lam`` and
     ``q_rate`` with ``weights="manual"`` (defaults 1 and 0)."""
-    from ..design import _prepare
-    from ..tuning.search import LoopModel, maximize
-    from .full_gpc import _reference_model
-    from .linear import low_frequency_gain
+    from gpcpid.controllers.full_gpc import _reference_model
+    from gpcpid.controllers.linear import low_frequency_gain
+    from gpcpid.gpc.channel import _prepare
+    from gpcpid.gpc.search import LoopModel, maximize
 
     if actuators not in ACTUATOR_SETS:
         raise InputError("actuators", f"must be one of {list(ACTUATOR_SETS)}", actuators)

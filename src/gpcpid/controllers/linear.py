@@ -1,6 +1,6 @@
 """Loop analysis of any linear state-space controller on the full-order roll plant.
 
-The same tools as the GPC-PID's (:mod:`gpcpid.tuning.search`, :mod:`gpcpid.margins`): the
+The same tools as the GPC-PID's (:mod:`gpcpid.gpc.search`, :mod:`gpcpid.analysis.margins`): the
 exact zero-order-hold frequency response of each actuator branch (full-order plant, exact
 delay), closed-loop eigenvalues of the discrete loop (delays as shift registers), ``Ms`` and
 ``Mt`` with the loop broken at the sensor, and gain / phase / delay margins at each actuator
@@ -14,19 +14,19 @@ from typing import Any
 
 import numpy as np
 
-from ..plant.roll import RollPlant
-from .statespace import StateSpaceController
+from gpcpid.control.statespace import StateSpaceController
+from gpcpid.plant.roll import RollPlant
 
 __all__ = ["LinearAnalysis", "analyse", "low_frequency_gain"]
 
 
 class LinearAnalysis:
     """``stable``, ``rho`` (spectral radius), ``ms``, ``mt`` and ``margins`` (dict of
-    :meth:`gpcpid.margins.Margins.to_dict` per actuator and ``"loop"``) of a controller."""
+    :meth:`gpcpid.analysis.margins.Margins.to_dict` per actuator and ``"loop"``) of a controller."""
 
     def __init__(self, ctl: StateSpaceController, plant: RollPlant,
                  margins: bool = True) -> None:
-        from ..tuning.search import LoopModel
+        from gpcpid.gpc.search import LoopModel
 
         self.model = LoopModel.from_roll(plant, list(ctl.channels), ctl.Ts)
         self.ctl = ctl
@@ -43,7 +43,7 @@ class LinearAnalysis:
         self.margins: dict[str, Any] = self._margins() if margins else {}
 
     def _margins(self) -> dict[str, Any]:
-        from ..margins import margins_from_function
+        from gpcpid.analysis.margins import margins_from_function
 
         ctl, model = self.ctl, self.model
         Ts = ctl.Ts
@@ -79,7 +79,7 @@ def analyse(ctl: StateSpaceController, plant: RollPlant, margins: bool = True
 def low_frequency_gain(ctl: StateSpaceController, model: Any, w0: float | None = None
                        ) -> float:
     """``w0^2 |L(e^{j w0 Ts})|`` at the lowest grid frequency of ``model`` (a
-    :class:`gpcpid.tuning.search.LoopModel`): the loop's low-frequency double-integrator
+    :class:`gpcpid.gpc.search.LoopModel`): the loop's low-frequency double-integrator
     coefficient. For a PID on the roll channel it is ``ki`` times the channel's static
     rigid-body gain; the incremental and full-order GPC's weight searches maximise it (the
     analogue of the GPC-PID's largest integral gain)."""

@@ -39,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..plant.roll import CHANNELS, RollPlant
-from .full_gpc import FullGpc, design_full_gpc
+from gpcpid.controllers.full_gpc import FullGpc, design_full_gpc
+from gpcpid.errors import InputError
+from gpcpid.plant.roll import CHANNELS, RollPlant
 
 __all__ = ["EPS", "Mpc", "MpcRun", "design_mpc"]
 
@@ -247,7 +247,7 @@ class Mpc:
 
     def callback(self, run: MpcRun):
         """``(k, r, y) -> (u_fin, u_thruster)`` for
-        :func:`gpcpid.controllers.pyloop.simulate_callback`."""
+        :func:`gpcpid.sim.pyloop.simulate_callback`."""
         idx = [CHANNELS.index(ch) for ch in self.channels]
 
         def f(_k: int, r: float, y: float) -> tuple[float, float]:
@@ -258,17 +258,6 @@ class Mpc:
             return out[0], out[1]
 
         return f
-
-    def simulate(self, plant: RollPlant | None = None, *, log: bool = False, **kw: Any
-                 ) -> tuple[Any, MpcRun]:
-        """One closed-loop run (:func:`gpcpid.controllers.pyloop.simulate_callback`; ``kw``
-        as there): ``(CallbackResult, MpcRun)``."""
-        from .pyloop import simulate_callback
-
-        run = self.new_run(log)
-        kw.setdefault("reference_model", self.reference_model)
-        res = simulate_callback(plant or self.gpc.plant, self.callback(run), self.Ts, **kw)
-        return res, run
 
     def to_dict(self) -> dict[str, Any]:
         ss = self.gpc.state_space_controller()

@@ -5,13 +5,14 @@
 * :mod:`gpcpid.export.schedule`: reading and validating ``schedule.csv`` (what
   ``gpcpid sweep`` writes) and the Python reference of the bilinear gain interpolation.
 * :mod:`gpcpid.export.replay`: the Python reference replay of a trace (the project's own
-  strict-IEEE controller step, :func:`gpcpid.pid.pid_step` / :func:`gpcpid.pid.pair_step`)
+  strict-IEEE controller step, :func:`gpcpid.control.pid.pid_step` /
+  :func:`gpcpid.control.pid.pair_step`)
   and the comparison of command sequences.
 
 See ``docs/flight-code.md``.
 """
 
-from .c import (
+from gpcpid.export.c import (
     STRICT_CFLAGS,
     CExport,
     compile_replay,
@@ -20,8 +21,8 @@ from .c import (
     schedule_export,
     write_export,
 )
-from .replay import compare_commands, read_trace, replay_controllers, replay_schedule
-from .schedule import Schedule, read_schedule
+from gpcpid.export.replay import compare_commands, read_trace, replay_controllers, replay_schedule
+from gpcpid.export.schedule import Schedule, read_schedule
 
 __all__ = [
     "STRICT_CFLAGS",

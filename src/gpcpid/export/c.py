@@ -8,10 +8,11 @@ Three files go to the output folder (every ``.c`` in it compiles together,
     parameter, state and command structs, ``gpcpid_init`` and ``gpcpid_step``; a comment block
     with every parameter, the package version and the design hash.
 ``gpcpid_autopilot.c``
-    The controller: the equations of :mod:`gpcpid.pid` (``pid_core``, ``pid_integrate``,
+    The controller: the equations of :mod:`gpcpid.control.pid` (``pid_core``, ``pid_integrate``,
     ``pid_update``, ``pair_update``) operation for operation and in the same order, so that
     compiled without floating-point contraction (``-ffp-contract=off``) it computes bit for bit
-    what :func:`gpcpid.pid.pid_step` / :func:`gpcpid.pid.pair_step` compute; for a schedule,
+    what :func:`gpcpid.control.pid.pid_step` / :func:`gpcpid.control.pid.pair_step` compute; for a
+    schedule,
     the gain tables and their bilinear interpolation (:mod:`gpcpid.export.schedule`). No
     dynamic memory, no recursion, fixed-size arrays, ``<math.h>`` only.
 ``gpcpid_replay.c``
@@ -37,17 +38,18 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..pid import ANTI_WINDUP_MODES, DiscretePid
-from ..plant.roll import CHANNELS
-from .replay import (
+from gpcpid.control.pid import ANTI_WINDUP_MODES, DiscretePid
+from gpcpid.errors import InputError
+from gpcpid.export.replay import (
     compare_commands,
     initial_reading,
     read_trace,
     replay_controllers,
     replay_schedule,
 )
-from .schedule import SCHEDULE_PARAMS, Schedule, constant_value
+from gpcpid.export.schedule import SCHEDULE_PARAMS, Schedule, constant_value
+from gpcpid.plant.roll import CHANNELS
+from gpcpid.version import VERSION
 
 __all__ = [
     "FILES",
@@ -80,9 +82,7 @@ def _version() -> str:
 
         return version("gpcpid")
     except Exception:  # pragma: no cover - not installed
-        from .. import __version__
-
-        return __version__
+        return VERSION
 
 
 def _cnum(x: float) -> str:
@@ -183,11 +183,11 @@ class CExport:
 def controllers_for(design: Any, *, plant: Any = None, limits: bool = True
                     ) -> dict[str, DiscretePid]:
     """The controllers the simulator runs for ``design`` (an ``AutopilotDesign`` or a mapping
-    of :class:`DiscretePid`): :func:`gpcpid.simulate.resolve_controllers`, with each actuator's
+    of :class:`DiscretePid`): :func:`gpcpid.sim.simulate.resolve_controllers`, with each actuator's
     limit of ``plant`` (by default the design's plant) applied as the simulator applies it
     (``limits=False``: no saturation and no rate limit, as ``gpcpid simulate --no-limits``)."""
-    from ..plant.roll import RollPlant
-    from ..simulate import _effective_pid, resolve_controllers
+    from gpcpid.plant.roll import RollPlant
+    from gpcpid.sim.simulate import _effective_pid, resolve_controllers
 
     ctl = resolve_controllers(design)
     plant = getattr(design, "plant", None) if plant is None else plant
@@ -198,9 +198,9 @@ def controllers_for(design: Any, *, plant: Any = None, limits: bool = True
 
 def reference_model_for(design: Any) -> Any:
     """The reference model the simulator runs with ``design`` (its ``reference_model`` when
-    it is a :class:`gpcpid.reference_model.ReferenceModel`, else None), as
+    it is a :class:`gpcpid.control.reference_model.ReferenceModel`, else None), as
     ``simulate(plant, design)`` takes it."""
-    from ..reference_model import ReferenceModel
+    from gpcpid.control.reference_model import ReferenceModel
 
     rm = getattr(design, "reference_model", None)
     return rm if isinstance(rm, ReferenceModel) else None
@@ -210,7 +210,7 @@ def reference_model_for(design: Any) -> Any:
 # C text
 
 _CORE = r"""
-/* ---- the controller equations: gpcpid.pid.pid_core, pid_integrate, pid_update and
+/* ---- the controller equations: gpcpid.control.pid.pid_core, pid_integrate, pid_update and
  * pair_update, operation for operation and in the same order ---- */
 
 /* Output part of one channel (no integrator update). ff is added to the command before the
@@ -379,7 +379,7 @@ typedef double gpcpid_real;  /* default: double precision, as the simulator */
 #define GPCPID_MODE_PAIR_FIN_PRIMARY 1      /* one shared integral, held by the fin */
 #define GPCPID_MODE_PAIR_THRUSTER_PRIMARY 2 /* one shared integral, held by the thruster */
 
-/* One channel's parameters (gpcpid.pid.DiscretePid.params()); angles in deg, time in s. */
+/* One channel's parameters (gpcpid.control.pid.DiscretePid.params()); angles in deg, time in s. */
 typedef struct {
     gpcpid_real kp;       /* proportional gain [deg/deg] */
     gpcpid_real ki;       /* integral gain [1/s] */
@@ -397,7 +397,7 @@ typedef struct {
     int derivative_on_error; /* 1: derivative of the error, 0: of the measurement */
 } gpcpid_pid_params;
 
-/* One channel's state (gpcpid.pid state layout). */
+/* One channel's state (gpcpid.control.pid state layout). */
 typedef struct {
     gpcpid_real integral; /* integral term, in command units [deg] */
     gpcpid_real dfilt;    /* derivative filter output [deg] */
@@ -537,7 +537,7 @@ def _top_lines(kind: str, version: str, h: str, mode: str, info: Mapping[str, An
              f"Mode: {_mode_text(mode)}"]
     if info:
         lines += ["", "Design:", *_info_lines(info)]
-    lines += ["", "Parameters (as the simulator runs them; gpcpid.pid.DiscretePid):"]
+    lines += ["", "Parameters (as the simulator runs them; gpcpid.control.pid.DiscretePid):"]
     for ch in CHANNELS:
         lines += ["  " + ln for ln in _params_lines(ch, recs.get(ch))]
     lines += ["",
@@ -793,7 +793,7 @@ def _selftest_c(export: CExport, Ts: float) -> str:
     parts = [f"/* gpcpid_selftest.c: self test of the generated autopilot (design hash\n"
              f" * {export.hash}).",
              " * The expected commands were computed by the generator with the project's own",
-             " * controller step (gpcpid.pid, strict IEEE double) on the inputs below. */",
+             " * controller step (gpcpid.control.pid, strict IEEE double) on the inputs below. */",
              "#include <math.h>", "", '#include "gpcpid_autopilot.h"', "",
              f"#define GPCPID_SELFTEST_N {SELFTEST_SAMPLES}", "",
              arr("st_r", tr["reference"]), arr("st_y", tr["roll_measured"])]
@@ -835,15 +835,15 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
         The controllers exactly as they run (limits applied: see :func:`controllers_for`);
         an actuator left out is not used (command 0). Pair mode as in the simulator: both
         channels in use and one with ``overflow > 0``.
-    reference_model : :class:`gpcpid.reference_model.ReferenceModel`, optional
+    reference_model : :class:`gpcpid.control.reference_model.ReferenceModel`, optional
         The autopilot's reference model (the design's, see :func:`reference_model_for`): the
         controllers then see its trajectory, started at rest at the initial sensor reading,
         as the simulator does.
     info : mapping, optional
         Design settings recorded in the header (condition, horizons, weights, ...).
     """
-    from ..reference_model import ReferenceModel
-    from ..simulate import resolve_controllers
+    from gpcpid.control.reference_model import ReferenceModel
+    from gpcpid.sim.simulate import resolve_controllers
 
     if reference_model is not None and not isinstance(reference_model, ReferenceModel):
         raise InputError("reference_model", "must be a ReferenceModel or None",
@@ -903,9 +903,10 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
     top = _top_lines("one design", version, h, mode, info,
                      {ch: recs.get(ch) for ch in CHANNELS})
     if rm_rec is not None:
-        i = top.index("Parameters (as the simulator runs them; gpcpid.pid.DiscretePid):")
+        i = top.index("Parameters (as the simulator runs them; gpcpid.control.pid.DiscretePid):")
         om = rm_rec["omega"]
-        top[i:i] = ["Reference model (gpcpid.reference_model): the controllers see the trajectory "
+        top[i:i] = ["Reference model (gpcpid.control.reference_model): the controllers see the "
+                    "trajectory "
                     "r_c of a time-optimal, acceleration-bounded model (Han's fhan) driven by "
                     f"the raw reference r: accel = {rm_rec['accel']!r} deg/s^2, smoothing "
                     + ("none" if om is None else f"omega^2/(s + omega)^2 with omega = {om!r} "
@@ -947,18 +948,19 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
 
 
 def _reference_model_c(rm: Any, Ts: float) -> tuple[str, dict[str, Any]]:
-    """C of the reference model (:func:`gpcpid.reference_model.reference_step` and the
-    smoothing filter of :func:`gpcpid.reference_model.shape_reference`, operation for
+    """C of the reference model (:func:`gpcpid.control.reference_model.reference_step` and the
+    smoothing filter of :func:`gpcpid.control.reference_model.shape_reference`, operation for
     operation) and its canonical record."""
     rec: dict[str, Any] = {"kind": "time-optimal", "accel": float(rm.accel),
                            "omega": None if rm.omega is None else float(rm.omega)}
-    lines = ["", "/* ---- the reference model (gpcpid.reference_model): time-optimal trajectory "
+    lines = ["", "/* ---- the reference model (gpcpid.control.reference_model): time-optimal "
+             "trajectory "
              "(Han's fhan) ----", " * the controllers see its output r_c, not the raw "
              "reference ---- */",
              f"static const gpcpid_real ref_accel = {_creal(rm.accel)}; /* [deg/s^2] */",
              f"static const gpcpid_real ref_ts = {_creal(Ts)};"]
     if rm.omega is not None:
-        from ..reference_model import smoothing_filter
+        from gpcpid.control.reference_model import smoothing_filter
 
         ad, bd = smoothing_filter(float(rm.omega), float(Ts))
         rec["Ad"] = [[float(v) for v in row] for row in ad]
@@ -1070,7 +1072,7 @@ static gpcpid_real sched_lerp(const gpcpid_real tab[GPCPID_SCHED_NY][GPCPID_SCHE
 
 _TT_FN = r"""
 /* Back-calculation tracking time from the (interpolated) gains, as
- * gpcpid.pid.DiscretePid.effective_tracking_time: sqrt(Ti Td) with a derivative, Ti / 2
+ * gpcpid.control.pid.DiscretePid.effective_tracking_time: sqrt(Ti Td) with a derivative, Ti / 2
  * without, at least Ts; max(Ts, 1) without an integral or a proportional part. */
 static gpcpid_real tracking_time(gpcpid_real kp, gpcpid_real ki, gpcpid_real kd,
                                  gpcpid_real ts)
@@ -1294,10 +1296,10 @@ def schedule_export(schedule: Schedule, *, info: Mapping[str, Any] | None = None
 
 def write_export(export: CExport, out: str | Path) -> Path:
     """Write the export's files into ``out`` under the project's output rule
-    (:mod:`gpcpid.outputs`: staged beside it and swapped in whole, under the output lock; an
+    (:mod:`gpcpid.files.outputs`: staged beside it and swapped in whole, under the output lock; an
     existing ``out`` may hold only a previous export, so no other ``.c`` file compiles with
     it). Raises :class:`InputError` before writing anything otherwise."""
-    from ..outputs import staged_dir
+    from gpcpid.files.outputs import staged_dir
 
     with staged_dir(out, "export") as tmp:
         for name, text in export.files.items():

@@ -1,8 +1,8 @@
 """Python reference replay of a trace and the comparison of command sequences.
 
-The reference is the project's own controller step (:func:`gpcpid.pid.pid_step` and
-:func:`gpcpid.pid.pair_step`, compiled without floating-point contraction, i.e. strict IEEE
-double), called per sample as the simulator kernel calls it (:func:`gpcpid._kernel._run_one`):
+The reference is the project's own controller step (:func:`gpcpid.control.pid.pid_step` and
+:func:`gpcpid.control.pid.pair_step`, compiled without floating-point contraction, i.e. strict IEEE
+double), called per sample as the simulator kernel calls it (:func:`gpcpid.sim.kernel._run_one`):
 measurement -> controllers -> commands; an actuator not in use has command 0; pair mode when
 both channels are in use and one has ``overflow > 0``; initial state: integral 0, derivative
 filter 0, previous sample = the initial sensor reading ``y0`` (no derivative kick).
@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..pid import DiscretePid, pair_step, pid_init_state, pid_step
-from ..plant.roll import CHANNELS
-from .schedule import Schedule
+from gpcpid.control.pid import DiscretePid, pair_step, pid_init_state, pid_step
+from gpcpid.errors import InputError
+from gpcpid.export.schedule import Schedule
+from gpcpid.plant.roll import CHANNELS
 
 __all__ = ["compare_commands", "initial_reading", "read_trace", "replay_controllers",
            "replay_schedule"]

@@ -1,14 +1,14 @@
 """The gain schedule of ``gpcpid sweep`` (``schedule.csv``): reading, validation and the Python
 reference of its interpolation.
 
-``schedule.csv`` (written by :func:`gpcpid.sweep.run_sweep`) has one row per grid point:
+``schedule.csv`` (written by :func:`gpcpid.sweeps.envelope.run_sweep`) has one row per grid point:
 ``ix, iy``, the two grid coordinates (``A1, A2`` for the aero grid, ``qbar, speed`` for the
 physical grid; they are the third and fourth columns), ``A1, A2, KA3``, ``both_stable``,
 ``fin_stable`` and the PID gains ``{design}_{channel}_{kp,ki,kd,tf}`` of the two-actuator
 design (``design = both``, channels ``fin`` and ``thruster``) and of the fin-alone design
 (``design = fin``). Optional columns ``{design}_{channel}_b``, ``{design}_{channel}_post`` and
 ``{design}_{channel}_overflow`` carry the set-point weight, the post-filter coefficient and
-the pair mode's overflow factor (:class:`gpcpid.pid.DiscretePid`); absent, they are 1
+the pair mode's overflow factor (:class:`gpcpid.control.pid.DiscretePid`); absent, they are 1
 (``setpoint_weight``), 0 and 0.
 
 Interpolation (the same operations, in the same order, as the generated C): for a value ``v``
@@ -22,7 +22,8 @@ which is exactly the node's gain at a node; a parameter constant over the grid i
 (also on an axis the sweep spaced geometrically). A NaN scheduling variable holds the last
 valid value (the lower edge of the axis before any valid value).
 
-The controller at a point is :class:`gpcpid.pid.DiscretePid` built from the interpolated gains
+The controller at a point is :class:`gpcpid.control.pid.DiscretePid` built from the interpolated
+gains
 (so the derived quantities, e.g. the back-calculation tracking time, follow the interpolated
 gains exactly as the simulator derives them), with the actuator limits of the default
 :class:`gpcpid.plant.RollPlant` (the plant the sweep designs for at every point).
@@ -40,9 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, check_finite, check_positive
-from ..pid import ANTI_WINDUP_MODES, DiscretePid, PidGains
-from ..plant.roll import RollPlant
+from gpcpid.control.pid import ANTI_WINDUP_MODES, DiscretePid, PidGains
+from gpcpid.errors import InputError, check_finite, check_positive
+from gpcpid.plant.roll import RollPlant
 
 __all__ = ["SCHEDULE_PARAMS", "Schedule", "cell", "constant_value", "lerp2", "read_schedule"]
 

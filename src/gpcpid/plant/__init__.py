@@ -1,6 +1,6 @@
 """Roll-channel models (paper eq. 1-13, Tables 1-2, eq. 26-28)."""
 
-from .roll import (
+from gpcpid.plant.roll import (
     CONDITIONS,
     Actuator,
     RollPlant,

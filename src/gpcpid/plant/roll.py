@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 
 __all__ = ["CONDITIONS", "Actuator", "RollPlant", "Sensor", "condition", "from_physical"]
 
@@ -142,7 +142,7 @@ class RollPlant:
         continuous coefficients (descending powers of s, without the delay) and the transport
         delay [s]; the coefficients of :meth:`channel`'s transfer function, without importing
         python-control."""
-        from ..lti import series
+        from gpcpid.lti.convert import series
 
         act = self.actuator(ch)
         num, den = series((act.num, act.den),

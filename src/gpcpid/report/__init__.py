@@ -6,10 +6,10 @@ honest claims report.
 (200.0, 20.0)
 """
 
-from .claims import CLAIM_KEYS, Claim, ExperimentResult, Table
-from .experiments import EXPERIMENTS, FIGURES, figure_names
-from .options import ReproduceOptions
-from .runner import expected_files, parse_only, reproduce
+from gpcpid.report.claims import CLAIM_KEYS, Claim, ExperimentResult, Table
+from gpcpid.report.experiments import EXPERIMENTS, FIGURES, figure_names
+from gpcpid.report.options import ReproduceOptions
+from gpcpid.report.runner import expected_files, parse_only, reproduce
 
 __all__ = [
     "CLAIM_KEYS",

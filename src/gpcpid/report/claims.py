@@ -16,7 +16,7 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..jsonio import jsonable
+from gpcpid.files.jsonio import jsonable
 
 __all__ = ["CLAIM_KEYS", "Claim", "ExperimentResult", "NotApplicable", "Table", "clean",
            "write_claims"]

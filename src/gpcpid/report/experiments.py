@@ -1,6 +1,6 @@
 """The paper's experiments E1-E8 (section 4; ``../shared/paper/READING.md`` section 3).
 
-Each experiment builds its controllers with the library (GPC-PID: :func:`gpcpid.design.
+Each experiment builds its controllers with the library (GPC-PID: :func:`gpcpid.gpc.channel.
 design_autopilot` with its defaults, i.e. automatic weights from an ``Ms`` target, joint
 allocation, shared integral on the fin and the reference model; ``weights="manual"`` gives the
 previous default weights in the paper's literal loop. ZN-PID: :func:`gpcpid.tuning.
@@ -8,8 +8,8 @@ ziegler_nichols.zn_gains` on each actuator channel's exact full-order frequency 
 delay), runs its cases through the simulator in one batch, measures, and returns an
 :class:`ExperimentResult`: the claim (paper numbers beside ours under the same keys, whether it
 holds and why), figures and tables. Every controller compared is shown with its ``Ms``, ``Mt``
-and margins on the same full-order sampled-data loop (:class:`gpcpid.tuning.search.LoopModel`,
-:func:`gpcpid.margins.loop_margins_multi`).
+and margins on the same full-order sampled-data loop (:class:`gpcpid.gpc.search.LoopModel`,
+:func:`gpcpid.analysis.margins.loop_margins_multi`).
 """
 
 from __future__ import annotations
@@ -23,17 +23,24 @@ from typing import Any
 
 import numpy as np
 
-from ..design import DEFAULT_R, AutopilotDesign, design_autopilot
-from ..metrics import MetricOptions
-from ..pid import DiscretePid, PidGains, pid_tf_coefficients
-from ..plant.roll import RollPlant, condition
-from ..signals import Disturbances, Step
-from ..tuning.ziegler_nichols import zn_gains
-from ._sim import Case, Run, run_cases
-from .claims import Claim, ExperimentResult, NotApplicable, Table
-from .figures import Figure, HLine, Panel, Series
-from .metrics import energies, error_variance, saturation_fraction, step_metrics, window_iae
-from .options import ReproduceOptions
+from gpcpid.control.pid import DiscretePid, PidGains, pid_tf_coefficients
+from gpcpid.defaults import DEFAULT_R
+from gpcpid.gpc.channel import AutopilotDesign, design_autopilot
+from gpcpid.plant.roll import RollPlant, condition
+from gpcpid.report.claims import Claim, ExperimentResult, NotApplicable, Table
+from gpcpid.report.figures import Figure, HLine, Panel, Series
+from gpcpid.report.metrics import (
+    energies,
+    error_variance,
+    saturation_fraction,
+    step_metrics,
+    window_iae,
+)
+from gpcpid.report.options import ReproduceOptions
+from gpcpid.report.simulation import Case, Run, run_cases
+from gpcpid.sim.metrics import MetricOptions
+from gpcpid.sim.signals import Disturbances, Step
+from gpcpid.tuning.ziegler_nichols import zn_gains
 
 __all__ = ["EXPERIMENTS", "FIGURES", "Controller", "figure_names", "gpc_controller",
            "robustness", "zn_controller"]
@@ -83,7 +90,7 @@ def _tfs(pairs: dict[str, tuple[np.ndarray, np.ndarray]]
 
 @lru_cache(maxsize=64)
 def _loop_model(plant: RollPlant, channels: tuple[str, ...], Ts: float) -> Any:
-    from ..tuning.search import LoopModel
+    from gpcpid.gpc.search import LoopModel
 
     return LoopModel.from_roll(plant, list(channels), Ts)
 
@@ -93,14 +100,15 @@ def robustness(plant: RollPlant, tfs: tuple[tuple[str, tuple[tuple[float, ...],
                                                              tuple[float, ...]]], ...],
                Ts: float) -> dict[str, Any]:
     """Robustness of the linear loop ``u_i = -Cy_i y`` on the FULL-order ``plant`` with its
-    exact delays, broken at the sensor (:class:`gpcpid.tuning.search.LoopModel`, the model
+    exact delays, broken at the sensor (:class:`gpcpid.gpc.search.LoopModel`, the model
     the automatic weights are searched on): ``ms``, ``mt`` (refined peaks of ``|S|``,
     ``|T|``), ``stable`` and ``spectral_radius`` (closed-loop eigenvalues),
     ``gain_margin_db``, ``phase_margin_deg``, ``delay_margin_s``
-    (:func:`gpcpid.margins.margins_from_function` on the same loop response, crossings refined
+    (:func:`gpcpid.analysis.margins.margins_from_function` on the same loop response, crossings
+    refined
     on the exact response; ``nan`` on an unstable loop). GPC-PID and ZN-PID are measured by
     the same functions."""
-    from ..margins import margins_from_function
+    from gpcpid.analysis.margins import margins_from_function
 
     chans = tuple(ch for ch, _ in tfs)
     cy = [(np.array(n), np.array(d)) for _, (n, d) in tfs]
@@ -268,9 +276,9 @@ def _roll_panel(title: str, runs: list[tuple[str, Run, str | None]],
 
 def _t_opt(plant: RollPlant, channels: tuple[str, ...], opt: ReproduceOptions) -> float:
     """Minimum time to move the roll by the step and stop, actuators at their limits
-    (:func:`gpcpid.bounds.time_optimal`); ``nan`` where it does not exist."""
-    from ..bounds import time_optimal
-    from ..errors import InputError
+    (:func:`gpcpid.analysis.time_optimal.time_optimal`); ``nan`` where it does not exist."""
+    from gpcpid.analysis.time_optimal import time_optimal
+    from gpcpid.errors import InputError
 
     try:
         return float(time_optimal(plant, abs(opt.reference_deg), tuple(channels)).time_s)

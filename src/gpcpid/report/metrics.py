@@ -1,8 +1,8 @@
-"""The reproduction's figures of merit: the simulator's own metrics (:mod:`gpcpid.metrics`,
+"""The reproduction's figures of merit: the simulator's own metrics (:mod:`gpcpid.sim.metrics`,
 computed while the loop runs) renamed with their units, plus a few windowed quantities
 computed from the simulator's traces.
 
-Conventions (those of :mod:`gpcpid.metrics`): error ``e = r - phi`` on the TRUE roll angle (not
+Conventions (those of :mod:`gpcpid.sim.metrics`): error ``e = r - phi`` on the TRUE roll angle (not
 the noisy reading); commands are the saturated controller outputs, held between samples, so
 ``∫u² dt`` is exactly ``Ts Σ u(k)²`` (the simulator's ``energy_*``).
 """
@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ._sim import Run
-from .options import ReproduceOptions
+from gpcpid.report.options import ReproduceOptions
+from gpcpid.report.simulation import Run
 
 __all__ = ["energies", "energy_from_integral", "error_variance", "saturation_fraction",
            "step_metrics", "window_iae"]

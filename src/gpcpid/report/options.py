@@ -2,7 +2,7 @@
 
 The paper (section 4) does not state the reference signal, the energy definition, the GPC
 weight ``Q``, where the measurement noise enters, or how Ziegler–Nichols is applied to two
-actuators. The GPC-PID is the library's default design (:func:`gpcpid.design.design_autopilot`:
+actuators. The GPC-PID is the library's default design (:func:`gpcpid.gpc.channel.design_autopilot`:
 automatic weights from an ``Ms`` target, joint allocation, shared integral on the fin, reference
 model); the previous default weights and the paper's literal structure are
 ``weights="manual"``. :class:`ReproduceOptions` names each choice; the defaults are listed in
@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
+from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 
 __all__ = ["ALLOCATION_CHOICES", "CONDITION_CHOICES", "ENERGY_DEFINITIONS", "NOISE_ENTRIES",
            "WEIGHT_CHOICES", "ZN_MODES", "ReproduceOptions"]
@@ -110,7 +110,7 @@ class ReproduceOptions:
         Feed the ZN-PID the GPC design's reference model too (what its controllers see; the
         metrics use the raw reference). Default off: the textbook ZN loop on the raw step.
     anti_windup : str
-        Anti-windup of every PID (both controllers), see :class:`gpcpid.pid.DiscretePid`;
+        Anti-windup of every PID (both controllers), see :class:`gpcpid.control.pid.DiscretePid`;
         ``"conditional"`` (integration held while the command is cut in the direction the
         integral pushes), the automatic designs' own choice: measured on the default designs it
         gives the same saturated step as back-calculation and, unlike back-calculation, no
@@ -210,7 +210,7 @@ class ReproduceOptions:
             raise InputError("zn_mode", f"must be one of {list(ZN_MODES)}", self.zn_mode)
         if self.zn_kind not in ("p", "pi", "pid"):
             raise InputError("zn_kind", "must be one of ['p', 'pi', 'pid']", self.zn_kind)
-        from ..pid import ANTI_WINDUP_MODES
+        from gpcpid.control.pid import ANTI_WINDUP_MODES
 
         if self.anti_windup not in ANTI_WINDUP_MODES:
             raise InputError("anti_windup", f"must be one of {sorted(ANTI_WINDUP_MODES)}",

@@ -11,12 +11,13 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
-from .claims import Claim, ExperimentResult, write_claims
-from .experiments import EXPERIMENTS
-from .figures import render
-from .options import ReproduceOptions
-from .writer import write_reports
+from gpcpid.errors import InputError
+from gpcpid.report.claims import Claim, ExperimentResult, write_claims
+from gpcpid.report.experiments import EXPERIMENTS
+from gpcpid.report.figures import render
+from gpcpid.report.options import ReproduceOptions
+from gpcpid.report.writer import write_reports
+from gpcpid.version import VERSION
 
 __all__ = ["expected_files", "parse_only", "reproduce"]
 
@@ -38,7 +39,7 @@ def parse_only(only: str | Sequence[str] | None) -> list[str]:
 
 
 def _check_out(out: Path) -> None:
-    from ..outputs import check_out
+    from gpcpid.files.outputs import check_out
 
     check_out(out, "reproduce", "out")
 
@@ -81,8 +82,8 @@ class _Progress:
 
 @contextlib.contextmanager
 def _staging(out: Path) -> Iterator[Path]:
-    """The output rule, lock and atomic swap of :func:`gpcpid.outputs.staged_dir`."""
-    from ..outputs import staged_dir
+    """The output rule, lock and atomic swap of :func:`gpcpid.files.outputs.staged_dir`."""
+    from gpcpid.files.outputs import staged_dir
 
     with staged_dir(out, "reproduce", "out") as tmp:
         yield tmp
@@ -92,8 +93,8 @@ def _sensitivity_space(res: ExperimentResult, opt: ReproduceOptions
                        ) -> list[tuple[str, tuple[Any, ...], str]]:
     """``(option, values, what it means)`` of every other reading of the open points that
     bears on experiment ``res.id``."""
-    from ..pid import ANTI_WINDUP_MODES
-    from .options import ZN_MODES
+    from gpcpid.control.pid import ANTI_WINDUP_MODES
+    from gpcpid.report.options import ZN_MODES
 
     space: list[tuple[str, tuple[Any, ...], str]] = [
         ("weights", ("auto", "manual"),
@@ -124,7 +125,7 @@ def _key(v: Any) -> str:
 
 
 def _ms_cells(measured: dict[str, Any]) -> tuple[str, str]:
-    from .writer import fmt
+    from gpcpid.report.writer import fmt
 
     g = measured.get("ms_gpc", measured.get("ms"))
     z = measured.get("ms_zn")
@@ -137,7 +138,7 @@ def _sensitivity(res: ExperimentResult, fn: Any, opt: ReproduceOptions) -> None:
     ZN-PID with the reference model for E5-E8); record whether the claim holds under each
     (``measured["holds_by_<option>"]``) and add a table with each run's Ms. Same designs
     otherwise."""
-    from .claims import NotApplicable, Table
+    from gpcpid.report.claims import NotApplicable, Table
 
     space = _sensitivity_space(res, opt)
     used_txt = ", ".join(f"{name}={_key(_used(opt, name))}" for name, _, _ in space)
@@ -198,8 +199,6 @@ def reproduce(out_dir: str | Path, only: str | Sequence[str] | None = None,
     Writes ``claims.json``, ``report.md``, ``report.html`` (self-contained) and
     ``figures/<name>.{png,svg,csv}``.
     """
-    from .. import __version__
-
     opt = options or ReproduceOptions()
     ids = parse_only(only)
     out = Path(out_dir)
@@ -225,7 +224,7 @@ def reproduce(out_dir: str | Path, only: str | Sequence[str] | None = None,
         write_claims(tmp / "claims.json", claims)
         pg.step("writing report")
         meta = {"command": command or f"reproduce(only={','.join(ids)})",
-                "runtime_s": time.perf_counter() - t0, "version": __version__,
+                "runtime_s": time.perf_counter() - t0, "version": VERSION,
                 "when": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
         write_reports(tmp, claims, results, opt, meta)
         pg.step("done", advance=1)
@@ -234,7 +233,7 @@ def reproduce(out_dir: str | Path, only: str | Sequence[str] | None = None,
 
 def expected_files(only: str | Sequence[str] | None = None) -> list[str]:
     """Relative paths ``reproduce`` writes for ``only`` (figures: png, svg and csv each)."""
-    from .experiments import figure_names
+    from gpcpid.report.experiments import figure_names
 
     out = ["claims.json", "report.md", "report.html"]
     for eid in parse_only(only):

@@ -10,8 +10,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .claims import Claim, ExperimentResult, Table, clean
-from .options import ReproduceOptions
+from gpcpid.report.claims import Claim, ExperimentResult, Table, clean
+from gpcpid.report.options import ReproduceOptions
 
 __all__ = ["ASSUMPTIONS_SUMMARY", "claims_table", "fmt", "summary", "write_reports"]
 
@@ -180,7 +180,7 @@ def write_reports(out: Path, claims: list[Claim], results: list[ExperimentResult
               "trajectory of a time-optimal, acceleration-bounded second-order model driven "
               "towards it (acceleration bound half the rigid body's acceleration with the "
               "actuators in use at their limits, smoothed by a critically damped filter at "
-              "half the loop's crossover; `gpcpid.reference_model`). Every metric (IAE, "
+              "half the loop's crossover; `gpcpid.control.reference_model`). Every metric (IAE, "
               "overshoot, settling, variance) is measured against the raw step. The ZN-PID is "
               "shown textbook, on the raw step, and, in each comparison's sensitivity table, "
               "with the same reference model (`zn_reference_model=true`), so the comparison "

@@ -3,7 +3,7 @@
 See :mod:`gpcpid.scenarios.schema` for the schema and ``docs/simulator.md`` for an example.
 """
 
-from .schema import (
+from gpcpid.scenarios.schema import (
     Scenario,
     build_simulation,
     load_scenario,

@@ -1,17 +1,17 @@
 """Run a scenario and write its output directory (what ``gpcpid simulate`` does).
 
-``DIR/trace.csv``   columns of :func:`gpcpid.io.to_dataframe` (``t, reference, roll,
+``DIR/trace.csv``   columns of :func:`gpcpid.files.tables.to_dataframe` (``t, reference, roll,
                     roll_rate, roll_measured, u_fin, u_thruster, act_fin, act_thruster, d_fin,
                     d_thruster, m_dis, error``; with ``[thruster] model = "pwpf"``
                     ``u_thruster`` is the valve command applied, -limit, 0 or +limit, and
                     ``u_thruster_command`` follows ``act_thruster``)
-``DIR/metrics.json`` the run's metrics (:mod:`gpcpid.metrics`), their options and the run
+``DIR/metrics.json`` the run's metrics (:mod:`gpcpid.sim.metrics`), their options and the run
                     settings
 ``DIR/design.json``  the design (same JSON as ``gpcpid design --json``)
 ``DIR/roll.png``     roll / reference and commands
 
 Everything is computed and written into a temporary directory first; ``DIR`` receives the
-files only when all of them exist, in one atomic swap (:func:`gpcpid.outputs.staged_dir`:
+files only when all of them exist, in one atomic swap (:func:`gpcpid.files.outputs.staged_dir`:
 the output rule, the lock, no temporary file left on any exit).
 """
 
@@ -20,17 +20,17 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ..io import json_dumps
-from ..outputs import check_out, staged_dir
-from .schema import Scenario, build_simulation
+from gpcpid.files.outputs import check_out, staged_dir
+from gpcpid.files.tables import json_dumps
+from gpcpid.scenarios.schema import Scenario, build_simulation
 
 __all__ = ["run_scenario", "write_scenario_outputs"]
 
 
 def run_scenario(sc: Scenario):
-    """``(result, built)``: the :class:`~gpcpid.simulate.SimulationResult` of the scenario and
+    """``(result, built)``: the :class:`~gpcpid.sim.simulate.SimulationResult` of the scenario and
     the objects of :func:`~gpcpid.scenarios.schema.build_simulation`."""
-    from ..simulate import simulate
+    from gpcpid.sim.simulate import simulate
 
     built = build_simulation(sc)
     res = simulate(built["plant"], built["controllers"], record=True, **built["kwargs"])

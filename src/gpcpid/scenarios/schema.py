@@ -20,7 +20,7 @@ are errors; units degrees and seconds).
     A1_factor = 1.3         # A1, A2, KA3 as factors ..._factor or absolute values,
     # fin_delay = 0.015     # fin_/thruster_{w,eta,delay,limit}, sensor_{k,wn,xi}
 
-    [design]                # gpcpid.design.design_autopilot
+    [design]                # gpcpid.gpc.channel.design_autopilot
     actuators = "both"      # both | fin | thruster
     p = 30
     m = 6
@@ -84,8 +84,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from ..errors import InputError
-from ..limits import MAX_NAME_CHARS, MAX_SCENARIO_BYTES, check_nesting
+from gpcpid.errors import InputError
+from gpcpid.resources import MAX_NAME_CHARS, MAX_SCENARIO_BYTES, check_nesting
 
 __all__ = ["Scenario", "build_simulation", "load_scenario", "parse_scenario"]
 
@@ -142,7 +142,7 @@ class PerturbSpec(_Base):
 
 class DesignSpec(_Base):
     actuators: Literal["both", "fin", "thruster"] = "both"
-    p: int | None = Field(None, ge=1, le=2000)  # gpcpid.tuning.gpc.MAX_HORIZON
+    p: int | None = Field(None, ge=1, le=2000)  # gpcpid.gpc.law.MAX_HORIZON
     m: int | None = Field(None, ge=1, le=2000)
     Ts: float = Field(0.01, gt=0, allow_inf_nan=False)
     R_fin: float | None = Field(None, gt=0, allow_inf_nan=False)
@@ -314,7 +314,7 @@ def load_scenario(path: str | Path) -> Scenario:
 def _plant(sc: Scenario):
     import dataclasses
 
-    from ..plant import condition
+    from gpcpid.plant import condition
 
     pl = condition(sc.plant.condition)
     top = {k: getattr(sc.plant, k) for k in ("A1", "A2", "KA3") if getattr(sc.plant, k)
@@ -329,7 +329,7 @@ def _plant(sc: Scenario):
 
 
 def _perturbed(sc: Scenario, pl):
-    from ..simulate import perturb
+    from gpcpid.sim.simulate import perturb
 
     d = sc.perturb.model_dump(exclude_none=True)
     ch: dict[str, float] = {}
@@ -343,15 +343,15 @@ def _perturbed(sc: Scenario, pl):
 
 
 def build_simulation(sc: Scenario) -> dict[str, Any]:
-    """Everything :func:`gpcpid.simulate.simulate` needs, built from a scenario.
+    """Everything :func:`gpcpid.sim.simulate.simulate` needs, built from a scenario.
 
     Returns a dict with ``design_plant``, ``plant`` (simulated, after ``[perturb]``),
     ``design`` (an ``AutopilotDesign`` or ``None`` when explicit gains are given),
     ``controllers``, ``kwargs`` (the keyword arguments of ``simulate``) and ``design_dict``
     (the JSON of ``gpcpid design --json``, or a gains-only record for explicit gains)."""
-    from ..metrics import MetricOptions
-    from ..pid import DiscretePid, PidGains
-    from ..signals import Disturbances, parse_reference
+    from gpcpid.control.pid import DiscretePid, PidGains
+    from gpcpid.sim.metrics import MetricOptions
+    from gpcpid.sim.signals import Disturbances, parse_reference
 
     dp = _plant(sc)
     pl = _perturbed(sc, dp)
@@ -386,7 +386,7 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
             "plant": dp.to_dict(),
             "channels": {ch: {"gains": getattr(c.gains, ch).model_dump()} for ch in chans}}
     else:
-        from ..design import design_autopilot
+        from gpcpid.gpc.channel import design_autopilot
 
         dkw: dict[str, Any] = {}
         if sc.design.reduction is not None:
@@ -443,7 +443,7 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
 def _thruster_kwargs(sc: Scenario) -> dict[str, Any]:
     """``thruster``/``pwpf`` keyword arguments of ``simulate`` from ``[thruster]`` (none for
     the continuous valve)."""
-    from ..actuators.pwpf import PwpfSettings
+    from gpcpid.control.pwpf import PwpfSettings
 
     th = sc.thruster.model_dump(exclude_none=True)
     model = th.pop("model")

@@ -46,8 +46,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, check_finite, check_nonneg, check_positive
-from ..pid import PidGains
+from gpcpid.control.pid import PidGains
+from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 
 __all__ = ["AMIGO_KINDS", "AmigoDesign", "StepModel", "amigo_gains", "amigo_rule",
            "fit_step_model"]
@@ -161,7 +161,7 @@ def _fit_fotd(num: np.ndarray, den: np.ndarray, delay: float, K: float) -> StepM
     import control
     from scipy.optimize import brentq, minimize_scalar
 
-    from ..discretize import zoh
+    from gpcpid.lti.zoh import zoh
 
     sys = control.ss(control.tf(num, den))
     A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)

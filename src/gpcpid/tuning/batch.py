@@ -14,7 +14,7 @@ lags, higher-order lags, integrating and non-minimum-phase plants::
 Every method (:func:`gpcpid.tuning.tune.tune`) is judged on the same loop: the full-order
 plant with its exact delay under ZOH at ``Ts``, controller ``u = Cr r - Cy y`` (P and I on the
 error, D on the measurement). :func:`loop_response` simulates it exactly at the samples
-(:func:`gpcpid.discretize.delayed_ss`: the ZOH plant with its delay as a shift register is exact
+(:func:`gpcpid.lti.zoh.delayed_ss`: the ZOH plant with its delay as a shift register is exact
 for inputs held between samples, as a controller's output and a step are):
 
 * load: a unit step at the plant input at ``t = 0``, set point 0; ``load_iae = Ts sum |e_k|``
@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from gpcpid.errors import InputError
 
 __all__ = ["BATCH", "MAX_SAMPLES", "BatchPlant", "LoopResponse", "criterion", "loop_response",
            "markdown_table", "run_batch"]
@@ -122,7 +122,7 @@ def loop_response(num: Sequence[float], den: Sequence[float], delay: float, Ts: 
     """
     import control
 
-    from ..discretize import delayed_ss
+    from gpcpid.lti.zoh import delayed_ss
 
     G = control.ss(control.tf(list(num), list(den)))
     P = delayed_ss(G.A, G.B, G.C, G.D, Ts, delay)
@@ -178,8 +178,8 @@ def run_batch(plants: Sequence[BatchPlant] = BATCH, *, ms: float = 1.6,
     the loops. One row per (plant, method): ``plant``, ``family``, ``method``, ``stable``,
     ``ms``, ``ki``, ``ki_ratio_migo``, ``load_iae``, ``overshoot``, ``settling``, ``kp``,
     ``kd``, ``error`` (the one-line reason when a method refuses the plant)."""
-    from ..expr import parse_tf
-    from .tune import tune
+    from gpcpid.lti.expr import parse_tf
+    from gpcpid.tuning.tune import tune
 
     rows: list[dict[str, Any]] = []
     for pl in plants:

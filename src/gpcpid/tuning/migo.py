@@ -5,9 +5,10 @@ exact-delay sampled loop.
 ISA, 2006, sec. 7.3: "M-constrained integral gain optimisation"): maximise ``ki`` (the
 load-disturbance criterion: for a unit step load at the plant input, ``IE = 1/ki``) over all
 ``(kp, ki, kd)`` subject to a stable closed loop and ``Ms <= target``. Here the loop is the one
-every tuner of this package is judged on: the controller of :func:`gpcpid.pid.pid_tf_coefficients`
+every tuner of this package is judged on: the controller of
+:func:`gpcpid.control.pid.pid_tf_coefficients`
 (``Cy(z) = kp + ki Ts/(z - 1) + kd (z - 1)/((tf + Ts) z - tf)``, derivative filter ``tf``) on
-the FULL-order plant with its exact delay under ZOH (:class:`gpcpid.tuning.search.LoopModel`).
+the FULL-order plant with its exact delay under ZOH (:class:`gpcpid.gpc.search.LoopModel`).
 
 How (deterministic):
 
@@ -19,7 +20,7 @@ How (deterministic):
    inside a component (it changes only when the Nyquist curve crosses -1, which lies in the
    forbidden disc), so one eigenvalue check per component, from the top, gives
    ``ki_max(kp, kd)``.
-2. ``ki_max`` is maximised over ``(log kp, log kd)`` by :func:`gpcpid.tuning.search.maximize`
+2. ``ki_max`` is maximised over ``(log kp, log kd)`` by :func:`gpcpid.gpc.search.maximize`
    (a grid of half-decade steps, then a compass search) in units of the sampled loop's
    ultimate gain ``ku`` and frequency ``w180``; the PI case (``kd = 0``) is searched too.
 3. The winner is checked with the refined ``Ms`` (:meth:`LoopModel.evaluate`, peak refined
@@ -34,9 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, check_finite, check_nonneg
-from ..pid import PidGains
-from .search import LoopModel, maximize
+from gpcpid.control.pid import PidGains
+from gpcpid.errors import InputError, check_finite, check_nonneg
+from gpcpid.gpc.search import LoopModel, maximize
 
 __all__ = ["MigoDesign", "migo", "migo_gains"]
 

@@ -63,8 +63,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import InputError, check_finite, check_nonneg, check_positive
-from ..pid import PidGains
+from gpcpid.control.pid import PidGains
+from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 
 __all__ = ["SimcDesign", "reduced_poles", "series_to_parallel", "simc_gains", "simc_reduced"]
 
@@ -246,11 +246,11 @@ def reduced_poles(alpha1: float, alpha0: float) -> tuple[float, float]:
 
     A double real root that rounding split into a complex pair (``1/(1 + 5 s)^2``,
     ``1/(1 + s)^3`` reduced) has a discriminant ``alpha1^2 - 4 alpha0`` that is negative by a
-    rounding error; a pair with ``|Im| <= REAL_TOL |root|`` (:data:`gpcpid.reduction.REAL_TOL`,
+    rounding error; a pair with ``|Im| <= REAL_TOL |root|`` (:data:`gpcpid.lti.reduction.REAL_TOL`,
     ``zeta >= 0.9987``) is read as the real double root ``alpha1 / 2``. A genuinely complex pair
     is refused (:class:`InputError`).
     """
-    from ..reduction import REAL_TOL
+    from gpcpid.lti.reduction import REAL_TOL
 
     a1, a0 = check_finite("alpha1", alpha1), check_finite("alpha0", alpha0)
     disc = a1 * a1 - 4.0 * a0
@@ -269,23 +269,23 @@ def reduced_poles(alpha1: float, alpha0: float) -> tuple[float, float]:
 
 
 def simc_reduced(red: object, tau_c: float | None = None, tf: float = 0.01) -> SimcDesign:
-    """SIMC PID for a :class:`gpcpid.reduction.ReducedModel`.
+    """SIMC PID for a :class:`gpcpid.lti.reduction.ReducedModel`.
 
     The reduced poles are read as real by :func:`reduced_poles` (split double roots), and a
     first-order plant is tuned as the first-order model it is: the reduction's placeholder
-    fast pole (:data:`gpcpid.reduction.FAST_POLE`) is dropped, so the result is a PI with
+    fast pole (:data:`gpcpid.lti.reduction.FAST_POLE`) is dropped, so the result is a PI with
     ``kd = 0`` exactly (``k e^{-θs}/(τ1 s + 1)``: ``Kc = τ1/(k (τc + θ))``,
     ``τI = min(τ1, 4 (τc + θ))``; ``k' e^{-θs}/s``: ``Kc = 1/(k' (τc + θ))``,
     ``τI = 4 (τc + θ)``).
 
     Examples
     --------
-    >>> from gpcpid.reduction import reduce
+    >>> from gpcpid.lti.reduction import reduce
     >>> d = simc_reduced(reduce([2.0], [3.0, 1.0], 0.5))
     >>> d.kc, d.tau_i, d.gains.kd
     (1.5, 3.0, 0.0)
     """
-    from ..reduction import ReducedModel
+    from gpcpid.lti.reduction import ReducedModel
 
     if not isinstance(red, ReducedModel):
         raise InputError("red", "must be a ReducedModel")

@@ -1,7 +1,7 @@
 """One entry point for tuning any SISO plant with any method (used by ``gpcpid tune``).
 
 Methods: ``gpc`` (the GPC-based PID, weights searched for an ``Ms`` target by default:
-:func:`gpcpid.design.design_siso`), ``zn`` (Ziegler-Nichols ultimate gain, exact frequency
+:func:`gpcpid.gpc.channel.design_siso`), ``zn`` (Ziegler-Nichols ultimate gain, exact frequency
 response), ``simc`` (Skogestad's SIMC on the reduced model), ``amigo`` (Åström-Hägglund
 step-response rules on a model fitted to the exact step response) and ``migo`` (the PID with
 the largest ``ki`` at the ``Ms`` target on the full-order exact-delay loop).
@@ -20,14 +20,14 @@ import functools
 import warnings
 from typing import Any
 
-from ..errors import InputError, check_finite, check_nonneg, check_positive
-from ..pid import PidGains, pid_tf_coefficients
-from ..reduction import REDUCTION_METHODS
+from gpcpid.control.pid import PidGains, pid_tf_coefficients
+from gpcpid.defaults import DEFAULT_MS
+from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.lti.reduction import REDUCTION_METHODS
 
 __all__ = ["TUNE_METHODS", "tune"]
 
 TUNE_METHODS = ("gpc", "zn", "simc", "amigo", "migo")
-DEFAULT_MS = 1.6
 
 #: which method reads which optional argument (anything else given is refused)
 _OWNERS: dict[str, tuple[str, ...]] = {
@@ -48,7 +48,7 @@ def _migo_reference(num: tuple[float, ...], den: tuple[float, ...], delay: float
                     ms: float, tf: float) -> Any:
     """MIGO for one plant and target (deterministic, so cached: comparing the methods on
     one plant computes it once)."""
-    from .migo import migo_gains
+    from gpcpid.tuning.migo import migo_gains
 
     return migo_gains(list(num), list(den), delay, Ts=Ts, ms=ms, tf=tf)
 
@@ -79,7 +79,7 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
         Dead time [s] (>= 0) and sample time [s] (> 0).
     method : {"gpc", "zn", "simc", "amigo", "migo"}
     p, m, R, weights, q_integral, kappa, q_scale
-        GPC only (:func:`gpcpid.design.design_siso`): horizons and manual weights; any weight
+        GPC only (:func:`gpcpid.gpc.channel.design_siso`): horizons and manual weights; any weight
         given implies ``weights="manual"``, none gives the automatic weights.
     ms : float
         Maximum-sensitivity target (> 1): the gpc design's target and MIGO's (``migo`` and the
@@ -108,9 +108,9 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
     """
     import control
 
-    from ..expr import parse_tf
-    from ..margins import loop_margins
-    from .search import LoopModel
+    from gpcpid.analysis.margins import loop_margins
+    from gpcpid.gpc.search import LoopModel
+    from gpcpid.lti.expr import parse_tf
 
     if method not in TUNE_METHODS:
         raise InputError("method", f"must be one of {list(TUNE_METHODS)}", method)
@@ -134,7 +134,7 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
     ms_target: float | None = None
     wmode = method
     if method == "gpc":
-        from ..design import design_siso
+        from gpcpid.gpc.channel import design_siso
 
         if q_scale is not None:  # a weight flag: implies manual weights, as in design_siso
             if q_scale not in ("normalized", "absolute"):
@@ -157,8 +157,8 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
         wmode, ms_target = cd.tuning.weights, cd.tuning.ms_target
         gpc_tuning = cd.tuning.to_dict()
     else:
-        from ..design import discretize_reduced
-        from ..reduction import reduce
+        from gpcpid.gpc.channel import discretize_reduced
+        from gpcpid.lti.reduction import reduce
 
         gpc_tuning = None
         red = None
@@ -168,14 +168,14 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
             except InputError:
                 red = None  # e.g. a RHP pole: zn/amigo/migo work on the full plant
         if method == "zn":
-            from .ziegler_nichols import zn_gains
+            from gpcpid.tuning.ziegler_nichols import zn_gains
 
             zn = zn_gains(control.tf(num, den), delay, kind="pid" if kind is None else kind,
                           tf=tau_f)
             gains = zn.gains
             out["ultimate"] = {"ku": zn.ultimate.ku, "tu": zn.ultimate.tu}
         elif method == "simc":
-            from .simc import simc_reduced
+            from gpcpid.tuning.simc import simc_reduced
 
             red = reduce(num, den, delay, method=red_method)
             sd = simc_reduced(red, tau_c=tau_c, tf=tau_f)
@@ -184,7 +184,7 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
                            "tau_d": sd.tau_d, "form": sd.form}
             out["reduction"] = red_method
         elif method == "amigo":
-            from .amigo import amigo_gains
+            from gpcpid.tuning.amigo import amigo_gains
 
             ad = amigo_gains(num, den, delay, kind="pid" if kind is None else kind, tf=tau_f)
             gains = ad.gains

@@ -47,8 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import InputError, check_nonneg, check_positive
-from ..pid import PidGains
+from gpcpid.control.pid import PidGains
+from gpcpid.errors import InputError, check_nonneg, check_positive
 
 __all__ = [
     "ZN_KINDS",
@@ -119,7 +119,7 @@ def zn_table(ku: float, tu: float, kind: str = "pid", tf: float = 0.01) -> PidGa
         Ultimate period [s] (> 0).
     kind : {"p", "pi", "pid"}
     tf : float
-        Derivative filter time constant passed to :class:`~gpcpid.pid.PidGains`.
+        Derivative filter time constant passed to :class:`~gpcpid.control.pid.PidGains`.
 
     Returns
     -------

@@ -16,13 +16,13 @@ __all__ = ["create_app", "serve"]
 
 def create_app(**kw: Any) -> Any:
     """The Starlette application (:func:`gpcpid.web.app.create_app`)."""
-    from .app import create_app as _create
+    from gpcpid.web.app import create_app as _create
 
     return _create(**kw)
 
 
 def serve(*args: Any, **kw: Any) -> None:
     """Run the page (:func:`gpcpid.web.app.serve`)."""
-    from .app import serve as _serve
+    from gpcpid.web.app import serve as _serve
 
     _serve(*args, **kw)

@@ -44,7 +44,8 @@ from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
-from . import compute
+from gpcpid.version import VERSION
+from gpcpid.web import compute
 
 __all__ = ["MAX_BODY", "MAX_PENDING", "BusyError", "Jobs", "create_app", "serve", "warm_up"]
 
@@ -209,8 +210,8 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING) -> Starlette
                         headers={"Cache-Control": "no-store"})
 
     async def defaults(request: Request) -> Response:
-        from ..design import DEFAULT_R
-        from ..plant import CONDITIONS
+        from gpcpid.defaults import DEFAULT_R
+        from gpcpid.plant import CONDITIONS
 
         return JSONResponse({
             "defaults": compute.DEFAULTS, "capabilities": compute.capabilities(),
@@ -288,9 +289,7 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING) -> Starlette
 
 
 def _version() -> str:
-    from .. import __version__
-
-    return __version__
+    return VERSION
 
 
 def warm_up() -> None:

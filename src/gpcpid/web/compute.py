@@ -21,8 +21,8 @@ Numbers may be sent as JSON numbers or as the text typed in a field; every value
 by the library's own checks (:mod:`gpcpid.errors`, the plant's and the design's validation),
 and a bad one raises :class:`FieldError`: the page field it belongs to and the library's
 one-line message. ``design.weights = "auto"``, ``design.allocation`` and the keys of
-``design.options`` are passed to :func:`gpcpid.design.design_autopilot` only when its
-signature (or that of :func:`gpcpid.design.design_siso`, which receives its extra keywords)
+``design.options`` are passed to :func:`gpcpid.gpc.channel.design_autopilot` only when its
+signature (or that of :func:`gpcpid.gpc.channel.design_siso`, which receives its extra keywords)
 accepts them; the design's extra report keys (``tuning``, ``allocation``, ``time_optimal_s``,
 ``loop.ms``) are shown whenever the library provides them.
 
@@ -46,10 +46,16 @@ from typing import Any
 
 import numpy as np
 
-from ..design import ACTUATOR_SETS, DEFAULT_R, AutopilotDesign, design_autopilot, design_siso
-from ..errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
-from ..pid import DiscretePid, PidGains, pid_tf_coefficients
-from ..plant import CONDITIONS, RollPlant, condition, from_physical
+from gpcpid.control.pid import DiscretePid, PidGains, pid_tf_coefficients
+from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
+from gpcpid.gpc.channel import (
+    ACTUATOR_SETS,
+    DEFAULT_R,
+    AutopilotDesign,
+    design_autopilot,
+    design_siso,
+)
+from gpcpid.plant import CONDITIONS, RollPlant, condition, from_physical
 
 __all__ = [
     "BASELINES",
@@ -437,7 +443,7 @@ class Controller:
     name: str
     pids: dict[str, DiscretePid]
     info: dict[str, Any]
-    reference_model: Any = None  # the design's (gpcpid.reference_model), None for none
+    reference_model: Any = None  # the design's (gpcpid.control.reference_model), None for none
 
     def feedback(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """``Cy(z)`` of each channel (``u = Cr r - Cy y``), descending powers of z."""
@@ -472,7 +478,7 @@ def gpc_controller(inp: Inputs) -> tuple[Controller, AutopilotDesign]:
 
 @lru_cache(maxsize=64)
 def _zn(plant: RollPlant, ch: str, kind: str) -> tuple[PidGains, float, float]:
-    from ..tuning.ziegler_nichols import zn_gains
+    from gpcpid.tuning.ziegler_nichols import zn_gains
 
     z = zn_gains(*plant.channel(ch), kind, tf=0.01, field=f"{ch} channel")
     return z.gains, z.ultimate.ku, z.ultimate.tu
@@ -513,11 +519,11 @@ def baseline_controller(inp: Inputs) -> Controller | None:
 class PlantResponse:
     """Exact ZOH frequency response ``Gd_i(e^{j w Ts})`` from each actuator command to the
     sensor reading of the full-order plant (8 states, both delays as exact shift registers:
-    :func:`gpcpid.discretize.delayed_ss_mimo`, the realisation the library's closed-loop
+    :func:`gpcpid.lti.zoh.delayed_ss_mimo`, the realisation the library's closed-loop
     analysis uses), for both actuators with one linear solve per frequency."""
 
     def __init__(self, plant: RollPlant, Ts: float) -> None:
-        from ..discretize import delayed_ss_mimo
+        from gpcpid.lti.zoh import delayed_ss_mimo
 
         A, B, C, _ = plant.state_space()
         self.Ts = Ts
@@ -546,9 +552,10 @@ class PlantResponse:
     def closed_loop_poles(self, fb: Mapping[str, tuple[np.ndarray, np.ndarray]]
                           ) -> np.ndarray:
         """Eigenvalues of the sampled loop ``u_i = -Cy_i(z) y_m`` on the full-order plant,
-        assembled as :func:`gpcpid.analysis.closed_loop_matrix` does (one shared integrator,
-        :func:`gpcpid.analysis.simo_realization`) from the cached discretisation."""
-        from ..analysis import simo_realization
+        assembled as :func:`gpcpid.analysis.closed_loop.closed_loop_matrix` does (one shared
+        integrator,
+        :func:`gpcpid.analysis.closed_loop.simo_realization`) from the cached discretisation."""
+        from gpcpid.analysis.closed_loop import simo_realization
 
         chans = [ch for ch in ("fin", "thruster") if ch in fb]
         Ac, Bc, Cc, Dc = simo_realization([fb[ch] for ch in chans])
@@ -583,7 +590,7 @@ def plant_response(plant: RollPlant, Ts: float) -> PlantResponse:
 
 
 def _z(w: np.ndarray, Ts: float) -> np.ndarray:
-    """``e^{j w Ts}``, exactly -1 at the Nyquist frequency (as :mod:`gpcpid.margins`)."""
+    """``e^{j w Ts}``, exactly -1 at the Nyquist frequency (as :mod:`gpcpid.analysis.margins`)."""
     x = w * Ts
     z = np.exp(1j * x)
     nyq = np.abs(x - math.pi) <= 1e-14 * math.pi
@@ -595,12 +602,13 @@ def _z(w: np.ndarray, Ts: float) -> np.ndarray:
 def loop_analysis(plant: RollPlant, ctl: Controller, Ts: float, ms_target: float
                   ) -> dict[str, Any]:
     """Loop broken at the sensor, ``L = sum_i Cy_i Gd_i``: margins (the library's
-    :func:`~gpcpid.margins.margins_from_function` on the exact response), ``Ms = max|1/(1+L)|``
+    :func:`~gpcpid.analysis.margins.margins_from_function` on the exact response), ``Ms =
+    max|1/(1+L)|``
     and ``Mt = max|L/(1+L)|`` (grid maximum refined by a parabola, checked on the exact
     response), closed-loop
     spectral radius on the full-order plant, and the plot data."""
-    from ..analysis import spectral_radius
-    from ..margins import margins_from_function
+    from gpcpid.analysis.closed_loop import spectral_radius
+    from gpcpid.analysis.margins import margins_from_function
 
     pr = plant_response(plant, Ts)
     fb = ctl.feedback()
@@ -698,7 +706,7 @@ def envelope(t: np.ndarray, y: np.ndarray, buckets: int = TRACE_BUCKETS
 
 
 def _disturbances(inp: Inputs):
-    from ..signals import Disturbances
+    from gpcpid.sim.signals import Disturbances
 
     return Disturbances.paper() if inp.disturbance else Disturbances()
 
@@ -717,9 +725,9 @@ def _family(inp: Inputs) -> list[tuple[str, RollPlant]]:
 def simulate_controller(inp: Inputs, ctl: Controller) -> dict[str, Any]:
     """The scenario run with ``ctl`` on the nominal plant (and the ±30 % corners of A1, A2
     when asked): metrics of every run, decimated traces."""
-    from ..metrics import MetricOptions
-    from ..signals import Step
-    from ..simulate import simulate
+    from gpcpid.sim.metrics import MetricOptions
+    from gpcpid.sim.signals import Step
+    from gpcpid.sim.simulate import simulate
 
     fam = _family(inp)
     with _at("scenario"):
@@ -832,7 +840,7 @@ def update(inp: Inputs, check: Callable[[], None] = lambda: None) -> dict[str, A
         duration. Non-finite numbers are null; arrays are base64 float32
         (:func:`decode_array`).
     """
-    from ..jsonio import jsonable
+    from gpcpid.files.jsonio import jsonable
 
     gpc, d = gpc_controller(inp)
     check()
@@ -868,9 +876,9 @@ def design_report(inp: Inputs) -> dict[str, Any]:
     -------
     dict
         :meth:`AutopilotDesign.to_dict` (the ``gpcpid design --json`` shape) with non-finite
-        numbers as null (:func:`gpcpid.jsonio.jsonable`).
+        numbers as null (:func:`gpcpid.files.jsonio.jsonable`).
     """
-    from ..jsonio import jsonable
+    from gpcpid.files.jsonio import jsonable
 
     d = design_of(inp)
     with _at("design"):
@@ -928,7 +936,7 @@ def _design_section(kw: dict[str, Any], actuators: str) -> dict[str, Any] | None
     design passes ``R_fin``/``R_thruster`` when given (which, for the library, means manual
     weights) and nothing else beyond its own keys, so ``weights = "manual"`` is expressed by
     the R values and ``weights = "auto"`` by their absence."""
-    from ..scenarios.schema import DesignSpec
+    from gpcpid.scenarios.schema import DesignSpec
 
     schema_keys = set(DesignSpec.model_fields)
     params = _design_params()
@@ -949,7 +957,7 @@ def _design_section(kw: dict[str, Any], actuators: str) -> dict[str, Any] | None
 
 
 def _gains_section(pids: Mapping[str, DiscretePid]) -> dict[str, Any]:
-    from ..scenarios.schema import GainsSpec
+    from gpcpid.scenarios.schema import GainsSpec
 
     keys = set(GainsSpec.model_fields)
     out: dict[str, Any] = {}
@@ -992,7 +1000,7 @@ def export_scenario(inp: Inputs, which: str = "gpc") -> str:
     """
     import sys
 
-    from ..scenarios.schema import parse_scenario
+    from gpcpid.scenarios.schema import parse_scenario
 
     if which not in ("gpc", "baseline"):
         raise FieldError("which", str(InputError("which", "must be 'gpc' or 'baseline'", which)))

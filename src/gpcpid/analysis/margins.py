@@ -1,0 +1,658 @@
+"""Gain, phase and delay margins of a sampled-data loop with the exact plant delay.
+
+The loop is the discrete controller ``Cy(z)`` (``u = Cr r - Cy y``, so negative
+feedback) in series with the exact zero-order-hold discretisation ``Gd(z)`` of a
+continuous plant with an input delay of any length, integer multiple of ``Ts`` or not.
+``Gd`` comes from :mod:`gpcpid.lti.zoh` (the same ``Phi, Gamma0, Gamma1, d`` that
+:func:`~gpcpid.lti.zoh.delayed_ss` assembles into a shift-register state space); its
+frequency response is evaluated in closed form::
+
+    Gd(z) = C (z I - Phi)^{-1} (Gamma0 + Gamma1 z^{-1}) z^{-d} + D z^{-d'}
+
+(``d' = d`` or ``d + 1`` for a fractional delay), which is exactly the frequency response
+of the ``delayed_ss`` realisation but costs ``O(n^3)`` per frequency with ``n`` the
+plant order instead of the order of the delay buffer. The loop is evaluated at
+``z = e^{j w Ts}``.
+
+Definitions (``w`` in ``(0, pi/Ts]``):
+
+* **gain margin** ``gain_db = -20 log10 |L(j w180)|`` at the phase crossover ``w180``
+  (phase -180 deg modulo 360: the Nyquist curve crosses the negative real axis) whose
+  margin is closest to 0 dB (python-control's convention); ``inf`` (and ``w180 = nan``)
+  if there is none. At the Nyquist frequency ``L`` is real, so a negative
+  ``L(e^{j pi}) = L(-1)`` counts as a crossover at ``w = pi/Ts``. Also reported:
+  ``gain_upper_db``, the smallest positive margin (how much more gain the loop takes;
+  ``inf`` if none) and ``gain_lower_db``, the negative margin closest to 0 (how much gain
+  *reduction* a conditionally stable loop takes, typical of two integrators in the loop;
+  ``-inf`` if none). For a loop that is stable (check its closed-loop eigenvalues) a
+  negative ``gain_db`` is a gain-reduction margin, not instability.
+* **phase margin** ``phase_deg = 180 + arg L(j wc)`` wrapped to ``(-180, 180]`` at a gain
+  crossover ``|L(j wc)| = 1``; with several crossovers the one with the smallest
+  ``|phase_deg|`` (closest to -1, python-control's convention) is reported. ``inf`` (and
+  ``wc = nan``) if ``|L|`` never crosses 1. A negative value is reported as such: the
+  loop is unstable.
+* **delay margin** ``delay_s``: the extra delay [s] at the plant input that first puts
+  a point of the Nyquist curve on -1, ``min_i (PM_i mod 2 pi)/wc_i`` over all gain
+  crossovers; if the reported phase margin is negative it is ``PM/wc`` (negative,
+  flagging the unstable loop). ``inf`` if there is no crossover. For a sampled loop an
+  extra *continuous* delay ``dL`` only acts as ``e^{-j w dL}`` on ``Gd`` when ``dL`` is a
+  multiple of ``Ts``; in between the ZOH aliasing changes ``Gd`` slightly, so the delay
+  margin is approximate (exact at multiples of ``Ts``).
+
+Every crossover is reported (``gain_crossovers``: the ``wc`` of each ``|L| = 1``;
+``phase_crossovers``: each ``w180`` with its gain margin). A margin only means something for a
+loop that is stable: every function here takes ``stable`` (the closed-loop eigenvalues' verdict;
+:func:`loop_margins` computes it itself from the exact-delay loop) and when it is ``False`` the
+margins are ``nan`` (``null`` in JSON) beside ``"stable": false`` -- never a positive margin on
+an unstable loop.
+
+Crossings are bracketed on a dense log-spaced grid (``w_min`` to ``pi/Ts``, 20000
+points by default) and refined with :func:`scipy.optimize.brentq` on the exact response
+(:func:`loop_margins` and friends) or on the linear interpolation in ``log w`` of
+``log|L|`` and the unwrapped phase (:func:`margins_from_response`). Crossings below
+``w_min`` (1e-4 rad/s by default) are not seen.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpcpid.errors import InputError, check_nonneg, check_positive
+from gpcpid.lti.zoh import split_delay, zoh_input_delays
+
+__all__ = [
+    "Branch",
+    "Margins",
+    "controller_response",
+    "loop_frequency_response",
+    "loop_margins",
+    "loop_margins_at_input",
+    "loop_margins_multi",
+    "margins_from_function",
+    "margins_from_response",
+    "plant_frequency_response",
+]
+
+_N_GRID = 20000
+_W_MIN = 1e-4
+
+Branch = tuple[object, object, float]
+"""``(Cy_i, plant_tf_i, delay_i)``: one actuator branch of a multi-actuator loop."""
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Stability margins of a loop ``L`` (see the module docstring for definitions).
+
+    Attributes
+    ----------
+    gain_db : float
+        Gain margin [dB] at ``w180``; ``inf`` if no phase crossover.
+    phase_deg : float
+        Phase margin [deg] in ``(-180, 180]`` at ``wc``; ``inf`` if no gain crossover.
+    delay_s : float
+        Delay margin [s]; ``inf`` if no gain crossover.
+    wc : float
+        Gain-crossover frequency [rad/s] of the reported phase margin (``nan`` if none).
+    w180 : float
+        Lowest phase-crossover frequency [rad/s] (``nan`` if none).
+    """
+
+    gain_db: float
+    phase_deg: float
+    delay_s: float
+    wc: float
+    w180: float
+    gain_upper_db: float = math.inf
+    gain_lower_db: float = -math.inf
+    stable: bool | None = None
+    gain_crossovers: tuple[float, ...] = ()
+    phase_crossovers: tuple[tuple[float, float], ...] = ()
+
+    def to_dict(self) -> dict[str, object]:
+        return {"gain_db": self.gain_db, "phase_deg": self.phase_deg,
+                "delay_s": self.delay_s, "wc": self.wc, "w180": self.w180,
+                "gain_upper_db": self.gain_upper_db, "gain_lower_db": self.gain_lower_db,
+                "stable": self.stable,
+                "gain_crossovers": [float(x) for x in self.gain_crossovers],
+                "phase_crossovers": [{"w": float(w), "gain_db": float(g)}
+                                     for w, g in self.phase_crossovers]}
+
+    def with_stability(self, stable: bool | None) -> Margins:
+        """The same margins with the closed loop's verdict: an unstable loop has no margins
+        (``nan``), its crossovers are kept."""
+        if stable is None:
+            return dataclasses.replace(self, stable=None)
+        if stable:
+            return dataclasses.replace(self, stable=True)
+        nan = math.nan
+        return dataclasses.replace(self, stable=False, gain_db=nan, phase_deg=nan, delay_s=nan,
+                                   gain_upper_db=nan, gain_lower_db=nan)
+
+
+# ----------------------------------------------------------------------------- inputs
+def _check_discrete(Cy, Ts: float, field: str = "Cy"):
+    import control
+
+    if isinstance(Cy, control.StateSpace):
+        Cy = control.ss2tf(Cy)
+    if not isinstance(Cy, control.TransferFunction):
+        raise InputError(field, "must be a discrete python-control TransferFunction",
+                         type(Cy).__name__)
+    if Cy.ninputs != 1 or Cy.noutputs != 1:
+        raise InputError(field, "must be SISO", f"{Cy.noutputs}x{Cy.ninputs}")
+    dt = Cy.dt
+    if dt is None or dt is False or dt == 0:
+        raise InputError(field, f"must be a discrete transfer function with dt = Ts = {Ts}",
+                         dt)
+    if dt is not True and not math.isclose(float(dt), Ts, rel_tol=1e-9, abs_tol=0.0):
+        raise InputError(field, f"must have dt equal to Ts = {Ts}", dt)
+    return Cy
+
+
+def _check_plant(plant, field: str = "plant_tf"):
+    import control
+
+    if isinstance(plant, control.TransferFunction):
+        if plant.ninputs != 1 or plant.noutputs != 1:
+            raise InputError(field, "must be SISO", f"{plant.noutputs}x{plant.ninputs}")
+        if plant.dt not in (0, None):
+            raise InputError(field, "must be a continuous transfer function (dt = 0)",
+                             plant.dt)
+        num = np.trim_zeros(np.atleast_1d(np.asarray(plant.num[0][0], float)), "f")
+        den = np.trim_zeros(np.atleast_1d(np.asarray(plant.den[0][0], float)), "f")
+        if num.size > den.size:
+            raise InputError(field, "must be proper (numerator degree <= denominator "
+                             "degree)")
+        return control.ss(plant)
+    if isinstance(plant, control.StateSpace):
+        if plant.ninputs != 1 or plant.noutputs != 1:
+            raise InputError(field, "must be SISO", f"{plant.noutputs}x{plant.ninputs}")
+        if plant.dt not in (0, None):
+            raise InputError(field, "must be continuous (dt = 0)", plant.dt)
+        return plant
+    raise InputError(field, "must be a continuous python-control TransferFunction",
+                     type(plant).__name__)
+
+
+def _brentq() -> Callable[..., float]:
+    """:func:`scipy.optimize.brentq`, imported on first use (scipy.optimize costs ~0.5 s of
+    start-up that the design and the campaign do not need)."""
+    from scipy.optimize import brentq
+
+    return brentq
+
+
+def _grid(Ts: float, w_min: float, n: int) -> np.ndarray:
+    w_nyq = math.pi / Ts
+    if not 0 < w_min < w_nyq:
+        raise InputError("w_min", f"must be in (0, pi/Ts = {w_nyq:.6g})", w_min)
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 10:
+        raise InputError("n", "must be an integer >= 10", n)
+    return np.geomspace(w_min, w_nyq, int(n))
+
+
+def _z(w: np.ndarray, Ts: float) -> np.ndarray:
+    z = np.exp(1j * np.asarray(w, dtype=float) * Ts)
+    # exactly -1 at the Nyquist frequency, so L(-1) is real there
+    nyq = np.isclose(np.asarray(w, dtype=float) * Ts, math.pi, rtol=1e-14, atol=0.0)
+    return np.where(nyq, -1.0 + 0.0j, z)
+
+
+# ---------------------------------------------------------------- frequency responses
+class _ControllerFR:
+    """Precomputed ``Cy(e^{j w Ts})`` evaluator."""
+
+    def __init__(self, Cy, Ts: float, field: str = "Cy") -> None:
+        Cy = _check_discrete(Cy, Ts, field)
+        self.Ts = Ts
+        self.num = np.asarray(Cy.num[0][0], dtype=float)
+        self.den = np.asarray(Cy.den[0][0], dtype=float)
+
+    @classmethod
+    def from_coeffs(cls, num: np.ndarray, den: np.ndarray, Ts: float) -> _ControllerFR:
+        """From ``(num, den)`` in descending powers of z (trusted: not checked)."""
+        self = cls.__new__(cls)
+        self.Ts = Ts
+        self.num = np.asarray(num, dtype=float)
+        self.den = np.asarray(den, dtype=float)
+        return self
+
+    def __call__(self, w: np.ndarray) -> np.ndarray:
+        z = _z(np.atleast_1d(w), self.Ts)
+        return np.polyval(self.num, z) / np.polyval(self.den, z)
+
+
+class _PlantFR:
+    """Precomputed ``Gd(e^{j w Ts})`` evaluator (exact ZOH with the delay)."""
+
+    def __init__(self, plant, delay: float, Ts: float, field: str = "plant_tf") -> None:
+        sys = _check_plant(plant, field)
+        self._setup(sys.A, sys.B, sys.C, sys.D, delay, Ts)
+
+    @classmethod
+    def from_coeffs(cls, num: np.ndarray, den: np.ndarray, delay: float, Ts: float
+                    ) -> _PlantFR:
+        """From a proper continuous ``num/den`` (descending powers of s) and its delay,
+        realised by :func:`gpcpid.lti.convert.tf2ss` (the realisation ``control.ss`` gives)."""
+        from gpcpid.lti.convert import tf2ss
+
+        return cls.from_ss(*tf2ss(num, den), delay, Ts)
+
+    @classmethod
+    def from_ss(cls, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, delay: float,
+                Ts: float) -> _PlantFR:
+        """From a continuous SISO ``(A, B, C, D)`` and its input delay (trusted: not
+        checked)."""
+        self = cls.__new__(cls)
+        self._setup(A, B, C, D, delay, Ts)
+        return self
+
+    def _setup(self, A, B, C, D, delay: float, Ts: float) -> None:
+        self.Ts = Ts
+        A = np.asarray(A, dtype=float)
+        self.n = A.shape[0] if A.ndim == 2 else 0
+        self.D = (float(np.asarray(D, dtype=float).reshape(-1)[0])
+                  if np.size(D) else 0.0)
+        self.d, eps = split_delay(delay, Ts)
+        self.frac = eps > 0
+        if self.n > 0:
+            B = np.asarray(B, dtype=float)
+            self.C = np.asarray(C, dtype=float)[0].astype(complex)
+            self.Phi, G0, G1, _ = zoh_input_delays(A, B, Ts, [delay])
+            self.G0, self.G1 = G0[:, 0], G1[:, 0]
+
+    def __call__(self, w: np.ndarray) -> np.ndarray:
+        z = _z(np.atleast_1d(w), self.Ts)
+        zd = z ** (-self.d)
+        out = np.zeros(z.shape, dtype=complex)
+        if self.n > 0:
+            g = self.G0[None, :] + self.G1[None, :] / z[:, None]  # (nw, n)
+            M = z[:, None, None] * np.eye(self.n)[None] - self.Phi[None]
+            x = np.linalg.solve(M, g[:, :, None])[:, :, 0]
+            out = (x @ self.C) * zd
+        if self.D != 0.0:
+            # y(kT) = D u(kT - L) = D u[k - d - (eps > 0)]  (as in delayed_ss)
+            out = out + self.D * zd * (1.0 / z if self.frac else 1.0)
+        return out
+
+
+def controller_response(Cy, Ts: float, w: np.ndarray) -> np.ndarray:
+    """``Cy(e^{j w Ts})`` of a discrete SISO controller with ``dt = Ts``."""
+    Ts = check_positive("Ts", Ts)
+    return _ControllerFR(Cy, Ts)(w)
+
+
+def plant_frequency_response(plant_tf, delay: float, Ts: float, w: np.ndarray
+                             ) -> np.ndarray:
+    """``Gd(e^{j w Ts})``: exact ZOH discretisation of ``plant_tf e^{-delay s}``.
+
+    Parameters
+    ----------
+    plant_tf : control.TransferFunction or control.StateSpace
+        Continuous SISO plant.
+    delay : float
+        Input delay ``>= 0`` [s], any value (not only multiples of ``Ts``).
+    Ts : float
+        Sample time [s].
+    w : array_like
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex response, shape of ``np.atleast_1d(w)``. Equal to the frequency response
+        of :func:`gpcpid.lti.zoh.delayed_ss` of the same plant and delay.
+    """
+    Ts = check_positive("Ts", Ts)
+    delay = check_nonneg("delay", delay)
+    return _PlantFR(plant_tf, delay, Ts)(w)
+
+
+class _LoopFR:
+    def __init__(self, Cy, plant, delay: float, Ts: float, prefix: str = "") -> None:
+        delay = check_nonneg(f"{prefix}delay", delay)
+        self.c = _ControllerFR(Cy, Ts, f"{prefix}Cy")
+        self.g = _PlantFR(plant, delay, Ts, f"{prefix}plant_tf")
+
+    @classmethod
+    def from_coeffs(cls, Cy: tuple[np.ndarray, np.ndarray], plant: tuple[np.ndarray, np.ndarray],
+                    delay: float, Ts: float) -> _LoopFR:
+        """From ``Cy = (num, den)`` (discrete, powers of z) and ``plant = (num, den)``
+        (continuous, powers of s) with the plant's input delay: the design's own arrays,
+        trusted (not checked), no python-control objects."""
+        self = cls.__new__(cls)
+        self.c = _ControllerFR.from_coeffs(Cy[0], Cy[1], Ts)
+        self.g = _PlantFR.from_coeffs(plant[0], plant[1], delay, Ts)
+        return self
+
+    def __call__(self, w: np.ndarray) -> np.ndarray:
+        return self.c(w) * self.g(w)
+
+
+def loop_frequency_response(Cy, plant_tf, delay: float, Ts: float, w: np.ndarray
+                            ) -> np.ndarray:
+    """``L(e^{j w Ts}) = Cy(e^{j w Ts}) Gd(e^{j w Ts})`` of the sampled loop.
+
+    Parameters
+    ----------
+    Cy : control.TransferFunction
+        Discrete feedback controller with ``dt = Ts`` (``u = Cr r - Cy y``).
+    plant_tf : control.TransferFunction
+        Continuous SISO plant (without the delay).
+    delay : float
+        Plant input delay ``>= 0`` [s].
+    Ts : float
+        Sample time [s].
+    w : array_like
+        Frequencies [rad/s], normally in ``(0, pi/Ts]``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex loop response.
+    """
+    Ts = check_positive("Ts", Ts)
+    return _LoopFR(Cy, plant_tf, delay, Ts)(w)
+
+
+# ----------------------------------------------------------------------------- margins
+def _wrap_pm(pm_deg: np.ndarray) -> np.ndarray:
+    """Wrap to ``(-180, 180]``."""
+    return 180.0 - np.mod(180.0 - pm_deg, 360.0)
+
+
+def _compute(w: np.ndarray, L: np.ndarray, exact: Callable[[float], complex] | None,
+             nyquist_end: bool) -> Margins:
+    w = np.asarray(w, dtype=float)
+    L = np.asarray(L, dtype=complex)
+    if w.ndim != 1 or w.shape != L.shape or w.size < 2:
+        raise InputError("w/L", "must be 1-D arrays of the same length >= 2",
+                         (np.shape(w), np.shape(L)))
+    if not (np.all(np.isfinite(w)) and np.all(w > 0) and np.all(np.diff(w) > 0)):
+        raise InputError("w", "must be finite, > 0 and strictly increasing")
+    if not np.all(np.isfinite(L)):
+        raise InputError("L", "must be finite at every grid frequency (a pole on the "
+                         "unit circle inside the grid?)")
+    lw = np.log(w)
+    mag = np.abs(L)
+    with np.errstate(divide="ignore"):
+        lmag = np.log(mag)
+    phase = np.unwrap(np.angle(L))
+
+    def interp_lmag(x: float) -> float:
+        return float(np.interp(math.log(x), lw, lmag))
+
+    def interp_phase(x: float) -> float:
+        return float(np.interp(math.log(x), lw, phase))
+
+    # ---- phase crossovers: phase = -pi + 2 pi k ------------------------------------
+    # interior detection on the grid, leaving the Nyquist endpoint to its own test
+    last = w.size - 1 if nyquist_end else w.size
+    g = (phase[:last] + math.pi) / (2 * math.pi)
+    kfl = np.floor(g)
+    idx = np.flatnonzero(kfl[1:] != kfl[:-1])
+    w180s: list[float] = []
+    for i in idx:
+        # the multiple of 2 pi crossed between w[i] and w[i+1]
+        k = max(kfl[i], kfl[i + 1])
+        target = -math.pi + 2 * math.pi * k
+        if exact is not None:
+            def f(x: float, target: float = target) -> float:
+                return float(np.angle(exact(x) * np.exp(-1j * target)))
+        else:
+            def f(x: float, target: float = target) -> float:
+                return interp_phase(x) - target
+        fa, fb = f(w[i]), f(w[i + 1])
+        if fa == 0.0:
+            w180s.append(float(w[i]))
+        elif fb == 0.0:
+            w180s.append(float(w[i + 1]))
+        elif fa * fb < 0:
+            w180s.append(float(_brentq()(f, w[i], w[i + 1], xtol=1e-14 * w[i], rtol=1e-14)))
+        else:  # phase wrap inside a coarse bracket; take the interpolated point
+            dp = phase[i + 1] - phase[i]
+            t = (target - phase[i]) / dp if dp != 0 else 0.5
+            w180s.append(float(np.exp(lw[i] + min(max(t, 0.0), 1.0) * (lw[i + 1] - lw[i]))))
+    if nyquist_end:
+        Ln = exact(float(w[-1])) if exact is not None else L[-1]
+        if Ln.real < 0 and abs(Ln.imag) <= 1e-9 * abs(Ln):
+            w180s.append(float(w[-1]))
+    gms = []
+    for x in w180s:
+        m180 = abs(exact(x)) if exact is not None else math.exp(interp_lmag(x))
+        gms.append(math.inf if m180 == 0 else -20.0 * math.log10(m180))
+    upper = [g for g in gms if g > 0]
+    lower = [g for g in gms if g <= 0]
+    gain_upper = min(upper) if upper else math.inf
+    gain_lower = max(lower) if lower else -math.inf
+    if gms:
+        j180 = int(np.argmin(np.abs(gms)))
+        gain_db, w180 = gms[j180], w180s[j180]
+    else:
+        gain_db, w180 = math.inf, math.nan
+    gx: dict[str, object] = {"gain_upper_db": gain_upper, "gain_lower_db": gain_lower,
+                             "phase_crossovers": tuple(zip(w180s, gms, strict=True))}
+
+    # ---- gain crossovers: |L| = 1 ---------------------------------------------------
+    s = np.sign(lmag)
+    cidx = np.flatnonzero((s[:-1] * s[1:] < 0) | ((s[1:] == 0) & (s[:-1] != 0)))
+    wcs: list[float] = []
+    for i in cidx:
+        if lmag[i + 1] == 0.0:
+            wcs.append(float(w[i + 1]))
+            continue
+        if exact is not None:
+            def h(x: float) -> float:
+                return math.log(abs(exact(x)))
+        else:
+            h = interp_lmag
+        wcs.append(float(_brentq()(h, w[i], w[i + 1], xtol=1e-14 * w[i], rtol=1e-14)))
+    if lmag[0] == 0.0:
+        wcs.insert(0, float(w[0]))
+    gx["gain_crossovers"] = tuple(wcs)
+    if not wcs:
+        return Margins(gain_db=gain_db, phase_deg=math.inf, delay_s=math.inf,
+                       wc=math.nan, w180=w180, **gx)  # type: ignore[arg-type]
+    wc_arr = np.asarray(wcs)
+    if exact is not None:
+        ang = np.array([np.angle(exact(x)) for x in wc_arr])
+    else:
+        ang = np.interp(np.log(wc_arr), lw, phase)
+    pms = _wrap_pm(180.0 + np.degrees(ang))
+    j = int(np.argmin(np.abs(pms)))
+    pm, wc = float(pms[j]), float(wc_arr[j])
+    # negative PM: report PM/wc (< 0, unstable); else the smallest rotation to -1
+    dm = (math.radians(pm) / wc if pm < 0
+          else float(np.min(np.radians(np.mod(pms, 360.0)) / wc_arr)))
+    return Margins(gain_db=gain_db, phase_deg=pm, delay_s=dm, wc=wc, w180=w180,
+                   **gx)  # type: ignore[arg-type]
+
+
+def margins_from_response(w: np.ndarray, L: np.ndarray) -> Margins:
+    """Margins from a sampled frequency response (see the module docstring).
+
+    Parameters
+    ----------
+    w : array_like
+        Strictly increasing frequencies ``> 0`` [rad/s] (dense; crossings between grid
+        points are found by linear interpolation in ``log w`` of ``log|L|`` and of the
+        unwrapped phase).
+    L : array_like
+        Complex loop response at ``w``.
+
+    Returns
+    -------
+    Margins
+        The last grid point is treated like any other (no Nyquist-endpoint rule).
+    """
+    return _compute(np.asarray(w, dtype=float), np.asarray(L, dtype=complex), None, False)
+
+
+def margins_from_function(func: Callable[[np.ndarray], np.ndarray], Ts: float, *,
+                          w_min: float = _W_MIN, n: int = _N_GRID,
+                          stable: bool | None = None) -> Margins:
+    """Margins of a sampled loop given as a vectorised function ``w -> L(e^{j w Ts})``.
+
+    The grid runs from ``w_min`` to the Nyquist frequency ``pi/Ts`` (``n`` log-spaced
+    points); crossings are refined with brentq on ``func`` itself, and a negative real
+    ``L(-1)`` counts as a phase crossover at ``pi/Ts``.
+    """
+    Ts = check_positive("Ts", Ts)
+    w = _grid(Ts, w_min, n)
+    L = np.asarray(func(w), dtype=complex)
+
+    def exact(x: float) -> complex:
+        return complex(np.asarray(func(np.array([x])), dtype=complex)[0])
+
+    return _compute(w, L, exact, True).with_stability(stable)
+
+
+def loop_margins(Cy, plant_tf, delay: float, Ts: float, *, w_min: float = _W_MIN,
+                 n: int = _N_GRID, stable: bool | None = None,
+                 check_stability: bool = True) -> Margins:
+    """Margins of the single loop ``Cy(z) Gd(z)`` (see :func:`loop_frequency_response`).
+
+    Parameters
+    ----------
+    Cy : control.TransferFunction
+        Discrete controller, ``dt = Ts``.
+    plant_tf : control.TransferFunction
+        Continuous SISO plant.
+    delay : float
+        Plant input delay ``>= 0`` [s].
+    Ts : float
+        Sample time [s].
+    w_min : float
+        Lowest grid frequency [rad/s].
+    n : int
+        Number of log-spaced grid points up to ``pi/Ts``.
+
+    stable : bool, optional
+        Closed-loop verdict; computed here from the exact-delay loop's eigenvalues when not
+        given (unless ``check_stability=False``: the raw crossover quantities, ``stable`` is
+        ``None``).
+
+    Returns
+    -------
+    Margins
+    """
+    Ts = check_positive("Ts", Ts)
+    lf = _LoopFR(Cy, plant_tf, delay, Ts)
+    if stable is None and check_stability:
+        stable = _siso_stable(lf, plant_tf, delay, Ts)
+    return margins_from_function(lf, Ts, w_min=w_min, n=n, stable=stable)
+
+
+def _siso_stable(lf: _LoopFR, plant_tf, delay: float, Ts: float) -> bool:
+    """Closed-loop eigenvalues of ``u = -Cy y`` on the exact-delay ZOH plant."""
+    import control
+
+    from gpcpid.gpc.search import LoopModel
+
+    sys = control.ss(_check_plant(plant_tf))
+    tf = control.ss2tf(sys)
+    num = np.atleast_1d(np.asarray(tf.num[0][0], dtype=float))
+    den = np.atleast_1d(np.asarray(tf.den[0][0], dtype=float))
+    model = LoopModel.from_siso(num, den, delay, Ts)
+    poles = model.closed_loop_poles([(lf.c.num, lf.c.den)])
+    return bool(np.max(np.abs(poles), initial=0.0) < 1.0)
+
+
+def _check_branches(branches: Sequence[Branch], Ts: float) -> list[_LoopFR]:
+    if isinstance(branches, (str, bytes)) or not isinstance(branches, Sequence):
+        raise InputError("branches", "must be a list of (Cy, plant_tf, delay) tuples")
+    if len(branches) == 0:
+        raise InputError("branches", "must contain at least one (Cy, plant_tf, delay)")
+    out: list[_LoopFR] = []
+    for k, br in enumerate(branches):
+        if not isinstance(br, (tuple, list)) or len(br) != 3:
+            raise InputError(f"branches[{k}]", "must be a (Cy, plant_tf, delay) tuple")
+        Cy, plant, delay = br
+        out.append(_LoopFR(Cy, plant, delay, Ts, f"branches[{k}]."))
+    return out
+
+
+def _branch_responses(branches: list[_LoopFR], w: np.ndarray) -> np.ndarray:
+    return np.array([f(w) for f in branches])
+
+
+def loop_margins_multi(branches: Sequence[Branch], Ts: float, *, w_min: float = _W_MIN,
+                       n: int = _N_GRID, stable: bool | None = None) -> Margins:
+    """Margins of the summed loop ``L = sum_i Cy_i Gd_i`` (several actuators, one sensor).
+
+    Parameters
+    ----------
+    branches : sequence of (Cy_i, plant_tf_i, delay_i)
+        Discrete controller (``dt = Ts``), continuous plant from actuator ``i``'s command
+        to the common measurement, and that branch's input delay [s].
+    Ts : float
+        Sample time [s].
+    w_min, n : float, int
+        Grid (see :func:`loop_margins`).
+
+    Returns
+    -------
+    Margins
+        Margins for a common gain / phase / delay change in all branches at once (the
+        loop broken at the measurement).
+    """
+    Ts = check_positive("Ts", Ts)
+    return _margins_multi(_check_branches(branches, Ts), Ts, w_min=w_min, n=n, stable=stable)
+
+
+def _margins_multi(brs: list[_LoopFR], Ts: float, *, w_min: float = _W_MIN, n: int = _N_GRID,
+                   stable: bool | None = None) -> Margins:
+    """:func:`loop_margins_multi` of branches already built (:meth:`_LoopFR.from_coeffs`)."""
+    return margins_from_function(lambda w: _branch_responses(brs, w).sum(axis=0), Ts,
+                                 w_min=w_min, n=n, stable=stable)
+
+
+def loop_margins_at_input(branches: Sequence[Branch], i: int, Ts: float, *,
+                          w_min: float = _W_MIN, n: int = _N_GRID,
+                          stable: bool | None = None) -> Margins:
+    """Margins at actuator ``i``'s input with the other branches' loops closed.
+
+    The loop broken at input ``i`` is ``L_i = Cy_i Gd_i / (1 + sum_{j != i} Cy_j Gd_j)``.
+
+    Parameters
+    ----------
+    branches : sequence of (Cy_i, plant_tf_i, delay_i)
+        See :func:`loop_margins_multi`.
+    i : int
+        Index of the branch whose input is broken.
+    Ts : float
+        Sample time [s].
+    w_min, n : float, int
+        Grid (see :func:`loop_margins`).
+
+    Returns
+    -------
+    Margins
+        Valid as margins when the loop closed through the other branches,
+        ``1/(1 + sum_{j != i} Cy_j Gd_j)``, is itself stable.
+    """
+    Ts = check_positive("Ts", Ts)
+    brs = _check_branches(branches, Ts)
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < len(brs):
+        raise InputError("i", f"must be a branch index in [0, {len(brs) - 1}]", i)
+    return _margins_at_input(brs, int(i), Ts, w_min=w_min, n=n, stable=stable)
+
+
+def _margins_at_input(brs: list[_LoopFR], i: int, Ts: float, *, w_min: float = _W_MIN,
+                      n: int = _N_GRID, stable: bool | None = None) -> Margins:
+    """:func:`loop_margins_at_input` of branches already built
+    (:meth:`_LoopFR.from_coeffs`)."""
+
+    def func(w: np.ndarray) -> np.ndarray:
+        R = _branch_responses(brs, w)
+        others = (np.sum(np.delete(R, i, axis=0), axis=0) if len(brs) > 1
+                  else np.zeros_like(R[i]))
+        return R[i] / (1.0 + others)
+
+    return margins_from_function(func, Ts, w_min=w_min, n=n, stable=stable)

@@ -1,0 +1,5 @@
+"""``python -m gpcpid.cli``: the command line."""
+
+from gpcpid.cli.root import main
+
+main()

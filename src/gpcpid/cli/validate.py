@@ -1,0 +1,279 @@
+"""Up-front checks of each command's whole input (flags, files, sizes, what they imply),
+run before any work and before the first byte is written (``docs/reliability.md``).
+
+The functions raise :class:`~gpcpid.errors.InputError` naming the command-line flag. They are
+called by :mod:`gpcpid.cli.root`; :func:`flag_names` renames the fields of errors raised deeper in
+the library to the flags the user typed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+from gpcpid.errors import InputError, check_finite, check_int_range, check_positive
+from gpcpid.files.outputs import check_out
+from gpcpid.resources import (
+    MAX_GRID_POINTS,
+    MAX_RUN_SAMPLES,
+    MAX_TRACE_SAMPLES,
+    TRACE_CSV_BYTES_PER_SAMPLE,
+    check_design_size,
+    check_free_space,
+    check_samples,
+    check_siso_size,
+)
+
+__all__ = [
+    "DESIGN_FLAGS",
+    "TUNE_FLAGS",
+    "TUNE_METHOD_FLAGS",
+    "check_campaign",
+    "check_cluster",
+    "check_design",
+    "check_reference",
+    "check_reproduce",
+    "check_simulate",
+    "check_sweep",
+    "check_tune",
+    "flag_errors",
+    "flag_names",
+    "usage_line",
+]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: library field -> flag, for errors raised while designing / tuning
+DESIGN_FLAGS = {"Ts": "--ts", "p": "--p", "m": "--m", "R": "--r", "R_fin": "--r-fin",
+                "R_thruster": "--r-thruster", "condition": "--condition",
+                "actuators": "--actuators", "reduction": "--reduction",
+                "numerator": "--numerator", "duration": "--duration", "KA3": "--ka3",
+                "step": "--step", "workers": "--workers", "out": "--out",
+                "reference": "--reference", "noise": "--noise", "noise_var": "--noise",
+                "uncertainty": "--uncertainty", "seed": "--seed", "runs": "--runs",
+                "chunk_size": "--chunk-size", "only": "--only", "zn_mode": "--zn-mode",
+                "anti_windup": "--anti-windup", "energy": "--energy", "weights": "--weights",
+                "ms": "--ms", "allocation": "--allocation", "integral": "--integral",
+                "q_integral": "--q-integral", "kappa": "--kappa", "q_scale": "--q-scale",
+                "reference_authority": "--reference-model", "Q": "--q-integral",
+                "A1": "--a1", "A2": "--a2", "qbar": "--qbar", "speed": "--speed"}
+TUNE_FLAGS = {**DESIGN_FLAGS, "tf": "--tf", "delay": "--delay", "method": "--method",
+              "kind": "--kind", "tau_c": "--tau-c"}
+#: flags that only one tuning method reads (a flag given for another method is refused)
+TUNE_METHOD_FLAGS = {"gpc": {"p", "m", "r"}, "zn": {"kind"}, "simc": {"tau_c"},
+                     "amigo": {"kind"}, "migo": set()}
+_TUNE_FLAG_SPELLING = {"p": "--p", "m": "--m", "r": "--r", "kind": "--kind",
+                       "tau_c": "--tau-c"}
+
+
+@contextlib.contextmanager
+def flag_names(mapping: Mapping[str, str]) -> Iterator[None]:
+    """Re-raise an :class:`InputError` whose field is a key of ``mapping`` with the flag name
+    (``InputError("Ts", ...)`` -> ``InputError("--ts", ...)``)."""
+    try:
+        yield
+    except InputError as err:
+        new = mapping.get(err.field)
+        if new is None:
+            raise
+        raise InputError(new, err.allowed, err.got) from None
+
+
+def flag_errors(mapping: Mapping[str, str]) -> Callable[[F], F]:
+    """Decorator form of :func:`flag_names` (for a click command function)."""
+
+    def deco(fn: F) -> F:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            with flag_names(mapping):
+                return fn(*args, **kwargs)
+
+        return wrapper  # type: ignore[return-value]
+
+    return deco
+
+
+def usage_line(err: Any) -> str:
+    """A click usage error as ``<flag>: <what is allowed>`` (one line)."""
+    import click
+
+    msg = " ".join(str(err.format_message()).split())
+    param = getattr(err, "param", None)
+    flag = None
+    if param is not None:
+        opts = getattr(param, "opts", None) or []
+        flag = max(opts, key=len) if opts else getattr(param, "human_readable_name", None)
+    if isinstance(err, click.MissingParameter) and flag:
+        return f"{flag}: is required"
+    if isinstance(err, click.BadParameter) and flag:
+        detail = " ".join(str(err.message).split())
+        return f"{flag}: {detail}"
+    if isinstance(err, click.NoSuchOption):
+        return f"usage: no such option {err.option_name} (see gpcpid COMMAND --help)"
+    return f"usage: {msg}"
+
+
+def _condition(condition: str) -> Any:
+    from gpcpid.plant import condition as make_condition
+
+    try:
+        return make_condition(condition)
+    except InputError as err:
+        raise InputError("--condition", err.allowed, err.got) from None
+
+
+def check_design(condition: str, actuators: str, ts: float, r_fin: Any = None,
+                 r_thruster: Any = None) -> None:
+    """``gpcpid design``: move weights given are finite and > 0; the closed-loop order /
+    delay-buffer bound (``--ts``)."""
+    for flag, r in (("--r-fin", r_fin), ("--r-thruster", r_thruster)):
+        if r is not None:
+            check_positive(flag, r)
+    check_design_size(_condition(condition), actuators, ts, "--ts")
+
+
+def check_cluster(workers: Any, scheduler: Any) -> None:
+    """``gpcpid campaign``: ``--workers`` / ``--scheduler`` (before the design is computed)."""
+    import re
+
+    if workers is not None:
+        check_int_range("--workers", workers, 1, 1024)
+    if scheduler is not None:
+        if workers is not None:
+            raise InputError("--workers", "give --workers or --scheduler, not both")
+        if not isinstance(scheduler, str) or not re.match(r"^(tcp|tls|inproc|ws|wss)://\S+$",
+                                                          scheduler):
+            raise InputError("--scheduler", "must be an address like tcp://HOST:PORT",
+                             scheduler)
+
+
+def check_tune(ctx: Any, tf_expr: str, method: str, delay: float, ts: float) -> None:
+    """``gpcpid tune``: a plant with at least one pole, the size bound (``--ts``), and no flag
+    of another method given explicitly."""
+    import math
+
+    from gpcpid.lti.expr import parse_tf
+
+    if not isinstance(ts, float) or not math.isfinite(ts) or ts <= 0:
+        raise InputError("--ts", "must be a finite number > 0", ts)
+    if not math.isfinite(delay) or delay < 0:
+        raise InputError("--delay", "must be a finite number >= 0", delay)
+    _num, den = parse_tf(tf_expr, field="--tf")
+    if len(den) < 2:
+        raise InputError("--tf", "must have at least one pole (a static gain has no dynamics "
+                         "to tune)", tf_expr)
+    check_siso_size(len(den) - 1, delay, ts, "--ts")
+    own = TUNE_METHOD_FLAGS.get(method)
+    if own is None or ctx is None:
+        return  # a method this table does not know checks its own flags
+    for name, flag in _TUNE_FLAG_SPELLING.items():
+        if name in own:
+            continue
+        src = ctx.get_parameter_source(name)
+        if src is not None and src.name in ("COMMANDLINE", "ENVIRONMENT"):
+            users = [m for m, fl in TUNE_METHOD_FLAGS.items() if name in fl]
+            raise InputError(flag, f"applies to --method {' or '.join(users)} only, not "
+                             f"{method}")
+
+
+def check_simulate(sc: Any, out: str, given: Mapping[str, Any]) -> None:
+    """``gpcpid simulate``: output rule, design size, samples, trace size and free disk."""
+    from gpcpid.scenarios.schema import _perturbed, _plant
+
+    check_out(out, "simulate")
+    dp = _plant(sc)
+    field_ts = "design.Ts"
+    check_design_size(dp, sc.design.actuators, sc.design.Ts, field_ts)
+    check_design_size(_perturbed(sc, dp), sc.design.actuators, sc.design.Ts, field_ts)
+    dfield = "--duration" if given.get("simulation.duration") is not None \
+        else "simulation.duration"
+    n = check_samples(sc.simulation.duration, sc.design.Ts, MAX_TRACE_SAMPLES, dfield)
+    rfield = "--reference" if given.get("simulation.reference") is not None \
+        else "simulation.reference"
+    check_reference(sc.simulation.reference, sc.simulation.duration, sc.design.Ts, rfield,
+                    dfield)
+    check_free_space(Path(out).absolute().parent, n * TRACE_CSV_BYTES_PER_SAMPLE + (4 << 20),
+                     "--out")
+
+
+def check_reference(reference: Any, duration: float, Ts: float, field: str,
+                    duration_field: str = "--duration") -> Any:
+    """Parse the reference and sample it on the run's time grid: every sample must be finite
+    (``ramp:1e308`` overflows; a non-finite reference is an input error, not a diverged
+    run). The duration is checked first (at most :data:`MAX_RUN_SAMPLES` samples)."""
+    import numpy as np
+
+    from gpcpid.resources import samples
+    from gpcpid.sim.signals import parse_reference
+
+    check_samples(duration, Ts, MAX_RUN_SAMPLES, duration_field)
+    try:
+        ref = parse_reference(reference)
+    except InputError as err:
+        if err.field.startswith("reference"):
+            raise InputError(field, err.allowed, err.got) from None
+        raise
+    t = np.arange(samples(duration, Ts)) * Ts
+    with np.errstate(all="ignore"):
+        v = np.asarray(ref.sample(t), dtype=float)
+    bad = ~np.isfinite(v)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(field, f"every sample must be a finite number (t = {t[k]:g} s gives "
+                         f"{v[k]})", getattr(ref, "spec", reference))
+    return ref
+
+
+def check_campaign(spec: Any, out: str) -> None:
+    """``gpcpid campaign``: output rule, samples per run, free disk (about 400 bytes per run),
+    then one run of the campaign in this process (whatever a worker would refuse is refused
+    here, before the directory is created)."""
+    from gpcpid.campaign.run import run_chunk_columns
+
+    check_out(out, "campaign")
+    Ts = next(iter(spec.controllers.values())).Ts
+    check_samples(spec.duration, Ts, MAX_RUN_SAMPLES, "--duration")
+    check_free_space(Path(out).absolute().parent, spec.runs * 400 + (1 << 20), "--out")
+    with flag_names({"duration": "--duration", "reference": "--reference",
+                     "noise_var": "--noise", "noise": "--noise", "seed": "--seed"}):
+        run_chunk_columns(spec, 0, 1)
+
+
+def check_sweep(out: str, ts: float, p: int | None, m: int | None, r_fin: float | None,
+                r_thruster: float | None,
+                ka3: float, duration: float, npoints: int) -> None:
+    """``gpcpid sweep``: output rule, design settings (refused once, not recorded as an error
+    at every grid point), size bounds."""
+    from gpcpid.gpc.law import MAX_HORIZON
+    from gpcpid.plant.roll import RollPlant
+
+    check_out(out, "sweep")
+    check_positive("--ts", ts)
+    if p is not None:  # (None: the design's default)
+        check_int_range("--p", p, 1, MAX_HORIZON)
+    if m is not None:
+        check_int_range("--m", m, 1, MAX_HORIZON)
+    if p is not None and m is not None and m > p:
+        raise InputError("--m", f"control horizon must be <= prediction horizon p={p}", m)
+    for flag, r in (("--r-fin", r_fin), ("--r-thruster", r_thruster)):
+        if r is not None:
+            check_positive(flag, r)
+    k = check_finite("--ka3", ka3)
+    if k <= 0:
+        raise InputError("--ka3", "must be a finite number > 0", ka3)
+    check_design_size(RollPlant(A1=1.0, A2=1.0, KA3=k), "both", ts, "--ts")
+    check_samples(duration, ts, 1_000_000, "--duration")
+    if npoints > MAX_GRID_POINTS:
+        raise InputError("grid", f"at most {MAX_GRID_POINTS} points", npoints)
+    check_free_space(Path(out).absolute().parent, npoints * 4096 + (4 << 20), "--out")
+
+
+def check_reproduce(out: str, duration: float | None) -> None:
+    """``gpcpid reproduce``: output rule and the samples bound of ``--duration``."""
+    check_out(out, "reproduce")
+    if duration is not None:
+        check_samples(duration, 0.01, MAX_RUN_SAMPLES, "--duration")
+    check_free_space(Path(out).absolute().parent, 64 << 20, "--out")

@@ -1,0 +1,39 @@
+"""Every default of the package, defined once.
+
+Library signatures, the option objects (``DesignSpec``, ``CampaignSpec``, ``SweepConfig``,
+``ReproduceOptions``, ``CompareOptions``, the page's ``DEFAULTS``) and the command line's help
+texts read these names; none restates a value. Units are those of the parameter they default.
+"""
+
+from __future__ import annotations
+
+# --- the GPC-PID design (gpcpid.gpc) -------------------------------------------------------
+DEFAULT_MS = 1.6
+"""Maximum-sensitivity target of the automatic weights (and of ``tune``, MIGO)."""
+DEFAULT_HORIZONS: tuple[tuple[int, int], ...] = ((30, 6), (80, 4))
+"""(prediction p, control m) horizons the automatic weight search tries, in samples."""
+PAPER_HORIZONS: tuple[int, int] = (30, 6)
+"""The paper's horizons, used with manual weights."""
+DEFAULT_TS = 0.01
+"""Control sample time [s] (paper: 100 Hz)."""
+DEFAULT_KAPPA = 1e-5
+"""Manual weights: scale of the normalised Q."""
+DEFAULT_Q_INTEGRAL = 1e-5
+"""Manual weights: integral weight of Q."""
+DEFAULT_R: dict[str, dict[str, float]] = {
+    "high": {"fin": 125.0, "thruster": 250.0},
+    "middle": {"fin": 125.0, "thruster": 250.0},
+    "low": {"fin": 1000.0, "thruster": 10000.0},
+    "custom": {"fin": 125.0, "thruster": 250.0},
+}
+"""Manual move weights R per condition (paper Tables 3-4; middle altitude shares A2 with high)."""
+
+# --- controllers beyond the PID (gpcpid.controllers) -----------------------------------------
+DEFAULT_FULL_HORIZONS: tuple[int, int] = (100, 5)
+"""(p, m) of the full-order GPC and the MPC, in samples."""
+
+# --- campaigns (gpcpid.campaign) ---------------------------------------------------------------
+DEFAULT_CHUNK = 2048
+"""Runs per kernel call of an in-process :func:`gpcpid.campaign.run.run_campaign`."""
+DEFAULT_CHUNK_SIZE = 1000
+"""Runs per stored, resumable chunk of a campaign directory (``--chunk-size``)."""

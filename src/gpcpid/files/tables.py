@@ -1,0 +1,116 @@
+"""Tables and files from simulation results (pandas, CSV, JSON, atomic writes).
+
+``to_dataframe(result, run)`` columns: ``t, reference, roll, roll_rate, roll_measured, u_fin,
+u_thruster, act_fin, act_thruster`` (see :class:`gpcpid.sim.simulate.SimulationResult`; with the
+on/off valve ``u_thruster`` is the valve command applied, ``-limit``, 0 or ``+limit``, followed
+by ``u_thruster_command``, the autopilot's command before the modulator), then the
+disturbance inputs ``d_fin, d_thruster, m_dis`` and ``error = reference - roll``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gpcpid.errors import InputError
+
+__all__ = ["atomic_output_dir", "json_dumps", "to_csv", "to_dataframe"]
+
+
+def to_dataframe(result: Any, run: int | None = 0):
+    """One run (``run=i``) or all runs (``run=None``, long format with a ``run`` column)."""
+    import pandas as pd
+
+    if result.traces is None:
+        raise InputError("record", "traces were not recorded (simulate(..., record=True))")
+    runs = range(result.batch) if run is None else [run]
+    frames = []
+    for i in runs:
+        if not (isinstance(i, (int, np.integer)) and 0 <= i < result.batch):
+            raise InputError("run", f"must be an integer in [0, {result.batch - 1}]", i)
+        cols: dict[str, Any] = {}
+        if run is None:
+            cols["run"] = np.full(result.t.size, int(i))
+        cols["t"] = result.t
+        for j, name in enumerate(result.signals):
+            cols[name] = result.traces[i, :, j]
+        cmd = getattr(result, "thruster_command", None)
+        if cmd is not None:  # on/off valve: the autopilot's command before the modulator
+            cols["u_thruster_command"] = cmd[i]
+        cols["d_fin"] = result.inputs[:, 0]
+        cols["d_thruster"] = result.inputs[:, 1]
+        cols["m_dis"] = result.inputs[:, 2]
+        cols["error"] = cols["reference"] - cols["roll"]
+        frames.append(pd.DataFrame(cols))
+    return frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
+
+
+def to_csv(result: Any, path: Any, run: int | None = 0) -> None:
+    """Write :func:`to_dataframe` as CSV (full float precision), atomically."""
+    df = to_dataframe(result, run)
+    p = Path(path)
+    with _atomic_file(p) as tmp:
+        df.to_csv(tmp, index=False, float_format="%.17g")
+
+
+def json_dumps(data: Any) -> str:
+    """Strict JSON (no NaN/Infinity tokens; non-finite numbers become ``null``): see
+    :mod:`gpcpid.files.jsonio`."""
+    from gpcpid.files.jsonio import dumps
+
+    return dumps(data)
+
+
+@contextlib.contextmanager
+def _atomic_file(path: Path) -> Iterator[str]:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def check_output_dir(out: Any) -> Path:
+    """Validate an output directory argument (it may not exist yet; it must not be a file)."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise InputError("out", "must be a directory (a file of that name exists)", str(out))
+    parent = p.resolve().parent
+    if not parent.exists():
+        raise InputError("out", "parent directory does not exist", str(parent))
+    if not os.access(parent, os.W_OK):
+        raise InputError("out", "parent directory is not writable", str(parent))
+    return p
+
+
+@contextlib.contextmanager
+def atomic_output_dir(out: Any) -> Iterator[Path]:
+    """Yield a fresh temporary directory beside ``out``; on success its files are moved into
+    ``out`` (created if needed; existing files of the same names replaced, each with an
+    atomic rename); on any error the temporary directory is removed and ``out`` is left
+    untouched."""
+    dest = check_output_dir(out)
+    parent = dest.resolve().parent
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=parent))
+    try:
+        yield tmp
+        if not dest.exists():
+            os.replace(tmp, dest)
+            return
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, dest / f.name)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)

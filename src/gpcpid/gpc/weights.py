@@ -1,0 +1,273 @@
+"""GPC weights from a robustness specification, and the joint design of two actuators.
+
+Normalised weights (the search's coordinates ``x = (log10 rho, log10 q_integral,
+log10 q_rate)``)::
+
+    Q = (diag(0, 1, q_integral) + q_rate [[1, -1, 0], [-1, 1, 0], [0, 0, 0]]) / beta^2
+    R_i = rho * w_i / ulim_i^2
+
+i.e. the cost weighs the error ``e(k)``, its sum ``theta(k)`` (the integral) and its change
+``e(k) - e(k-1)`` (a damping term: the rate of the error), each relative to the move cost.
+
+* one channel: ``beta = b1 + b2`` (the discrete input effectiveness), ``ulim = 1``: the
+  manual weights ``q_scale="normalized"`` with ``kappa = 1`` and ``R = rho``;
+* joint (both actuators in one cost): ``beta = sum_i (b1 + b2)_i ulim_i`` and each move is
+  counted in units of that actuator's limit ``ulim_i``, i.e. of its own authority (limit times
+  effectiveness): the cost of delivering a roll moment with actuator ``i`` falls with the
+  square of its authority, so the split follows what each actuator can do. ``w_i`` are
+  relative move weights (1 by default).
+
+For a candidate ``x`` the gains are computed by the GPC (:func:`gpcpid.gpc.law.gpc_pid` or
+:func:`gpcpid.gpc.law.gpc_gain_multi`), turned into the controllers that run (pair mode:
+the integral moved onto the primary actuator), and the loop is checked on the full-order plant
+(:class:`gpcpid.gpc.search.LoopModel`). :func:`search_gpc` returns the ``x`` with the
+largest integral gain subject to ``stable`` and ``Ms <= ms_target``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gpcpid.errors import InputError
+from gpcpid.gpc.law import GpcPid, gpc_gain_multi, gpc_pid
+from gpcpid.gpc.search import maximize
+
+__all__ = [
+    "SEARCH_BOX",
+    "GpcProblem",
+    "TuningInfo",
+    "design_gains",
+    "joint_gpc",
+    "normalised_weights",
+    "search_gpc",
+]
+
+# search box in decades: log10 rho, log10 q_integral, log10 q_rate
+SEARCH_BOX = ((-4.0, 12.0), (-9.0, 4.0), (-4.0, 8.0))
+SEARCH_STEP = 2.0
+_RATE = np.array([[1.0, -1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class TuningInfo:
+    """How the weights were chosen and the robustness reached (``"tuning"`` in the JSON).
+
+    ``ki`` is the loop's integral gain [command units/(deg s)] in units of the actuator that
+    holds the integral (the only channel for one actuator); ``rho`` and ``q_integral`` the
+    normalised weights (module docstring); ``ms``/``mt`` on the full-order loop broken at the
+    sensor.
+    """
+
+    weights: str
+    ms_target: float | None
+    ms: float
+    mt: float
+    ki: float
+    rho: float | None = None
+    q_integral: float | None = None
+    q_rate: float | None = None
+    p: int | None = None
+    m: int | None = None
+    evaluations: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"weights": self.weights, "ms_target": self.ms_target, "ms": self.ms,
+                "mt": self.mt, "ki": self.ki, "rho": self.rho, "q_integral": self.q_integral,
+                "q_rate": self.q_rate, "p": self.p, "m": self.m, "evaluations": self.evaluations}
+
+
+def _F(a1: float, a2: float) -> np.ndarray:
+    return np.array([[0.0, 1.0, 0.0], [-a2, -a1, 0.0], [0.0, 1.0, 1.0]])
+
+
+def joint_gpc(models: Sequence[Any], *, p: int, m: int, Q: np.ndarray, Rs: Sequence[float],
+              tau_f: float, tail: str = "hold") -> list[GpcPid]:
+    """GPC-based PIDs of several actuators from ONE cost on the shared error model.
+
+    ``models`` are the channels' :class:`gpcpid.gpc.channel.DiscreteModel` (same ``a1, a2``: one
+    rigid body); the numerators are lumped (``b1 + b2``). Row ``i`` of the joint gain ``D``
+    (:func:`gpcpid.gpc.law.gpc_gain_multi`) is shifted by that channel's own dead time,
+    ``K_i = D_i F^{h_i}``, and read as a PID by eq. 24.
+    """
+    a1, a2 = models[0].a1, models[0].a2
+    for dm in models[1:]:
+        if not (math.isclose(dm.a1, a1, rel_tol=1e-9, abs_tol=1e-12)
+                and math.isclose(dm.a2, a2, rel_tol=1e-9, abs_tol=1e-12)):
+            raise InputError("allocation", "'joint' needs channels that share their reduced "
+                             "poles (one rigid body); use reduction='dominant' or "
+                             "allocation='independent'")
+    bs = [dm.b1 + dm.b2 for dm in models]
+    if any(b == 0 for b in bs):
+        raise InputError("b1+b2", "a channel's discrete model has zero gain; cannot design")
+    D = gpc_gain_multi(a1, a2, bs, p, m, Q, Rs, tail)
+    F = _F(a1, a2)
+    out = []
+    for i, dm in enumerate(models):
+        K = D[i] @ np.linalg.matrix_power(F, dm.h)
+        K1, K2, K3 = (float(x) for x in K)
+        out.append(GpcPid(D=D[i].copy(), K=K, Kp=-(K1 + K2), Ki=-K3, Kd=K1, Ts=dm.Ts,
+                          tau_f=float(tau_f), post=0.0, b1_design=bs[i]))
+    return out
+
+
+def normalised_weights(models: Sequence[Any], x: Sequence[float], *, joint: bool,
+                       limits: Sequence[float] | None = None,
+                       move_weights: Sequence[float] | None = None
+                       ) -> tuple[list[np.ndarray], list[float]]:
+    """``(Q per channel, R per channel)`` for the normalised coordinates ``x`` (module
+    docstring); for a joint design every channel gets the same ``Q``."""
+    rho, qi = 10.0 ** float(x[0]), 10.0 ** float(x[1])
+    qd = 10.0 ** float(x[2]) if len(x) > 2 else 0.0
+    base = np.diag([0.0, 1.0, qi]) + qd * _RATE
+    n = len(models)
+    lims = [1.0] * n if limits is None else [(u if math.isfinite(u) and u > 0 else 1.0)
+                                             for u in limits]
+    wts = [1.0] * n if move_weights is None else list(move_weights)
+    bs = [dm.b1 + dm.b2 for dm in models]
+    if joint:
+        beta = sum(abs(b) * u for b, u in zip(bs, lims, strict=True))
+        Q = base / beta**2
+        return [Q] * n, [rho * w / u**2 for w, u in zip(wts, lims, strict=True)]
+    return [base / b**2 for b in bs], [rho * w for w in wts]
+
+
+def design_gains(models: Sequence[Any], x: Sequence[float], *, p: int, m: int, joint: bool,
+                 tau_f: float, tail: str = "hold", numerator: str = "lump",
+                 limits: Sequence[float] | None = None,
+                 move_weights: Sequence[float] | None = None
+                 ) -> tuple[list[GpcPid], list[np.ndarray], list[float]]:
+    """GPC results of every channel for the normalised weights ``x``."""
+    Qs, Rs = normalised_weights(models, x, joint=joint, limits=limits,
+                                move_weights=move_weights)
+    if joint and len(models) > 1:
+        if numerator != "lump":
+            raise InputError("numerator", "allocation='joint' needs numerator='lump'",
+                             numerator)
+        return joint_gpc(models, p=p, m=m, Q=Qs[0], Rs=Rs, tau_f=tau_f, tail=tail), Qs, Rs
+    res = [gpc_pid(dm.b1, dm.b2, dm.a1, dm.a2, dm.h, Ts=dm.Ts, p=p, m=m, Q=Q, R=R,
+                   numerator=numerator, tail=tail, tau_f=tau_f)
+           for dm, Q, R in zip(models, Qs, Rs, strict=True)]
+    return res, Qs, Rs
+
+
+class GpcProblem:
+    """The GPC's prediction matrices for fixed models and horizons, so that the gains for a
+    new normalised weight ``x`` cost one small linear solve (the search's inner loop).
+
+    ``gains(x)`` returns ``[(Kp, Ki, Kd)]`` per channel, the same numbers as
+    :func:`design_gains` (up to rounding: the cost's matrices are summed in another order).
+    """
+
+    def __init__(self, models: Sequence[Any], *, p: int, m: int, joint: bool,
+                 tail: str = "hold", limits: Sequence[float] | None = None,
+                 move_weights: Sequence[float] | None = None) -> None:
+        from gpcpid.gpc.law import gpc_multi_matrices
+
+        self.models = list(models)
+        n = len(self.models)
+        lims = [1.0] * n if limits is None else [(u if math.isfinite(u) and u > 0 else 1.0)
+                                                 for u in limits]
+        wts = [1.0] * n if move_weights is None else [float(w) for w in move_weights]
+        bs = [dm.b1 + dm.b2 for dm in self.models]
+        self.m = m
+        groups = [list(range(n))] if (joint and n > 1) else [[i] for i in range(n)]
+        self.groups = []
+        for g in groups:
+            dm0 = self.models[g[0]]
+            F, G, A = gpc_multi_matrices(dm0.a1, dm0.a2, [bs[i] for i in g], p, m, tail)
+            A3 = A.reshape(p, 3, m * len(g))
+            GF = (G @ F).reshape(p, 3, 3)
+            if len(g) > 1:
+                beta = sum(abs(bs[i]) * lims[i] for i in g)
+                rw = [wts[i] / lims[i] ** 2 for i in g]
+            else:
+                beta = abs(bs[g[0]])
+                rw = [wts[g[0]]]
+            mats = []
+            for X in (np.diag([0.0, 1.0, 0.0]), np.diag([0.0, 0.0, 1.0]), _RATE):
+                XA = np.einsum("ij,pjc->pic", X, A3)
+                mats.append((np.einsum("pic,pid->cd", A3, XA) / beta**2,
+                             np.einsum("pic,pik->ck", XA, GF) / beta**2))
+            Fh = [np.linalg.matrix_power(F, self.models[i].h) for i in g]
+            self.groups.append((g, mats, np.repeat(rw, m), Fh))
+
+    def gains(self, x: Sequence[float]) -> list[tuple[float, float, float]]:
+        """``[(Kp, Ki, Kd)]`` per channel (discrete gains of eq. 24) for the weights ``x``."""
+        K = self.gains_many(np.asarray(x, dtype=float)[None, :])[0]
+        if np.any(np.isnan(K)):
+            raise np.linalg.LinAlgError("Singular matrix")
+        return [(float(a), float(b), float(c)) for a, b, c in K]
+
+    def gains_many(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`gains` of every row of ``X`` (``(B, 2)`` or ``(B, 3)``): ``(B, n_channels,
+        3)`` with ``[..., :] = (Kp, Ki, Kd)``. Each row gets the same operations as alone, so
+        a row's gains do not depend on the other rows."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        B = X.shape[0]
+        rho = 10.0 ** X[:, 0]
+        qi = 10.0 ** X[:, 1]
+        qd = 10.0 ** X[:, 2] if X.shape[1] > 2 else np.zeros(B)
+        out = np.zeros((B, len(self.models), 3))
+        for g, mats, rw, Fh in self.groups:
+            (Me, re), (Mi, ri), (Md, rd) = mats
+            M = Me + qi[:, None, None] * Mi + qd[:, None, None] * Md
+            k = M.shape[-1]
+            M[:, np.arange(k), np.arange(k)] += rho[:, None] * rw
+            rhs = re + qi[:, None, None] * ri + qd[:, None, None] * rd
+            try:
+                D = np.linalg.solve(M, rhs)
+            except np.linalg.LinAlgError:  # a singular row: nan there, the others solved
+                D = np.full(rhs.shape, math.nan)
+                for b in range(B):
+                    with contextlib.suppress(np.linalg.LinAlgError):
+                        D[b] = np.linalg.solve(M[b], rhs[b])
+            for j, i in enumerate(g):
+                d, F = D[:, j * self.m, :], Fh[j]
+                # K = d F, spelled out so that every row sees the same operations
+                K1, K2, K3 = (d[:, 0] * F[0, c] + d[:, 1] * F[1, c] + d[:, 2] * F[2, c]
+                              for c in range(3))
+                out[:, i, 0] = -(K1 + K2)
+                out[:, i, 1] = -K3
+                out[:, i, 2] = K1
+        return out
+
+
+def search_gpc(objective: Callable[[np.ndarray, int, int], tuple[bool, float, float]],
+               horizons: Sequence[tuple[int, int]], ms_target: float,
+               objective_many: Callable[[np.ndarray, int, int],
+                                        Sequence[tuple[bool, float, float]]] | None = None
+               ) -> tuple[np.ndarray, int, int, int]:
+    """Best normalised weights and horizons: ``objective(x, p, m) -> (feasible, ki, ms)``.
+
+    Every horizon pair is searched (:func:`gpcpid.gpc.search.maximize` over
+    :data:`SEARCH_BOX`); the pair with the largest feasible ``ki`` wins (the first on a tie).
+    ``objective_many(X, p, m)``, the same for every row of ``X``, lets the search evaluate
+    candidates in batches (same result). Raises a one-line :class:`InputError` naming ``ms``
+    when no weights meet the target.
+    """
+    best: tuple[float, np.ndarray, int, int] | None = None
+    best_ms = math.inf
+    n_eval = 0
+    lo = [b[0] for b in SEARCH_BOX]
+    hi = [b[1] for b in SEARCH_BOX]
+    for p, m in horizons:
+        many = (None if objective_many is None
+                else (lambda X, p=p, m=m: objective_many(X, p, m)))
+        res = maximize(lambda x, p=p, m=m: objective(x, p, m), lo, hi, step=SEARCH_STEP,
+                       batch=many)
+        n_eval += res.evaluations
+        best_ms = min(best_ms, res.best_ms)
+        if res.x is not None and (best is None or res.value > best[0]):
+            best = (res.value, res.x, p, m)
+    if best is None:
+        raise InputError("ms", f"no GPC weights give a stable loop with Ms <= {ms_target:g} "
+                         f"(best Ms reached {best_ms:.4g}); raise the target or change the "
+                         "horizons")
+    return best[1], best[2], best[3], n_eval
+

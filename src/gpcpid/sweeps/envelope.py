@@ -1,0 +1,446 @@
+"""Flight-envelope sweep: a gain schedule over a grid of flight conditions, simulated.
+
+At every point of a 2-D grid the GPC-based PID is designed anew (:func:`~gpcpid.gpc.channel.
+design_autopilot`), once with both actuators and once with the fin alone, the loop is analysed
+on the full-order plant (closed-loop spectral radius, margins at the sensor with the exact
+delay) and both designs are simulated on the nonlinear loop (saturations, delays, sensor) with
+the project's simulator.
+
+Grids
+    ``aero``: ``A1 x A2`` (``KA3`` fixed).
+    ``physical``: dynamic pressure ``qbar`` [Pa] x speed ``V`` [m/s] through
+    :func:`~gpcpid.plant.roll.from_physical` with the fixed airframe :data:`PHYSICAL_DEFAULTS`
+    (``S = 0.05 m^2``, ``d = 0.25 m``, ``Ixx = 10 kg m^2``, ``Cl_omega = -20``,
+    ``Cl_delta_a = 0.16``, thruster arm 0.35 m, force gain 10): ``A1 = 2e-4 qbar``,
+    ``A2 = 0.003125 qbar / V``, ``KA3 = 0.35``. These coefficients are not data of a particular
+    vehicle; they were chosen so that the default grid (``qbar`` 100 Pa .. 100 kPa, ``V``
+    150 .. 900 m/s) spans the paper's high- and low-altitude values of ``A1`` (0.02 .. 20).
+
+Axes are written ``LO:HI:N`` (linear) or ``LO:HI:N:log`` (geometric).
+
+``thruster = "pwpf"`` simulates every design with the on/off valve and its PWPF modulator
+(``pwpf`` settings; the designs stay those of the continuous valve); the columns
+``*_limit_cycle_deg``, ``*_thruster_firings``, ``*_thruster_on_time_s``,
+``*_propellant_thruster`` are in ``sweep.csv`` either way (the valve ones NaN for the
+continuous valve). The sweep over the modulator's own settings is :mod:`gpcpid.sweeps.pwpf`.
+
+What "the fin alone cannot hold the loop" means here (column ``fin_fails``): the fin-only design
+is unstable on the full-order linear plant (closed-loop spectral radius >= 1), or its
+nonlinear simulation (step of ``step`` degrees, saturations on, ``duration`` seconds) diverges
+(the simulator stopped it), or it tracks markedly worse than the two-actuator loop designed for
+the same point: ``IAE_fin > 2 IAE_both`` (:data:`IAE_RATIO`). The relative test is used because
+the designs' own integral tails are slow (an absolute end-of-run error bound would flag the
+two-actuator loop as well and say nothing about the fin). ``both_fails`` flags the two-actuator
+design by the first two tests.
+
+Margins are those of :mod:`gpcpid.analysis.margins` for the loop broken at the sensor: the gain
+margin
+is taken at the lowest phase crossover, so at very low roll damping (``A2`` near 0, reached by
+the physical grid at low ``qbar`` and high ``V``) it is negative for a loop that is stable but
+conditionally so (a gain *reduction* of that many dB destabilises it); ``*_stable`` (the
+closed-loop spectral radius on the full-order plant) is the stability verdict.
+
+Outputs in ``DIR``: ``sweep.csv`` (every number, one row per point), ``schedule.csv`` (the gain
+schedule: the grid coordinates, ``A1, A2, KA3`` and the PID gains ``kp, ki, kd, tf`` of every
+channel of both designs with the set-point weight ``b``, the post-filter coefficient ``post``
+and the pair mode's ``overflow`` of the controller that runs; ``gpcpid export --schedule``
+turns it into C), ``heatmaps.png`` (margins, IAE, fin share of the actuation energy, fin-alone
+region) and ``sweep.json`` (the sweep's definition and a summary).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from gpcpid.errors import InputError, check_finite, check_positive
+
+__all__ = [
+    "PHYSICAL_DEFAULTS",
+    "Axis",
+    "SweepConfig",
+    "parse_axis",
+    "plot_sweep",
+    "run_sweep",
+    "sweep_point",
+]
+
+PHYSICAL_DEFAULTS: dict[str, float] = {"S": 0.05, "d": 0.25, "Ixx": 10.0, "Cl_omega": -20.0,
+                                       "Cl_delta_a": 0.16, "arm": 0.35, "force_gain": 10.0}
+ACTUATORS = {"both": ("fin", "thruster"), "fin": ("fin",)}
+IAE_RATIO = 2.0  # fin alone fails when IAE_fin > IAE_RATIO * IAE_both
+MAX_POINTS = 10_000
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: ``n`` values from ``lo`` to ``hi``, linear or geometric."""
+
+    name: str
+    lo: float
+    hi: float
+    n: int
+    log: bool = False
+
+    def values(self) -> np.ndarray:
+        if self.n == 1:
+            return np.array([self.lo])
+        if self.log:
+            return np.geomspace(self.lo, self.hi, self.n)
+        return np.linspace(self.lo, self.hi, self.n)
+
+    def spec(self) -> str:
+        return f"{self.lo:g}:{self.hi:g}:{self.n}" + (":log" if self.log else "")
+
+
+def parse_axis(name: str, text: str, *, positive: bool = True) -> Axis:
+    """``"LO:HI:N"`` or ``"LO:HI:N:log"`` -> :class:`Axis` (raises :class:`InputError`)."""
+    allowed = "must be LO:HI:N or LO:HI:N:log with LO <= HI, 1 <= N <= 100"
+    parts = str(text).split(":")
+    if len(parts) not in (3, 4) or (len(parts) == 4 and parts[3] != "log"):
+        raise InputError(name, allowed, text)
+    try:
+        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise InputError(name, allowed, text) from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi or not 1 <= n <= 100:
+        raise InputError(name, allowed, text)
+    log = len(parts) == 4
+    if (positive or log) and lo <= 0:
+        raise InputError(name, "values must be > 0" + (" for a log axis" if log else ""), text)
+    return Axis(name=name, lo=lo, hi=hi, n=n, log=log)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """Everything that defines a sweep (see the module docstring)."""
+
+    grid: str  # "aero" or "physical"
+    x: Axis  # A1 or qbar
+    y: Axis  # A2 or speed
+    KA3: float = 0.35
+    p: int = 30
+    m: int = 6
+    Ts: float = 0.01
+    R_fin: float = 125.0
+    R_thruster: float = 250.0
+    duration: float = 200.0
+    step: float = 20.0
+    physical: tuple[tuple[str, float], ...] = tuple(sorted(PHYSICAL_DEFAULTS.items()))
+    thruster: str = "continuous"
+    pwpf: Any = None
+
+    def __post_init__(self) -> None:
+        if self.grid not in ("aero", "physical"):
+            raise InputError("grid", "must be 'aero' or 'physical'", self.grid)
+        check_positive("Ts", self.Ts)
+        check_positive("duration", self.duration)
+        check_positive("R_fin", self.R_fin)
+        check_positive("R_thruster", self.R_thruster)
+        if check_finite("step", self.step) == 0:
+            raise InputError("step", "must be non-zero", self.step)
+        if self.duration / self.Ts > 1e6:
+            raise InputError("duration", "at most 1e6 samples per run", self.duration)
+        if self.x.n * self.y.n > MAX_POINTS:
+            raise InputError("grid", f"at most {MAX_POINTS} points", self.x.n * self.y.n)
+        from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
+
+        if self.thruster not in THRUSTER_MODELS:
+            raise InputError("--thruster", f"must be one of {list(THRUSTER_MODELS)}",
+                             self.thruster)
+        if self.thruster == "pwpf" and self.pwpf is None:
+            object.__setattr__(self, "pwpf", PwpfSettings())
+        if self.thruster == "continuous" and self.pwpf is not None:
+            raise InputError("--thruster", "modulator settings need --thruster pwpf")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["x"], d["y"] = self.x.spec(), self.y.spec()
+        d["physical"] = dict(self.physical)
+        if self.pwpf is not None:
+            d["pwpf"] = self.pwpf.to_dict()
+        return d
+
+    def points(self) -> list[dict[str, Any]]:
+        """Grid points with their plant coefficients, row-major in ``(iy, ix)``."""
+        from gpcpid.plant.roll import from_physical
+
+        phys = dict(self.physical)
+        out = []
+        for iy, yv in enumerate(self.y.values()):
+            for ix, xv in enumerate(self.x.values()):
+                if self.grid == "aero":
+                    A1, A2, KA3 = float(xv), float(yv), float(self.KA3)
+                else:
+                    pl = from_physical(qbar=float(xv), V=float(yv), **phys)
+                    A1, A2, KA3 = pl.A1, pl.A2, pl.KA3
+                out.append({"ix": ix, "iy": iy, self.x.name: float(xv), self.y.name: float(yv),
+                            "A1": A1, "A2": A2, "KA3": KA3})
+        return out
+
+
+def _loop_margins(design: Any) -> dict[str, float]:
+    """Margins of the loop broken at the sensor (exact delay), coarse grid of 4000 points."""
+    import control
+
+    from gpcpid.analysis.margins import loop_margins_multi
+
+    branches = []
+    for ch, cd in design.channels.items():
+        _, (ny, dy) = cd.controller_coefficients()
+        G, L = design.plant.channel(ch)
+        branches.append((control.tf(ny, dy, design.Ts), G, L))
+    return loop_margins_multi(branches, design.Ts, n=4000).to_dict()
+
+
+def _nan_margins() -> dict[str, float]:
+    return {"gain_db": math.nan, "phase_deg": math.nan, "delay_s": math.nan}
+
+
+# simulation adapter: (plant, [designs], cfg) -> one metrics dict per design with at least
+# iae, energy_fin, energy_thruster, diverged, steady_state_error, overshoot
+Simulator = Callable[[Any, list[Any], SweepConfig], list[dict[str, Any]]]
+
+
+def _simulate_default(plant: Any, designs: list[Any], cfg: SweepConfig) -> list[dict[str, Any]]:
+    """The project's simulator, one batch per point: a step of ``cfg.step`` degrees for
+    ``cfg.duration`` seconds, saturations on, no noise, no disturbance."""
+    from gpcpid.sim.simulate import simulate
+
+    kw: dict[str, Any] = ({"thruster": "pwpf", "pwpf": cfg.pwpf} if cfg.thruster == "pwpf"
+                          else {})
+    res = simulate([plant] * len(designs), list(designs), duration=cfg.duration,
+                   reference=f"step:{cfg.step:g}", record=False, **kw)
+    return [res.metrics.run(i) for i in range(len(designs))]
+
+
+def sweep_point(point: dict[str, Any], cfg: SweepConfig,
+                simulate: Simulator | None = None) -> dict[str, Any]:
+    """Design (both actuators, fin alone), analyse and simulate one grid point."""
+    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.plant.roll import RollPlant
+    from gpcpid.sim.simulate import resolve_controllers
+
+    sim = simulate or _simulate_default
+    plant = RollPlant(A1=point["A1"], A2=point["A2"], KA3=point["KA3"], name="custom")
+    row = dict(point)
+    designs: dict[str, Any] = {}
+    for tag, acts in (("both", "both"), ("fin", "fin")):
+        row[f"{tag}_design_error"] = ""
+        try:
+            d = design_autopilot(plant, acts, p=cfg.p, m=cfg.m, Ts=cfg.Ts, R_fin=cfg.R_fin,
+                                 R_thruster=cfg.R_thruster)
+            sr = float(d.spectral_radius)
+        except (InputError, np.linalg.LinAlgError, ValueError) as e:
+            row[f"{tag}_design_error"] = str(e)
+            row[f"{tag}_spectral_radius"] = math.nan
+            row[f"{tag}_stable"] = False
+            row.update({f"{tag}_{k}": v for k, v in _nan_margins().items()})
+            continue
+        designs[tag] = d
+        row[f"{tag}_spectral_radius"] = sr
+        row[f"{tag}_stable"] = bool(sr < 1.0)
+        try:
+            mg = _loop_margins(d)
+        except (InputError, ValueError, np.linalg.LinAlgError):
+            mg = _nan_margins()
+        for k in ("gain_db", "phase_deg", "delay_s"):
+            row[f"{tag}_{k}"] = float(mg[k])
+        for ch in ACTUATORS[tag]:
+            for gk in ("kp", "ki", "kd", "tf"):
+                row[f"{tag}_{ch}_{gk}"] = (float(getattr(d.channels[ch].gains, gk))
+                                           if ch in d.channels else math.nan)
+            # set-point weight, post filter and pair-mode overflow of the controller the
+            # simulator runs
+            # (gpcpid export --schedule needs them to reproduce it)
+            run_pid = resolve_controllers(d).get(ch)
+            row[f"{tag}_{ch}_b"] = float(run_pid.setpoint_weight) if run_pid else math.nan
+            row[f"{tag}_{ch}_post"] = float(run_pid.post) if run_pid else math.nan
+            row[f"{tag}_{ch}_overflow"] = float(run_pid.overflow) if run_pid else math.nan
+    tags = list(designs)
+    mets = sim(plant, [designs[t] for t in tags], cfg) if tags else []
+    for tag in ("both", "fin"):
+        if tag not in designs:
+            row[f"{tag}_diverged"] = True
+            row[f"{tag}_fin_share"] = math.nan
+            row[f"{tag}_fails"] = True
+            continue
+        m = mets[tags.index(tag)]
+        for k in SIM_COLUMNS:
+            v = m.get(k, math.nan)  # (a custom simulator may leave out the valve metrics)
+            row[f"{tag}_{k}"] = bool(v) if k == "diverged" else float(v)
+        ef, et = float(m["energy_fin"]), float(m["energy_thruster"])
+        row[f"{tag}_fin_share"] = (ef / (ef + et) if math.isfinite(ef + et) and ef + et > 0
+                                   else math.nan)
+        row[f"{tag}_fails"] = bool(not row[f"{tag}_stable"] or bool(m["diverged"]))
+    if "both" in designs and "fin" in designs and not row["fin_fails"]:
+        ratio = row["fin_iae"] / row["both_iae"] if row["both_iae"] > 0 else math.inf
+        row["fin_fails"] = bool(ratio > IAE_RATIO)
+    row["iae_ratio_fin_both"] = (row.get("fin_iae", math.inf) / row["both_iae"]
+                                 if row.get("both_iae", 0) > 0 else math.nan)
+    return row
+
+
+SIM_COLUMNS = ("iae", "ise", "overshoot", "rise_time", "settling_time", "steady_state_error",
+               "energy_fin", "energy_thruster", "max_abs_fin", "max_abs_thruster",
+               "saturated_fin", "saturated_thruster", "diverged", "limit_cycle_deg",
+               "thruster_firings", "thruster_on_time_s", "propellant_thruster")
+
+
+def _task(args: tuple[dict[str, Any], SweepConfig]) -> dict[str, Any]:
+    import warnings
+
+    warnings.simplefilter("ignore")  # numerical warnings of a worker are not output
+    with np.errstate(all="ignore"):
+        return sweep_point(*args)
+
+
+def run_sweep(out: str | os.PathLike[str], cfg: SweepConfig, *, workers: int = 1,
+              progress: bool = False, plot: bool = True,
+              simulate: Simulator | None = None) -> pd.DataFrame:
+    """Run the sweep, write ``DIR/sweep.csv``, ``DIR/schedule.csv``, ``DIR/heatmaps.png`` and
+    ``DIR/sweep.json``; return the sweep table (one row per point, ``iy``-major).
+
+    ``DIR`` follows the output rule of :mod:`gpcpid.files.outputs`: the files are written into a
+    temporary directory beside it and swapped in together; ``DIR`` is locked meanwhile."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 256:
+        raise InputError("workers", "must be an integer in [1, 256]", workers)
+    from gpcpid.files.outputs import staged_dir
+
+    with staged_dir(out, "sweep", "out") as tmp:  # output rule, lock, all-or-nothing
+        return _run_sweep(tmp, cfg, workers, progress, plot, simulate)
+
+
+def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot: bool,
+               simulate: Simulator | None) -> pd.DataFrame:
+    import json
+
+    from gpcpid.campaign.distributed import write_json_atomic
+
+    pts = cfg.points()
+    t0 = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    bar = None
+    if progress:
+        from rich.console import Console
+        from rich.progress import Progress
+
+        bar = Progress(console=Console(stderr=True))
+        bar.start()
+        task = bar.add_task("sweep", total=len(pts))
+    try:
+        if workers == 1 or len(pts) == 1:
+            for pt in pts:
+                rows.append(sweep_point(pt, cfg, simulate))
+                if bar is not None:
+                    bar.advance(task)
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            if simulate is not None:
+                raise InputError("workers", "a custom simulate function needs workers=1")
+            ex = ProcessPoolExecutor(max_workers=min(workers, len(pts)),
+                                     mp_context=mp.get_context("spawn"))
+            try:
+                for r in ex.map(_task, [(pt, cfg) for pt in pts], chunksize=1):
+                    rows.append(r)
+                    if bar is not None:
+                        bar.advance(task)
+            except BaseException:  # signal, worker failure: stop the workers now
+                procs = list((getattr(ex, "_processes", None) or {}).values())
+                ex.shutdown(wait=False, cancel_futures=True)
+                for pr in procs:
+                    with contextlib.suppress(Exception):
+                        pr.terminate()
+                raise
+            ex.shutdown(wait=True)
+    finally:
+        if bar is not None:
+            bar.stop()
+    df = pd.DataFrame(rows)
+    df.to_csv(outp / "sweep.csv", index=False)
+    gcols = [c for c in df.columns
+             if c.endswith(("_kp", "_ki", "_kd", "_tf", "_b", "_post", "_overflow"))
+             and not c.startswith("fin_thruster_")]
+    keys = list(dict.fromkeys(["ix", "iy", cfg.x.name, cfg.y.name, "A1", "A2", "KA3"]))
+    sched = df[[*keys, "both_stable", "fin_stable", *gcols]]
+    sched.to_csv(outp / "schedule.csv", index=False)
+    if plot:
+        plot_sweep(df, cfg, outp / "heatmaps.png")
+    summary = {"definition": cfg.to_dict(), "points": len(df),
+               "both_fails": int(df["both_fails"].sum()),
+               "fin_fails": int(df["fin_fails"].sum()),
+               "wall_s": time.perf_counter() - t0, "workers": workers}
+    write_json_atomic(outp / "sweep.json", json.loads(json.dumps(summary, default=float)))
+    return df
+
+
+def _grid_of(df: pd.DataFrame, col: str, cfg: SweepConfig) -> np.ndarray:
+    Z = np.full((cfg.y.n, cfg.x.n), np.nan)
+    if col in df:
+        Z[df["iy"].to_numpy(), df["ix"].to_numpy()] = df[col].astype(float).to_numpy()
+    return Z
+
+
+def plot_sweep(df: pd.DataFrame, cfg: SweepConfig, path: str | os.PathLike[str]) -> None:
+    """Heat maps: phase and gain margins (both actuators), IAE of both designs, the fin share
+    ``E_fin / (E_fin + E_thruster)`` of the actuation energy, and the fin-alone region."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    xs, ys = cfg.x.values(), cfg.y.values()
+    panels = [("both_phase_deg", "phase margin [deg] (fin + thruster)", None),
+              ("both_gain_db", "gain margin [dB] (fin + thruster)", None),
+              ("both_iae", "IAE [deg s] (fin + thruster)", "log"),
+              ("fin_iae", "IAE [deg s] (fin alone)", "log"),
+              ("both_fin_share", "fin share of energy E_fin/(E_fin+E_thr)", None),
+              ("fin_fails", "fin alone cannot hold the loop (1 = fails)", None)]
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), constrained_layout=True)
+    for ax, (col, title, scale) in zip(axes.flat, panels, strict=True):
+        Z = _grid_of(df, col, cfg)
+        norm = None
+        if scale == "log":
+            pos = Z[np.isfinite(Z) & (Z > 0)]
+            if pos.size:
+                norm = LogNorm(vmin=pos.min(), vmax=max(pos.max(), pos.min() * 1.0001))
+            Z = np.where(Z > 0, Z, np.nan)
+        kw: dict[str, Any] = {"shading": "nearest"}
+        if col == "fin_fails":
+            kw.update(cmap="RdYlGn_r", vmin=0, vmax=1)
+        elif col == "both_fin_share":
+            kw.update(cmap="coolwarm", vmin=0, vmax=1)
+        im = ax.pcolormesh(xs, ys, np.ma.masked_invalid(Z), norm=norm, **kw)
+        fig.colorbar(im, ax=ax)
+        if col != "fin_fails" and "fin_fails" in df:
+            F = _grid_of(df, "fin_fails", cfg)
+            if np.nanmax(F) > 0 and np.nanmin(F) < 1 and min(cfg.x.n, cfg.y.n) > 1:
+                ax.contour(xs, ys, F, levels=[0.5], colors="k", linewidths=1.2)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel(_label(cfg.x.name))
+        ax.set_ylabel(_label(cfg.y.name))
+        if cfg.x.log:
+            ax.set_xscale("log")
+        if cfg.y.log:
+            ax.set_yscale("log")
+    fig.suptitle(f"gpcpid sweep ({cfg.grid} grid, p={cfg.p} m={cfg.m}, {cfg.duration:g} s "
+                 f"step of {cfg.step:g} deg; black line: edge of the fin-alone region)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _label(name: str) -> str:
+    return {"A1": "A1 (fin effectiveness)", "A2": "A2 (roll damping) [1/s]",
+            "qbar": "dynamic pressure qbar [Pa]", "speed": "speed V [m/s]"}.get(name, name)
