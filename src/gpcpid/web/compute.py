@@ -47,10 +47,10 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.pid import DiscretePid, PidGains, pid_tf_coefficients
+from gpcpid.defaults import DEFAULT_R
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 from gpcpid.gpc.channel import (
     ACTUATOR_SETS,
-    DEFAULT_R,
     AutopilotDesign,
     design_autopilot,
     design_siso,
