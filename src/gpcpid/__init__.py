@@ -4,13 +4,19 @@ autopilots (aerodynamic fin + continuous cold-gas thruster).
 The main entry points, re-exported here:
 
 * models: :class:`RollPlant`, :func:`condition`, :func:`from_physical`
-* design: :func:`design_autopilot`, :func:`design_siso`, :func:`reduce`, :func:`gpc_pid`,
-  :func:`zn_gains`, :func:`simc_gains`, :func:`loop_margins`, :func:`parse_tf`
-* the controller: :class:`PidGains`, :class:`DiscretePid`, :func:`pid_step`, :func:`pid_tf`
+* design: :func:`design_autopilot`, :func:`design_siso`, :func:`tune` (any SISO plant, any
+  method), :func:`reduce`, :func:`gpc_pid`, the tuning rules :func:`zn_gains`,
+  :func:`simc_gains`, :func:`amigo_gains`, :func:`migo_gains`, :func:`loop_margins`,
+  :func:`time_optimal` (the physical bound), :func:`parse_tf`
+* the controller: :class:`PidGains`, :class:`DiscretePid`, :func:`pid_step`, :func:`pid_tf`,
+  :class:`ReferenceModel`
 * simulation: :func:`simulate`, :func:`perturb`, :class:`SimulationResult`, :class:`Metrics`,
   :class:`MetricOptions`, :class:`Disturbances`, :func:`parse_reference`, :func:`load_scenario`
 * campaigns and the paper: :func:`run_campaign`, :class:`CampaignSpec`, :func:`reproduce`,
   :class:`ReproduceOptions`
+
+Each name lives in the module of its concept (``docs/architecture.md``); this namespace only
+re-exports, lazily, so that ``import gpcpid`` costs nothing until a name is used.
 """
 
 from typing import TYPE_CHECKING, Any
@@ -38,14 +44,21 @@ _EXPORTS = {
     "Disturbances": "sim.signals", "parse_reference": "sim.signals",
     "SimulationResult": "sim.simulate", "perturb": "sim.simulate", "simulate": "sim.simulate",
     "gpc_pid": "gpc.law",
+    "tune": "tuning.tune",
+    "time_optimal": "analysis.time_optimal",
+    "ReferenceModel": "control.reference_model",
+    "amigo_gains": "tuning.amigo",
+    "migo_gains": "tuning.migo",
     "simc_gains": "tuning.simc",
     "zn_gains": "tuning.ziegler_nichols",
 }
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from gpcpid.analysis.margins import Margins, loop_margins
+    from gpcpid.analysis.time_optimal import time_optimal
     from gpcpid.campaign import CampaignSpec, run_campaign
     from gpcpid.control.pid import DiscretePid, PidGains, pid_step, pid_tf
+    from gpcpid.control.reference_model import ReferenceModel
     from gpcpid.errors import InputError
     from gpcpid.gpc.autopilot import AutopilotDesign, design_autopilot
     from gpcpid.gpc.channel import ChannelDesign, design_siso
@@ -58,7 +71,10 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from gpcpid.sim.metrics import MetricOptions, Metrics
     from gpcpid.sim.signals import Disturbances, parse_reference
     from gpcpid.sim.simulate import SimulationResult, perturb, simulate
+    from gpcpid.tuning.amigo import amigo_gains
+    from gpcpid.tuning.migo import migo_gains
     from gpcpid.tuning.simc import simc_gains
+    from gpcpid.tuning.tune import tune
     from gpcpid.tuning.ziegler_nichols import zn_gains
 
 
@@ -93,10 +109,12 @@ __all__ = [
     "Metrics",
     "PidGains",
     "ReducedModel",
+    "ReferenceModel",
     "ReproduceOptions",
     "RollPlant",
     "Sensor",
     "SimulationResult",
+    "amigo_gains",
     "condition",
     "design_autopilot",
     "design_siso",
@@ -104,6 +122,7 @@ __all__ = [
     "gpc_pid",
     "load_scenario",
     "loop_margins",
+    "migo_gains",
     "parse_reference",
     "parse_tf",
     "perturb",
@@ -114,6 +133,8 @@ __all__ = [
     "run_campaign",
     "simc_gains",
     "simulate",
+    "time_optimal",
+    "tune",
     "zn_gains",
 ]
 
