@@ -1,5 +1,6 @@
-"""Figures of simulation results. matplotlib is imported here only (Agg backend when no
-display is configured), never at package import."""
+"""Figures of simulation results (the data functions, ``*_response`` and the simulator, live
+apart; this module only draws). Figures are built with matplotlib's object-oriented API
+(:class:`matplotlib.figure.Figure`, no pyplot): no backend is chosen and no environment read."""
 
 from __future__ import annotations
 
@@ -11,19 +12,6 @@ from gpcpid.errors import InputError
 __all__ = ["plot_result"]
 
 
-def _plt():
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "ps", "cairo"):
-        import os
-
-        if not os.environ.get("DISPLAY") and not os.environ.get("MPLBACKEND"):
-            matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_result(result: Any, run: int = 0, path: Any = None, *, title: str | None = None,
                 dpi: int = 110):
     """Roll angle, measured roll and reference (top) and the commands each actuator receives
@@ -32,10 +20,13 @@ def plot_result(result: Any, run: int = 0, path: Any = None, *, title: str | Non
         raise InputError("record", "traces were not recorded (simulate(..., record=True))")
     if not (isinstance(run, int) and 0 <= run < result.batch):
         raise InputError("run", f"must be an integer in [0, {result.batch - 1}]", run)
-    plt = _plt()
+    # heavy: matplotlib (~0.3 s), only when a figure is drawn
+    from matplotlib.figure import Figure
+
     t = result.t
     sig = {name: result.traces[run, :, j] for j, name in enumerate(result.signals)}
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig = Figure(figsize=(8, 6))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
     if result.noise_var[run] > 0:
         ax1.plot(t, sig["roll_measured"], color="0.75", lw=0.6, label="roll measured")
     ax1.plot(t, sig["reference"], "k--", lw=1.0, label="reference")
@@ -64,5 +55,4 @@ def plot_result(result: Any, run: int = 0, path: Any = None, *, title: str | Non
     fig.tight_layout()
     if path is not None:
         fig.savefig(Path(path), dpi=dpi)
-        plt.close(fig)
     return fig
