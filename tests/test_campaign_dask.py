@@ -14,17 +14,9 @@ import pandas as pd
 import pytest
 
 from gpcpid.campaign import CampaignSpec, run_campaign, summarize
-from gpcpid.campaign.distributed import (
-    PARTS,
-    CampaignStore,
-    campaign_definition,
-    chunk_ranges,
-    execute,
-    load_runs,
-    missing_ranges,
-    run_campaign_dir,
-    summarize_dir,
-)
+from gpcpid.campaign.directory import campaign_definition, run_campaign_dir, summarize_dir
+from gpcpid.campaign.executor import execute
+from gpcpid.campaign.store import PARTS, CampaignStore, chunk_ranges, load_runs, missing_ranges
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.errors import InputError
 from gpcpid.plant import condition
@@ -243,7 +235,7 @@ def test_seed_per_run_independent_of_batch():
 
 
 def test_changed_numerical_code_refused(tmp_path, monkeypatch):
-    import gpcpid.campaign.distributed as dist
+    import gpcpid.campaign.directory as dist
 
     d = tmp_path / "v"
     run_campaign_dir(_spec(runs=50), d, chunk_size=50)

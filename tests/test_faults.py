@@ -74,7 +74,7 @@ def camp_ref(tmp_path_factory):
     """A complete campaign directory and its runs table, the reference of the resume tests."""
     d = tmp_path_factory.mktemp("camp") / "ref"
     main([*CAMP, str(d)])
-    from gpcpid.campaign.distributed import load_runs
+    from gpcpid.campaign.store import load_runs
 
     return d, load_runs(d)
 
@@ -177,7 +177,7 @@ def test_reproduce_fault(capsys, tmp_path, monkeypatch, kind):
 # ---- campaign ------------------------------------------------------------------------------
 
 def test_campaign_full_disk_first_part_leaves_nothing(capsys, tmp_path, monkeypatch):
-    from gpcpid.campaign.distributed import CampaignStore
+    from gpcpid.campaign.store import CampaignStore
 
     monkeypatch.setattr(CampaignStore, "write_part", lambda self, a, b, df: _raise("enospc"))
     code, _, err = run(capsys, [*CAMP, str(tmp_path / "c")])
@@ -186,7 +186,7 @@ def test_campaign_full_disk_first_part_leaves_nothing(capsys, tmp_path, monkeypa
 
 
 def test_campaign_full_disk_later_resumes(capsys, tmp_path, monkeypatch, camp_ref):
-    from gpcpid.campaign.distributed import CampaignStore, load_runs
+    from gpcpid.campaign.store import CampaignStore, load_runs
 
     real = CampaignStore.write_part
 
@@ -276,7 +276,7 @@ def _damage(parts: Path, kind: str, tmp: Path) -> str:
 @pytest.mark.parametrize("kind", ["truncated", "garbage", "empty", "wrong-rows", "foreign",
                                   "overlap"])
 def test_damaged_part_is_reported_and_recomputed(capsys, tmp_path, camp_ref, kind):
-    from gpcpid.campaign.distributed import load_runs
+    from gpcpid.campaign.store import load_runs
 
     out = tmp_path / "c"
     shutil.copytree(camp_ref[0], out)
@@ -289,7 +289,7 @@ def test_damaged_part_is_reported_and_recomputed(capsys, tmp_path, camp_ref, kin
 
 
 def test_worker_entry_point_validates_definition(capsys, tmp_path, camp_ref):
-    from gpcpid.campaign.distributed import _main
+    from gpcpid.cli.campaign_worker import main as _main
 
     good = json.loads((camp_ref[0] / "campaign.json").read_text())["definition"]
     cases = {"notjson": "{", "list": "[]", "missing": json.dumps({"kind": "gpcpid-campaign"}),
@@ -376,7 +376,7 @@ def test_two_drivers_then_sigkill_then_resume(capsys, tmp_path):
     """Driver A holds --out; driver B (a plain `gpcpid campaign` process) is refused with exit
     2; A is SIGKILLed (its lock file stays, stale); C (in this process) resumes, takes the lock
     over and completes."""
-    from gpcpid.campaign.distributed import load_runs
+    from gpcpid.campaign.store import load_runs
 
     out = tmp_path / "c"
     a = subprocess.Popen([sys.executable, "-c", SLOW, *BIG, str(out)],

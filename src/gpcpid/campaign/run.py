@@ -13,7 +13,7 @@ So a run's row does not depend on the chunking: :func:`run_chunk` computes runs 
 and any partition of ``[0, n)`` into chunks gives the same rows, bit for bit.
 
 :func:`run_chunk` also accepts the JSON-able :meth:`CampaignSpec.to_definition` dict, so it can
-serve as the chunk function of :mod:`gpcpid.campaign.distributed`
+serve as the chunk function of :mod:`gpcpid.campaign.executor`
 (``"gpcpid.campaign.run:run_chunk"``).
 """
 

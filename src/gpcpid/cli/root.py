@@ -495,7 +495,7 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                         limits=not no_limits, reference_model=design.reference_model,
                         **thruster_from_flags(thruster, km=km, tm=tm, u_on=u_on, u_off=u_off,
                                               min_on=min_on, substeps=substeps))
-    from gpcpid.campaign.distributed import run_campaign_dir, summary_line
+    from gpcpid.campaign.directory import run_campaign_dir, summary_line
 
     if workers is not None:
         check_int_range("--workers", workers, 1, 1024)

@@ -7,8 +7,11 @@ numpy scalars and arrays are converted to Python numbers and lists.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -43,18 +46,22 @@ def dumps(obj: Any, indent: int | None = 2) -> str:
     return json.dumps(jsonable(obj), indent=indent, allow_nan=False)
 
 
-def write_json(path: str | Path, obj: Any) -> None:
-    """Write :func:`dumps` to ``path`` atomically (temporary file, then rename)."""
-    import os
-    import tempfile
-
+def write_json(path: str | os.PathLike[str], obj: Any) -> None:
+    """Write :func:`dumps` of ``obj`` (indented strict JSON, non-finite numbers as ``null``)
+    and a newline to ``path`` atomically: a hidden temporary file beside it
+    (``.NAME.tmp-<uuid>``), flushed, fsync'ed, then renamed over ``path``, so ``path`` holds
+    the old or the new content whatever kills the process. The one JSON writer of the
+    package's outputs (campaign manifests and summaries, sweeps)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    data = (dumps(obj) + "\n").encode()
+    tmp = path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex}")
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(dumps(obj))
-            fh.write("\n")
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
         raise

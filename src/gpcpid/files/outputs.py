@@ -65,7 +65,8 @@ __all__ = [
 COMMAND_FILES: dict[str, frozenset[str]] = {
     "simulate": frozenset({"trace.csv", "metrics.json", "design.json", "roll.png"}),
     "campaign": frozenset({"campaign.json", "runs.parquet", "summary.json"}),
-    "sweep": frozenset({"sweep.csv", "schedule.csv", "heatmaps.png", "sweep.json"}),
+    "sweep": frozenset({"sweep.csv", "schedule.csv", "heatmaps.png", "sweep.json",
+                        "pwpf_sweep.csv", "pwpf_tradeoff.png", "pwpf_sweep.json"}),  # --pwpf
     "reproduce": frozenset({"claims.json", "report.md", "report.html", "figures"}),
     "export": frozenset({"gpcpid_autopilot.h", "gpcpid_autopilot.c", "gpcpid_replay.c",
                          "gpcpid_selftest.c"}),

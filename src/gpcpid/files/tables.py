@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,7 +20,7 @@ import numpy as np
 
 from gpcpid.errors import InputError
 
-__all__ = ["atomic_output_dir", "json_dumps", "to_csv", "to_dataframe"]
+__all__ = ["json_dumps", "to_csv", "to_dataframe"]
 
 
 def to_dataframe(result: Any, run: int | None = 0):
@@ -80,37 +79,3 @@ def _atomic_file(path: Path) -> Iterator[str]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-
-
-def check_output_dir(out: Any) -> Path:
-    """Validate an output directory argument (it may not exist yet; it must not be a file)."""
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise InputError("out", "must be a directory (a file of that name exists)", str(out))
-    parent = p.resolve().parent
-    if not parent.exists():
-        raise InputError("out", "parent directory does not exist", str(parent))
-    if not os.access(parent, os.W_OK):
-        raise InputError("out", "parent directory is not writable", str(parent))
-    return p
-
-
-@contextlib.contextmanager
-def atomic_output_dir(out: Any) -> Iterator[Path]:
-    """Yield a fresh temporary directory beside ``out``; on success its files are moved into
-    ``out`` (created if needed; existing files of the same names replaced, each with an
-    atomic rename); on any error the temporary directory is removed and ``out`` is left
-    untouched."""
-    dest = check_output_dir(out)
-    parent = dest.resolve().parent
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=parent))
-    try:
-        yield tmp
-        if not dest.exists():
-            os.replace(tmp, dest)
-            return
-        for f in sorted(tmp.iterdir()):
-            os.replace(f, dest / f.name)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)

@@ -51,10 +51,14 @@ region) and ``sweep.json`` (the sweep's definition and a summary).
 from __future__ import annotations
 
 import contextlib
+import json
 import math
+import multiprocessing as mp
 import os
 import time
+import warnings
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -62,7 +66,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from gpcpid.analysis.margins import loop_margins_multi
+from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
 from gpcpid.errors import InputError, check_finite, check_positive
+from gpcpid.files.jsonio import write_json
+from gpcpid.files.outputs import staged_dir
+from gpcpid.gpc.channel import design_autopilot
+from gpcpid.plant.roll import RollPlant, from_physical
+from gpcpid.sim.simulate import resolve_controllers
+from gpcpid.sim.simulate import simulate as run_simulation
 
 __all__ = [
     "PHYSICAL_DEFAULTS",
@@ -152,8 +164,6 @@ class SweepConfig:
             raise InputError("duration", "at most 1e6 samples per run", self.duration)
         if self.x.n * self.y.n > MAX_POINTS:
             raise InputError("grid", f"at most {MAX_POINTS} points", self.x.n * self.y.n)
-        from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
-
         if self.thruster not in THRUSTER_MODELS:
             raise InputError("--thruster", f"must be one of {list(THRUSTER_MODELS)}",
                              self.thruster)
@@ -172,8 +182,6 @@ class SweepConfig:
 
     def points(self) -> list[dict[str, Any]]:
         """Grid points with their plant coefficients, row-major in ``(iy, ix)``."""
-        from gpcpid.plant.roll import from_physical
-
         phys = dict(self.physical)
         out = []
         for iy, yv in enumerate(self.y.values()):
@@ -190,9 +198,7 @@ class SweepConfig:
 
 def _loop_margins(design: Any) -> dict[str, float]:
     """Margins of the loop broken at the sensor (exact delay), coarse grid of 4000 points."""
-    import control
-
-    from gpcpid.analysis.margins import loop_margins_multi
+    import control  # heavy: python-control, only for the exact margins
 
     branches = []
     for ch, cd in design.channels.items():
@@ -214,11 +220,9 @@ Simulator = Callable[[Any, list[Any], SweepConfig], list[dict[str, Any]]]
 def _simulate_default(plant: Any, designs: list[Any], cfg: SweepConfig) -> list[dict[str, Any]]:
     """The project's simulator, one batch per point: a step of ``cfg.step`` degrees for
     ``cfg.duration`` seconds, saturations on, no noise, no disturbance."""
-    from gpcpid.sim.simulate import simulate
-
     kw: dict[str, Any] = ({"thruster": "pwpf", "pwpf": cfg.pwpf} if cfg.thruster == "pwpf"
                           else {})
-    res = simulate([plant] * len(designs), list(designs), duration=cfg.duration,
+    res = run_simulation([plant] * len(designs), list(designs), duration=cfg.duration,
                    reference=f"step:{cfg.step:g}", record=False, **kw)
     return [res.metrics.run(i) for i in range(len(designs))]
 
@@ -226,10 +230,6 @@ def _simulate_default(plant: Any, designs: list[Any], cfg: SweepConfig) -> list[
 def sweep_point(point: dict[str, Any], cfg: SweepConfig,
                 simulate: Simulator | None = None) -> dict[str, Any]:
     """Design (both actuators, fin alone), analyse and simulate one grid point."""
-    from gpcpid.gpc.channel import design_autopilot
-    from gpcpid.plant.roll import RollPlant
-    from gpcpid.sim.simulate import resolve_controllers
-
     sim = simulate or _simulate_default
     plant = RollPlant(A1=point["A1"], A2=point["A2"], KA3=point["KA3"], name="custom")
     row = dict(point)
@@ -297,8 +297,6 @@ SIM_COLUMNS = ("iae", "ise", "overshoot", "rise_time", "settling_time", "steady_
 
 
 def _task(args: tuple[dict[str, Any], SweepConfig]) -> dict[str, Any]:
-    import warnings
-
     warnings.simplefilter("ignore")  # numerical warnings of a worker are not output
     with np.errstate(all="ignore"):
         return sweep_point(*args)
@@ -314,23 +312,18 @@ def run_sweep(out: str | os.PathLike[str], cfg: SweepConfig, *, workers: int = 1
     temporary directory beside it and swapped in together; ``DIR`` is locked meanwhile."""
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 256:
         raise InputError("workers", "must be an integer in [1, 256]", workers)
-    from gpcpid.files.outputs import staged_dir
-
     with staged_dir(out, "sweep", "out") as tmp:  # output rule, lock, all-or-nothing
         return _run_sweep(tmp, cfg, workers, progress, plot, simulate)
 
 
 def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot: bool,
                simulate: Simulator | None) -> pd.DataFrame:
-    import json
-
-    from gpcpid.campaign.distributed import write_json_atomic
-
     pts = cfg.points()
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     bar = None
     if progress:
+        # deferred: rich's progress machinery, only when a bar is shown
         from rich.console import Console
         from rich.progress import Progress
 
@@ -344,9 +337,6 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
                 if bar is not None:
                     bar.advance(task)
         else:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
             if simulate is not None:
                 raise InputError("workers", "a custom simulate function needs workers=1")
             ex = ProcessPoolExecutor(max_workers=min(workers, len(pts)),
@@ -381,7 +371,7 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
                "both_fails": int(df["both_fails"].sum()),
                "fin_fails": int(df["fin_fails"].sum()),
                "wall_s": time.perf_counter() - t0, "workers": workers}
-    write_json_atomic(outp / "sweep.json", json.loads(json.dumps(summary, default=float)))
+    write_json(outp / "sweep.json", json.loads(json.dumps(summary, default=float)))
     return df
 
 
@@ -395,7 +385,7 @@ def _grid_of(df: pd.DataFrame, col: str, cfg: SweepConfig) -> np.ndarray:
 def plot_sweep(df: pd.DataFrame, cfg: SweepConfig, path: str | os.PathLike[str]) -> None:
     """Heat maps: phase and gain margins (both actuators), IAE of both designs, the fin share
     ``E_fin / (E_fin + E_thruster)`` of the actuation energy, and the fin-alone region."""
-    import matplotlib
+    import matplotlib  # heavy: matplotlib, only for the figure
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -33,7 +33,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from gpcpid.control.pwpf import PwpfSettings
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.files.jsonio import write_json
+from gpcpid.files.outputs import staged_dir
+from gpcpid.gpc.channel import design_autopilot
+from gpcpid.plant import condition
+from gpcpid.sim.signals import Step
+from gpcpid.sim.simulate import simulate
 from gpcpid.sweeps.envelope import Axis, parse_axis
 
 __all__ = ["PwpfSweepConfig", "pareto_mask", "parse_setting_axis", "plot_pwpf_sweep",
@@ -86,8 +93,6 @@ class PwpfSweepConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        from gpcpid.control.pwpf import PwpfSettings
-
         check_nonneg("--min-on", self.min_on)
         PwpfSettings(min_on=self.min_on, substeps=self.substeps)  # validates both
         check_positive("--ts", self.Ts)
@@ -133,18 +138,18 @@ def pareto_mask(values: np.ndarray) -> np.ndarray:
 def run_pwpf_sweep(out: str | os.PathLike[str], cfg: PwpfSweepConfig, *, plot: bool = True,
                    progress: Any = None) -> pd.DataFrame:
     """Run the sweep and write ``DIR/pwpf_sweep.csv``, ``DIR/pwpf_tradeoff.png`` and
-    ``DIR/pwpf_sweep.json`` (module docstring; all of them or, on an error, none); return the
-    table. ``progress(text)`` is called
-    with a one-line status before and after the batch."""
-    from gpcpid.campaign.distributed import write_json_atomic
-    from gpcpid.control.pwpf import PwpfSettings
-    from gpcpid.files.tables import atomic_output_dir, check_output_dir
-    from gpcpid.gpc.channel import design_autopilot
-    from gpcpid.plant import condition
-    from gpcpid.sim.signals import Step
-    from gpcpid.sim.simulate import simulate
+    ``DIR/pwpf_sweep.json`` (module docstring); return the table. ``progress(text)`` is called
+    with a one-line status before and after the batch.
 
-    outp = check_output_dir(out)
+    ``DIR`` follows the output rule of :mod:`gpcpid.files.outputs` (as ``gpcpid sweep``): the
+    files are written into a temporary directory beside it and swapped in together (all of
+    them or, on an error, none); ``DIR`` is locked meanwhile."""
+    with staged_dir(out, "sweep", "out") as tmp:  # output rule, lock, all-or-nothing
+        return _run_pwpf_sweep(tmp, cfg, plot, progress)
+
+
+def _run_pwpf_sweep(outp: Path, cfg: PwpfSweepConfig, plot: bool,
+                    progress: Any) -> pd.DataFrame:
     t0 = time.perf_counter()
     try:
         plant = condition(cfg.condition)
@@ -204,18 +209,17 @@ def run_pwpf_sweep(out: str | os.PathLike[str], cfg: PwpfSweepConfig, *, plot: b
                            for k in ("km", "tm", "u_on", "u_off", *PARETO_OBJECTIVES,
                                      "limit_cycle_deg")} for _, r in par.iterrows()],
                "wall_s": time.perf_counter() - t0}
-    with atomic_output_dir(outp) as tmp:  # all three files or none
-        df.to_csv(tmp / "pwpf_sweep.csv", index=False)
-        if plot:
-            plot_pwpf_sweep(df, ref, cfg, tmp / "pwpf_tradeoff.png")
-        write_json_atomic(tmp / "pwpf_sweep.json", summary)
+    df.to_csv(outp / "pwpf_sweep.csv", index=False)
+    if plot:
+        plot_pwpf_sweep(df, ref, cfg, outp / "pwpf_tradeoff.png")
+    write_json(outp / "pwpf_sweep.json", summary)
     return df
 
 
 def plot_pwpf_sweep(df: pd.DataFrame, ref: dict[str, Any], cfg: PwpfSweepConfig,
                     path: str | os.PathLike[str]) -> None:
     """The trade-off figure (module docstring)."""
-    import matplotlib
+    import matplotlib  # heavy: matplotlib, only for the figure
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
