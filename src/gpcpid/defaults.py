@@ -33,6 +33,12 @@ DEFAULT_FULL_HORIZONS: tuple[int, int] = (100, 5)
 """(p, m) of the full-order GPC and the MPC, in samples."""
 
 # --- campaigns (gpcpid.campaign) ---------------------------------------------------------------
+# Both are "runs per simulate batch", and a run's row is the same bit for bit whatever the
+# chunking (each run draws from its own stream; tests/test_campaign.py, test_campaign_dask.py),
+# so neither changes a number. They stay two values because the directory's also fixes what is
+# stored: the part files' names and run ranges (``part-S-E.parquet``), the work a killed
+# campaign loses (at most the chunks in flight) and the CLI contract ``--chunk-size 1000``;
+# the in-process one only bounds memory (the kernel's arrays of one batch).
 DEFAULT_CHUNK = 2048
 """Runs per kernel call of an in-process :func:`gpcpid.campaign.run.run_campaign`."""
 DEFAULT_CHUNK_SIZE = 1000

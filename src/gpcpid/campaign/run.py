@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.pid import DiscretePid, PidGains
+from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
+from gpcpid.control.reference_model import ReferenceModel
 from gpcpid.defaults import DEFAULT_CHUNK
 from gpcpid.errors import InputError, check_finite, check_int_range, check_positive
 from gpcpid.plant.roll import Actuator, RollPlant, Sensor
@@ -89,15 +91,11 @@ class CampaignSpec:
             raise InputError("noise", "variance must be >= 0", self.noise_var)
         if not self.controllers:
             raise InputError("controllers", "need at least one actuator's controller")
-        if self.reference_model is not None:
-            from gpcpid.control.reference_model import ReferenceModel
-
-            if not isinstance(self.reference_model, ReferenceModel):
-                raise InputError("reference_model", "must be a ReferenceModel or None",
-                                 type(self.reference_model).__name__)
+        if self.reference_model is not None and not isinstance(self.reference_model,
+                                                               ReferenceModel):
+            raise InputError("reference_model", "must be a ReferenceModel or None",
+                             type(self.reference_model).__name__)
         object.__setattr__(self, "reference", parse_reference(self.reference))
-        from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
-
         if self.thruster not in THRUSTER_MODELS:
             raise InputError("thruster", f"must be one of {list(THRUSTER_MODELS)}",
                              self.thruster)
@@ -193,21 +191,18 @@ class CampaignSpec:
 def _reference_model_from(d: dict[str, Any] | None) -> Any:
     if d is None:
         return None
-    from gpcpid.control.reference_model import ReferenceModel
-
     return ReferenceModel(accel=d["accel"], omega=d.get("omega"))
 
 
 def _pwpf_from(d: dict[str, Any] | None) -> Any:
     if d is None:
         return None
-    from gpcpid.control.pwpf import PwpfSettings
-
     return PwpfSettings(**d)
 
 
 def sample_runs(spec: CampaignSpec, i0: int, i1: int) -> dict[str, np.ndarray]:
     """The random draws of runs ``[i0, i1)``: ``run``, ``seed`` (uint64), ``A1``, ``A2``."""
+    # deferred: numba (the compiled seeding), only when runs are drawn
     from gpcpid.campaign.seeding import run_words
 
     # row j: SeedSequence([seed, i0 + j]).generate_state(3, uint64), compiled (seeding.py)
@@ -225,7 +220,8 @@ def run_chunk_columns(spec: CampaignSpec | dict[str, Any], i0: int, i1: int
     """The rows of :func:`run_chunk` as columns (name -> 1-D array, in :func:`run_chunk`'s
     order): what ``gpcpid campaign`` writes, without pandas (whose import costs ~0.4 s of the
     command's start-up)."""
-    from gpcpid.sim.simulate import simulate
+    from gpcpid.sim.simulate import simulate  # deferred: numba (the kernel), only to run
+
 
     if isinstance(spec, dict):
         spec = CampaignSpec.from_definition(spec)
@@ -254,7 +250,7 @@ def run_chunk(spec: CampaignSpec | dict[str, Any], i0: int, i1: int):
     """Runs ``[i0, i1)`` of a campaign as a pandas DataFrame, one row per run: ``run``,
     ``seed``, ``A1``, ``A2`` and every metric of :data:`gpcpid.sim.metrics.METRIC_NAMES`
     (including ``diverged``); the columns of :func:`run_chunk_columns`."""
-    import pandas as pd
+    import pandas as pd  # heavy: pandas, only for the DataFrame API
 
     return pd.DataFrame(run_chunk_columns(spec, i0, i1))
 
@@ -308,7 +304,7 @@ def run_campaign(spec: CampaignSpec, *, chunk_size: int = DEFAULT_CHUNK,
                  progress: Callable[[int, int], None] | None = None) -> CampaignResult:
     """All runs of ``spec`` in this process, chunk by chunk (memory bounded by the chunk size,
     parallel over runs inside a chunk). ``progress(done, total)`` is called after each chunk."""
-    import pandas as pd
+    import pandas as pd  # heavy: pandas, only for the DataFrame API
 
     chunk_size = check_int_range("chunk_size", chunk_size, 1, MAX_RUNS)
     parts = []
