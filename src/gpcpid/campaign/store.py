@@ -310,3 +310,4 @@ def load_runs(root: str | os.PathLike[str], columns: list[str] | None = None) ->
     df = pd.read_parquet(Path(root) / PARTS, columns=columns)
     if "run" in df.columns:
         df = df.sort_values("run", kind="stable")
+    return df.reset_index(drop=True)
