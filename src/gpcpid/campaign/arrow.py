@@ -25,7 +25,7 @@ _TYPES = {np.dtype(name): name for name in ("float64", "int64", "uint64")}
 
 
 def _array(v: Any) -> Any:
-    import pyarrow as pa
+    import pyarrow as pa  # heavy: pyarrow, only where tables are built
 
     a = np.ascontiguousarray(v)
     if a.ndim == 1 and a.dtype == np.bool_:
@@ -39,13 +39,13 @@ def _array(v: Any) -> Any:
 
 def table_from_columns(cols: Mapping[str, Any]) -> Any:
     """A ``pyarrow.Table`` of the 1-D arrays ``cols`` (name -> array), in their order."""
-    import pyarrow as pa
+    import pyarrow as pa  # heavy: pyarrow, only where tables are built
 
     return pa.Table.from_arrays([_array(v) for v in cols.values()], names=list(cols))
 
 
 def _to_numpy(arr: Any) -> np.ndarray:
-    import pyarrow as pa
+    import pyarrow as pa  # heavy: pyarrow, only where tables are built
 
     t = arr.type
     if arr.null_count == 0:
@@ -62,7 +62,7 @@ def _to_numpy(arr: Any) -> np.ndarray:
 
 def read_column(files: list[Path], name: str) -> np.ndarray:
     """Column ``name`` of the Parquet ``files``, concatenated in the given order."""
-    import pyarrow.parquet as pq
+    import pyarrow.parquet as pq  # heavy: pyarrow, only where parts are read
 
     parts = []
     for f in files:

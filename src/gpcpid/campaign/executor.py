@@ -55,7 +55,7 @@ from gpcpid.defaults import DEFAULT_CHUNK_SIZE
 from gpcpid.errors import InputError
 from gpcpid.files.outputs import OutputLock
 
-if TYPE_CHECKING:  # pragma: no cover
+if TYPE_CHECKING:  # pragma: no cover (types only)
     import pandas as pd
 
 __all__ = [

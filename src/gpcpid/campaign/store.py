@@ -45,7 +45,7 @@ from gpcpid.campaign.arrow import table_from_columns
 from gpcpid.errors import InputError
 from gpcpid.files.jsonio import write_json
 
-if TYPE_CHECKING:  # pragma: no cover
+if TYPE_CHECKING:  # pragma: no cover (types only)
     import pandas as pd
 
 __all__ = [

@@ -33,6 +33,7 @@ import ctypes.util
 import datetime as _dt
 import errno
 import json
+import logging
 import os
 import re
 import secrets
@@ -166,7 +167,7 @@ class OutputLock:
         self.took_over: dict[str, Any] | None = None
 
     def acquire(self) -> OutputLock:
-        import fcntl
+        import fcntl  # POSIX only: imported where a lock is taken
 
         if not self.target.parent.is_dir():
             raise InputError(self.field, "parent directory must exist (it is not created)",
@@ -425,9 +426,7 @@ def cli_guard(fn: Callable[[], Any], echo: Callable[[str], None]) -> tuple[Any, 
     """Run ``fn()`` with signals turned into exceptions and numerical warnings silenced;
     returns ``(result, None)`` or, after printing the one line with ``echo``,
     ``(None, exit_code)``."""
-    import logging
-
-    import numpy as np
+    import numpy as np  # deferred: `gpcpid --help` imports this module and not numpy
 
     with contextlib.ExitStack() as stack:
         stack.enter_context(warnings.catch_warnings())

@@ -19,13 +19,14 @@ from typing import Any
 import numpy as np
 
 from gpcpid.errors import InputError
+from gpcpid.files.jsonio import dumps
 
 __all__ = ["json_dumps", "to_csv", "to_dataframe"]
 
 
 def to_dataframe(result: Any, run: int | None = 0):
     """One run (``run=i``) or all runs (``run=None``, long format with a ``run`` column)."""
-    import pandas as pd
+    import pandas as pd  # heavy: pandas, only for the DataFrame API
 
     if result.traces is None:
         raise InputError("record", "traces were not recorded (simulate(..., record=True))")
@@ -62,8 +63,6 @@ def to_csv(result: Any, path: Any, run: int | None = 0) -> None:
 def json_dumps(data: Any) -> str:
     """Strict JSON (no NaN/Infinity tokens; non-finite numbers become ``null``): see
     :mod:`gpcpid.files.jsonio`."""
-    from gpcpid.files.jsonio import dumps
-
     return dumps(data)
 
 

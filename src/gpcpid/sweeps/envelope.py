@@ -323,8 +323,7 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
     rows: list[dict[str, Any]] = []
     bar = None
     if progress:
-        # deferred: rich's progress machinery, only when a bar is shown
-        from rich.console import Console
+        from rich.console import Console  # deferred: rich, only when a bar is shown
         from rich.progress import Progress
 
         bar = Progress(console=Console(stderr=True))
