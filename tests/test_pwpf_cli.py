@@ -179,3 +179,22 @@ def test_envelope_sweep_with_the_modulator(tmp_path):
     assert {"both_limit_cycle_deg", "both_propellant_thruster", "fin_thruster_on_time_s"} <= set(
         df.columns)
     assert cfg.to_dict()["pwpf"]["km"] == 4.0
+
+
+def test_pwpf_sweep_follows_the_output_rule(tmp_path, capsys):
+    """``sweep --pwpf`` checks --out like every command (nothing is computed or touched when
+    the directory holds another command's files) and swaps its result in as a whole."""
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    err = _err(capsys, ["sweep", "--pwpf", "--km", "3", "--tm", "0.5", "--u-on", "0.45",
+                        "--u-off", "0.1", "--duration", "5", "--out", str(out)])
+    assert "not a previous `gpcpid sweep` output (notes.txt)" in err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]  # no lock or staging left
+    (out / "notes.txt").unlink()
+    (out / "pwpf_tradeoff.png").write_text("previous result")
+    main(["sweep", "--pwpf", "--km", "3", "--tm", "0.5", "--u-on", "0.45", "--u-off", "0.1",
+          "--duration", "5", "--no-plot", "--out", str(out)])
+    assert sorted(p.name for p in out.iterdir()) == ["pwpf_sweep.csv", "pwpf_sweep.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]
