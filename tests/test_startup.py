@@ -26,9 +26,9 @@ def test_package_names_resolve_lazily():
     from gpcpid import DiscretePid, condition, design_autopilot, simulate
 
     assert callable(condition) and callable(design_autopilot) and isinstance(DiscretePid, type)
-    import gpcpid.sim.simulate  # the submodule import must not replace the function
+    import gpcpid.sim.simulate  # the module of the concept; the package name is the function
 
-    assert gpcpid.sim.simulate is simulate and callable(gpcpid.sim.simulate)
+    assert gpcpid.simulate is simulate and gpcpid.sim.simulate.simulate is simulate
     assert set(gpcpid.__all__) <= set(dir(gpcpid))
     try:
         gpcpid.no_such_name  # noqa: B018
