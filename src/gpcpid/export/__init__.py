@@ -1,7 +1,8 @@
 """Flight code: the designed (optionally gain-scheduled) autopilot as dependency-free C99.
 
-* :mod:`gpcpid.export.c`: the C generator (``gpcpid_autopilot.h``, ``gpcpid_autopilot.c``
-  and the replay harness ``gpcpid_replay.c``), compilation and running of the harness.
+* :mod:`gpcpid.export.c`: the C generator (``gpcpid_autopilot.h``, ``gpcpid_autopilot.c``,
+  the replay harness ``gpcpid_replay.c`` and ``gpcpid_selftest.c``), compilation and running
+  of the harness; its C is in the template files ``export/templates/*.c``, ``*.h``.
 * :mod:`gpcpid.export.schedule`: reading and validating ``schedule.csv`` (what
   ``gpcpid sweep`` writes) and the Python reference of the bilinear gain interpolation.
 * :mod:`gpcpid.export.replay`: the Python reference replay of a trace (the project's own

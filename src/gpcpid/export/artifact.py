@@ -1,0 +1,266 @@
+"""A generated autopilot (:class:`CExport`: the file texts, the design hash, the Python
+reference of the same controller) and the parts both generators (one design, a gain schedule)
+write alike: the header, the step's controller calls, the replay harness and the self test."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib.metadata import version
+from typing import Any
+
+import numpy as np
+
+from gpcpid.control.pid import DiscretePid
+from gpcpid.errors import InputError
+from gpcpid.export.literals import comment_block, double_array
+from gpcpid.export.replay import initial_reading, replay_controllers, replay_schedule
+from gpcpid.export.schedule import Schedule
+from gpcpid.export.templates import render
+from gpcpid.plant.roll import CHANNELS
+from gpcpid.version import VERSION
+
+__all__ = ["FILES", "FORMAT", "MODES", "SELFTEST_SAMPLES", "CExport", "channel_starts",
+           "design_hash", "header", "info_lines", "mode_of", "mode_text", "package_version",
+           "pid_record", "replay_harness", "step_calls", "top_lines", "with_selftest"]
+
+FILES = ("gpcpid_autopilot.h", "gpcpid_autopilot.c", "gpcpid_replay.c", "gpcpid_selftest.c")
+SELFTEST_SAMPLES = 256
+FORMAT = "gpcpid-c/1"
+MODES = {"independent": 0, "pair-fin": 1, "pair-thruster": 2}
+
+
+def package_version() -> str:
+    """The installed package's version (the source tree's when not installed)."""
+    try:
+        return version("gpcpid")
+    except Exception:  # pragma: no cover - not installed
+        return VERSION
+
+
+def _canon(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return repr(obj)
+    if isinstance(obj, Mapping):
+        return {str(k): _canon(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_canon(v) for v in obj]
+    return obj
+
+
+def design_hash(record: Mapping[str, Any]) -> str:
+    """``sha256:`` of the canonical JSON of ``record`` (floats as round-trip strings)."""
+    text = json.dumps(_canon(record), sort_keys=True, separators=(",", ":"))
+    return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
+
+
+def pid_record(pid: DiscretePid) -> dict[str, Any]:
+    """One channel's parameters as they run (:meth:`DiscretePid.params`), by name."""
+    p = pid.params()
+    return {"kp": float(p[0]), "ki": float(p[1]), "kd": float(p[2]), "tf": float(p[3]),
+            "Ts": float(p[4]), "b": float(p[5]), "u_min": float(p[6]), "u_max": float(p[7]),
+            "anti_windup": pid.anti_windup, "tt": float(p[9]), "rate": float(p[10]),
+            "derivative_on": pid.derivative_on, "post": float(p[12]),
+            "overflow": float(p[13])}
+
+
+def mode_of(channels: Sequence[str], overflow: Mapping[str, bool]) -> str:
+    """``independent``, or ``pair-<primary>`` for two channels of which one overflows."""
+    if len(channels) == 2:
+        for ch in CHANNELS:
+            if overflow.get(ch):
+                return f"pair-{ch}"
+    return "independent"
+
+
+@dataclass(frozen=True, eq=False)
+class CExport:
+    """A generated autopilot: the file texts, its hash and what it was made from.
+
+    ``controllers`` (one design) or ``schedule`` is set; :meth:`reference` replays a trace
+    with the Python reference of the same controller."""
+
+    files: dict[str, str]
+    hash: str
+    mode: str
+    channels: tuple[str, ...]
+    controllers: dict[str, DiscretePid] | None = None
+    schedule: Schedule | None = None
+    reference_model: Any = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def kind(self) -> str:
+        return "schedule" if self.schedule is not None else "design"
+
+    @property
+    def trace_columns(self) -> tuple[str, ...]:
+        """Columns the replay needs besides ``t, reference, roll_measured``."""
+        return (self.schedule.x_name, self.schedule.y_name) if self.schedule else ()
+
+    def reference(self, trace: Mapping[str, np.ndarray], y0: float | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """``(u_fin, u_thruster)`` of the Python reference on a trace (see
+        :mod:`gpcpid.export.replay`)."""
+        y0 = initial_reading(trace) if y0 is None else float(y0)
+        if self.schedule is not None:
+            return replay_schedule(self.schedule, trace["reference"], trace["roll_measured"],
+                                   trace[self.schedule.x_name], trace[self.schedule.y_name], y0)
+        assert self.controllers is not None
+        r = np.asarray(trace["reference"], dtype=float)
+        if self.reference_model is not None:  # what the controllers see, as the simulator
+            Ts = next(iter(self.controllers.values())).Ts
+            r = self.reference_model.shape(r, Ts, y0)
+        return replay_controllers(self.controllers, r, trace["roll_measured"], y0)
+
+
+# ---------------------------------------------------------------------------------------
+# the header's comment block
+
+
+def _params_lines(ch: str, rec: Mapping[str, Any] | None) -> list[str]:
+    if rec is None:
+        return [f"{ch}: not used (command 0)"]
+    return [f"{ch}: kp={rec['kp']!r} ki={rec['ki']!r} kd={rec['kd']!r} tf={rec['tf']!r}",
+            f"    Ts={rec['Ts']!r} b={rec['b']!r} u_min={rec['u_min']!r} u_max={rec['u_max']!r}"
+            f" rate={rec['rate']!r}",
+            f"    anti_windup={rec['anti_windup']} tt={rec['tt']!r}"
+            f" derivative_on={rec['derivative_on']} post={rec['post']!r}"
+            f" overflow={rec['overflow']!r}"]
+
+
+def mode_text(mode: str) -> str:
+    """The header's sentence on the mode."""
+    if mode == "independent":
+        return "independent (each actuator in use has its own PID and its own integral)"
+    prim = mode.split("-", 1)[1]
+    sec = "thruster" if prim == "fin" else "fin"
+    return (f"pair: one shared integral held by the {prim}; its saturation excess times "
+            f"overflow goes to the {sec}, whose anti-windup feedback returns to the {prim}'s "
+            "integral")
+
+
+def info_lines(info: Mapping[str, Any]) -> list[str]:
+    """The header's lines of the design settings ``info``."""
+    return [f"  {k} = {v}" for k, v in info.items()]
+
+
+def top_lines(kind: str, version: str, h: str, mode: str, info: Mapping[str, Any],
+              recs: Mapping[str, Mapping[str, Any] | None]) -> list[str]:
+    """The header's comment of one design: what generated it, its hash, mode, settings and
+    every parameter (``recs``, None for a channel not used), units and timing."""
+    lines = [f"Generated by gpcpid {version} (gpcpid export --format c); do not edit.",
+             f"Design hash: {h}",
+             "  (sha256 of the canonical record of every parameter below and, for a schedule,",
+             "  of the gain tables; the same hash means the same controller).",
+             "",
+             f"Kind: {kind}",
+             f"Mode: {mode_text(mode)}"]
+    if info:
+        lines += ["", "Design:", *info_lines(info)]
+    lines += ["", "Parameters (as the simulator runs them; gpcpid.control.pid.DiscretePid):"]
+    for ch in CHANNELS:
+        lines += ["  " + ln for ln in _params_lines(ch, recs.get(ch))]
+    lines += ["",
+              "Units: reference, measurement and commands in degrees; time in seconds.",
+              "Timing: call gpcpid_init once, then gpcpid_step exactly once per GPCPID_TS s",
+              "  with the sensor reading of that instant; the commands hold until the next",
+              "  call. Not reentrant per state; one gpcpid_state per autopilot instance."]
+    return lines
+
+
+def header(lines_top: list[str], interface: str) -> str:
+    """``gpcpid_autopilot.h``: the comment ``lines_top``, the common types and the rendered
+    ``interface`` (macros, state, entry points)."""
+    return render("autopilot.h", comment=comment_block(lines_top), interface=interface)
+
+
+# ---------------------------------------------------------------------------------------
+# pieces of gpcpid_autopilot.c
+
+
+def channel_starts(derivative_on_error: Mapping[str, int], r0: str = "r0") -> str:
+    """The ``gpcpid_init`` lines starting each channel (both, used or not)."""
+    derr = derivative_on_error
+    return "\n".join(f"    channel_init(&s->{ch}, {int(derr.get(ch, 0))}, {r0}, y0);"
+                     for ch in CHANNELS)
+
+
+def step_calls(mode: str, channels: Sequence[str], pf: str, pt: str, r: str = "r") -> str:
+    """Statements computing u.fin / u.thruster from the params expressions ``pf`` / ``pt``
+    and the reference the controllers see, ``r``."""
+    if mode == "pair-fin":
+        return "\n".join([f"    pair_update({pf}, &s->fin, {pt}, &s->thruster, {r}, y,",
+                          "                &u.fin, &u.thruster);"])
+    if mode == "pair-thruster":
+        return "\n".join([f"    pair_update({pt}, &s->thruster, {pf}, &s->fin, {r}, y,",
+                          "                &u.thruster, &u.fin);"])
+    out = []
+    if "fin" in channels:
+        out.append(f"    u.fin = pid_update({pf}, &s->fin, {r}, y);")
+    if "thruster" in channels:
+        out.append(f"    u.thruster = pid_update({pt}, &s->thruster, {r}, y);")
+    return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------------------
+# the replay harness and the self test
+
+
+def replay_harness(step_call: str, sched_cols: Sequence[str]) -> str:
+    """``gpcpid_replay.c``, calling the autopilot with ``step_call``; ``sched_cols`` the trace
+    columns of the scheduling variables (s0, s1, ...)."""
+    n = range(len(sched_cols))
+    return render(
+        "replay.c", step_call=step_call,
+        column_declarations="".join(f"    int c_s{i};\n" for i in n),
+        value_declarations="".join(f"    double s{i} = 0.0;\n" for i in n),
+        column_lookups="".join(
+            f'    c_s{i} = find_col(fields, nf, "{name}");\n'
+            f'    if (c_s{i} < 0) {{\n'
+            f'        return fail("input has no column ", "{name}");\n'
+            f'    }}\n' for i, name in enumerate(sched_cols)),
+        value_reads="".join(f"        s{i} = num(fields[c_s{i}], &ok);\n" for i in n))
+
+
+def _selftest_inputs(Ts: float, schedule: Schedule | None) -> dict[str, np.ndarray]:
+    """The self test's inputs: reference steps, a measurement with slow and fast parts, and
+    for a schedule both scheduling variables swept from below to above the grid."""
+    k = np.arange(SELFTEST_SAMPLES, dtype=float)
+    tr = {"t": k * Ts,
+          "reference": np.where(k >= 10, 10.0, 0.0) - np.where(k >= 140, 25.0, 0.0),
+          "roll_measured": 8.0 * np.sin(0.05 * k) + 0.5 * np.sin(1.3 * k)}
+    if schedule is not None:
+        for name, g in ((schedule.x_name, schedule.x), (schedule.y_name, schedule.y)):
+            span = float(g[-1] - g[0]) or 1.0
+            tr[name] = np.linspace(g[0] - 0.25 * span, g[-1] + 0.25 * span, k.size)
+    return tr
+
+
+def _selftest_c(export: CExport, Ts: float) -> str:
+    tr = _selftest_inputs(Ts, export.schedule)
+    y0 = float(tr["roll_measured"][0])
+    uf, ut = export.reference(tr, y0)
+    if not (np.all(np.isfinite(uf)) and np.all(np.isfinite(ut))):
+        raise InputError("export", "the controller's self-test commands are not finite")
+    sched = export.schedule
+    arrays = [("st_r", tr["reference"]), ("st_y", tr["roll_measured"])]
+    if sched is not None:
+        arrays += [("st_sx", tr[sched.x_name]), ("st_sy", tr[sched.y_name])]
+    arrays += [("st_fin", uf), ("st_thruster", ut)]
+    return render(
+        "selftest.c", hash=export.hash, samples=str(SELFTEST_SAMPLES),
+        tables="\n".join(double_array(name, v, "GPCPID_SELFTEST_N") for name, v in arrays),
+        schedule_arguments=(", (gpcpid_real)st_sx[k], (gpcpid_real)st_sy[k]"
+                            if sched is not None else ""))
+
+
+def with_selftest(export: CExport, Ts: float) -> CExport:
+    """``export`` with its ``gpcpid_selftest.c``: the commands its Python reference gives on
+    the built-in inputs."""
+    files = dict(export.files)
+    files[FILES[3]] = _selftest_c(export, Ts)
+    return dataclasses.replace(export, files=files)
