@@ -40,7 +40,7 @@ def main() -> int:
     ap.add_argument("--conditions", default="high,middle,low")
     a = ap.parse_args()
     from gpcpid.compare.registry import LABELS
-    from gpcpid.compare.runner import CompareOptions, _compute
+    from gpcpid.compare.runner import CompareOptions, compute_comparison
 
     t0 = time.time()
     parts = [HEADER]
@@ -65,7 +65,7 @@ def main() -> int:
     for cond in a.conditions.split(","):
         print(f"[{time.time() - t0:6.1f} s] {cond}", file=sys.stderr)
         opt = CompareOptions(condition=cond, runs=a.runs).checked()
-        rows, _ = _compute(opt, lambda m: print("   ", m, file=sys.stderr))
+        rows, _ = compute_comparison(opt, lambda m: print("   ", m, file=sys.stderr))
         by = {}
         for r in rows:
             by.setdefault(r["controller"], {})[r["scenario"]] = r

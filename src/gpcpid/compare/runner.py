@@ -38,6 +38,9 @@ overlay figures ``compare_step``, ``compare_disturbance``, ``compare_noise`` (PN
 
 from __future__ import annotations
 
+import base64
+import csv
+import html
 import math
 import time
 from collections.abc import Callable
@@ -47,10 +50,21 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.time_optimal import time_optimal
+from gpcpid.campaign.run import CampaignSpec, sample_runs
+from gpcpid.compare.registry import CONTROLLERS, LABELS, build, parse_controllers
+from gpcpid.control.pid import DiscretePid, PidGains
+from gpcpid.controllers.linear import analyse
 from gpcpid.errors import InputError, check_int_range
+from gpcpid.files.outputs import check_out, staged_dir
+from gpcpid.plant import condition as make_condition
+from gpcpid.plant.roll import CONDITIONS
 from gpcpid.sim.pyloop import simulate_mpc
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import simulate
 
-__all__ = ["COMPARE_FILES", "MPC_MC_RUNS", "SCENARIOS", "CompareOptions", "run_compare"]
+__all__ = ["COMPARE_FILES", "MPC_MC_RUNS", "SCENARIOS", "CompareOptions", "compute_comparison",
+           "run_compare"]
 
 SCENARIOS = ("step", "disturbance", "noise", "A1-30", "A1+30", "A2-30", "A2+30",
              "monte-carlo")
@@ -77,9 +91,6 @@ class CompareOptions:
     noise_var: float = 0.09
 
     def checked(self) -> CompareOptions:
-        from gpcpid.compare.registry import CONTROLLERS, parse_controllers
-        from gpcpid.plant.roll import CONDITIONS
-
         names = (list(CONTROLLERS) if self.controllers is None else
                  parse_controllers(",".join(self.controllers)))
         if self.thruster not in _THRUSTERS:
@@ -118,28 +129,20 @@ _KEEP = ("settling_time", "overshoot", "rise_time", "iae", "ise", "steady_state_
 def run_compare(out: str | Path, options: CompareOptions | None = None, *,
                 progress: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
     """Run the comparison and write ``out`` (module docstring); returns the rows."""
-    from gpcpid.files.outputs import check_out, staged_dir
-
     opt = (options or CompareOptions()).checked()
     check_out(out, "compare")
     say = progress or (lambda _msg: None)
-    rows, figs = _compute(opt, say)
+    rows, figs = compute_comparison(opt, say)
     with staged_dir(out, "compare") as tmp:
         _write(tmp, rows, figs, opt)
     say(f"compare: wrote {out}/{{{','.join(COMPARE_FILES[:3])}, figures}}")
     return rows
 
 
-def _compute(opt: CompareOptions, say: Callable[[str], None]
-             ) -> tuple[list[dict[str, Any]], dict[str, dict[str, np.ndarray]]]:
-    from gpcpid.analysis.time_optimal import time_optimal
-    from gpcpid.campaign.run import CampaignSpec, sample_runs
-    from gpcpid.compare.registry import build
-    from gpcpid.controllers.linear import analyse
-    from gpcpid.plant import condition as make_condition
-    from gpcpid.sim.signals import Disturbances
-    from gpcpid.sim.simulate import simulate
-
+def compute_comparison(opt: CompareOptions, say: Callable[[str], None]
+                       ) -> tuple[list[dict[str, Any]], dict[str, dict[str, np.ndarray]]]:
+    """The comparison's rows (one per controller and scenario) and the step, disturbance and
+    noise traces of the figures; ``say`` reports progress."""
     plant = make_condition(opt.condition)
     chans = ("fin", "thruster")
     plants = _scenario_plants(plant)
@@ -242,8 +245,6 @@ def _compute(opt: CompareOptions, say: Callable[[str], None]
 
 def _any_pids(b: Any, plant: Any) -> dict[str, Any]:
     """Some PIDs for :class:`CampaignSpec` (only its draws are used here)."""
-    from gpcpid.control.pid import DiscretePid, PidGains
-
     return b.pids or {"fin": DiscretePid(PidGains(1.0, 0.0, 0.0), 0.01)}
 
 
@@ -339,12 +340,10 @@ def _markdown(rows: list[dict[str, Any]], opt: CompareOptions) -> str:
 
 
 def _plot(path: Path, traces: dict[str, np.ndarray], title: str) -> None:
-    import matplotlib
+    import matplotlib  # heavy: matplotlib, only to draw
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from gpcpid.compare.registry import LABELS
 
     t = traces["t"]
     fig, axs = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
@@ -372,10 +371,6 @@ def _plot(path: Path, traces: dict[str, np.ndarray], title: str) -> None:
 
 def _write(tmp: Path, rows: list[dict[str, Any]], figs: dict[str, dict[str, np.ndarray]],
            opt: CompareOptions) -> None:
-    import base64
-    import csv
-    import html
-
     cols = _columns(rows)
     with open(tmp / "compare.csv", "w", newline="") as fh:
         w = csv.writer(fh)

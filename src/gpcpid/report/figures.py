@@ -136,7 +136,7 @@ def _write_csv(path: Path, fig: Figure, prep: list[list[tuple[Series, np.ndarray
 def render(fig: Figure, out_dir: Path) -> dict[str, Path]:
     """Draw ``fig`` and write ``<name>.png``, ``<name>.svg`` and ``<name>.csv`` into ``out_dir``.
     Returns the three paths."""
-    import matplotlib
+    import matplotlib  # heavy: matplotlib, only to draw
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from gpcpid.control.pid import ANTI_WINDUP_MODES
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 
 __all__ = ["ALLOCATION_CHOICES", "CONDITION_CHOICES", "ENERGY_DEFINITIONS", "NOISE_ENTRIES",
@@ -210,8 +211,6 @@ class ReproduceOptions:
             raise InputError("zn_mode", f"must be one of {list(ZN_MODES)}", self.zn_mode)
         if self.zn_kind not in ("p", "pi", "pid"):
             raise InputError("zn_kind", "must be one of ['p', 'pi', 'pid']", self.zn_kind)
-        from gpcpid.control.pid import ANTI_WINDUP_MODES
-
         if self.anti_windup not in ANTI_WINDUP_MODES:
             raise InputError("anti_windup", f"must be one of {sorted(ANTI_WINDUP_MODES)}",
                              self.anti_windup)

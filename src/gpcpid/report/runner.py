@@ -11,12 +11,14 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from gpcpid.control.pid import ANTI_WINDUP_MODES
 from gpcpid.errors import InputError
-from gpcpid.report.claims import Claim, ExperimentResult, write_claims
-from gpcpid.report.experiments import EXPERIMENTS
+from gpcpid.files.outputs import check_out, staged_dir
+from gpcpid.report.claims import Claim, ExperimentResult, NotApplicable, Table, write_claims
+from gpcpid.report.experiments import EXPERIMENTS, figure_names
 from gpcpid.report.figures import render
-from gpcpid.report.options import ReproduceOptions
-from gpcpid.report.writer import write_reports
+from gpcpid.report.options import ZN_MODES, ReproduceOptions
+from gpcpid.report.writer import fmt, write_reports
 from gpcpid.version import VERSION
 
 __all__ = ["expected_files", "parse_only", "reproduce"]
@@ -39,8 +41,6 @@ def parse_only(only: str | Sequence[str] | None) -> list[str]:
 
 
 def _check_out(out: Path) -> None:
-    from gpcpid.files.outputs import check_out
-
     check_out(out, "reproduce", "out")
 
 
@@ -83,8 +83,6 @@ class _Progress:
 @contextlib.contextmanager
 def _staging(out: Path) -> Iterator[Path]:
     """The output rule, lock and atomic swap of :func:`gpcpid.files.outputs.staged_dir`."""
-    from gpcpid.files.outputs import staged_dir
-
     with staged_dir(out, "reproduce", "out") as tmp:
         yield tmp
 
@@ -93,9 +91,6 @@ def _sensitivity_space(res: ExperimentResult, opt: ReproduceOptions
                        ) -> list[tuple[str, tuple[Any, ...], str]]:
     """``(option, values, what it means)`` of every other reading of the open points that
     bears on experiment ``res.id``."""
-    from gpcpid.control.pid import ANTI_WINDUP_MODES
-    from gpcpid.report.options import ZN_MODES
-
     space: list[tuple[str, tuple[Any, ...], str]] = [
         ("weights", ("auto", "manual"),
          "manual: the previous default weights (kappa = q_integral = 1e-5, R per condition) "
@@ -125,8 +120,6 @@ def _key(v: Any) -> str:
 
 
 def _ms_cells(measured: dict[str, Any]) -> tuple[str, str]:
-    from gpcpid.report.writer import fmt
-
     g = measured.get("ms_gpc", measured.get("ms"))
     z = measured.get("ms_zn")
     return (fmt(g) if g is not None else "-", fmt(z) if z is not None else "-")
@@ -138,8 +131,6 @@ def _sensitivity(res: ExperimentResult, fn: Any, opt: ReproduceOptions) -> None:
     ZN-PID with the reference model for E5-E8); record whether the claim holds under each
     (``measured["holds_by_<option>"]``) and add a table with each run's Ms. Same designs
     otherwise."""
-    from gpcpid.report.claims import NotApplicable, Table
-
     space = _sensitivity_space(res, opt)
     used_txt = ", ".join(f"{name}={_key(_used(opt, name))}" for name, _, _ in space)
     rows = [(f"used: {used_txt}", _h(res.claim.holds), *_ms_cells(res.claim.measured),
@@ -233,8 +224,6 @@ def reproduce(out_dir: str | Path, only: str | Sequence[str] | None = None,
 
 def expected_files(only: str | Sequence[str] | None = None) -> list[str]:
     """Relative paths ``reproduce`` writes for ``only`` (figures: png, svg and csv each)."""
-    from gpcpid.report.experiments import figure_names
-
     out = ["claims.json", "report.md", "report.html"]
     for eid in parse_only(only):
         for n in figure_names(eid):

@@ -61,6 +61,7 @@ def run_cases(cases: Sequence[Case], duration: float, metric_options: MetricOpti
               ) -> list[Run]:
     """Simulate every case; cases sharing a reference, disturbances and reference model run as
     one batch."""
+    # deferred: the simulator loads numba and scipy (seconds); the report's options do not
     from gpcpid.sim.simulate import SIGNALS, simulate
 
     out: list[Run | None] = [None] * len(cases)

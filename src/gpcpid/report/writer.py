@@ -7,6 +7,7 @@ import base64
 import dataclasses
 import html
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -241,8 +242,6 @@ def write_reports(out: Path, claims: list[Claim], results: list[ExperimentResult
 
 def _inline(text: str) -> str:
     """Minimal inline markdown for HTML: `code`, **bold**, *italic*."""
-    import re
-
     out = []
     for i, part in enumerate(text.split("`")):
         s = html.escape(part)
