@@ -42,7 +42,7 @@ def controllers_for(design: Any, *, plant: Any = None, limits: bool = True
     (``limits=False``: no saturation and no rate limit, as ``gpcpid simulate --no-limits``)."""
     # deferred: the simulator loads numba and scipy (seconds); a schedule export does not
     from gpcpid.sim.simulate import _effective_pid as effective_pid
-    from gpcpid.sim.simulate import resolve_controllers
+    from gpcpid.sim.simulate import resolve_controllers  # deferred: as above
 
     ctl = resolve_controllers(design)
     plant = getattr(design, "plant", None) if plant is None else plant
