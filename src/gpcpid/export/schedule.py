@@ -249,8 +249,48 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
         raise InputError("--actuators", "a schedule holds the designs 'both' and 'fin'",
                          actuators)
     df = _read_csv(p)
-    cols = list(df.columns)
     chans = DESIGN_CHANNELS[actuators]
+    xn, yn, need = _columns(df, actuators, chans, p)
+    num = _numbers(df, need, actuators, chans, p)
+    order, nx, ny, xg, yg = _grid(num, len(df), xn, yn)
+
+    def grid(c: str) -> np.ndarray:
+        return num[c][order].reshape(ny, nx)
+
+    stable = np.asarray(df[f"{actuators}_stable"])
+    stab = np.array([str(s).strip().lower() in ("true", "1", "1.0") for s in stable])
+    if not allow_unstable and not np.all(stab):
+        k = int(np.nonzero(~stab)[0][0])
+        raise InputError(f"schedule.{actuators}_stable", "the design is unstable at a grid point "
+                         f"({xn}={num[xn][k]:g}, {yn}={num[yn][k]:g}); pass --allow-unstable to "
+                         "export it anyway")
+    kw_b = check_finite("setpoint_weight", (pid_kw or {}).get("setpoint_weight", 1.0))
+    tables: dict[str, dict[str, np.ndarray]] = {}
+    for ch in chans:
+        tables[ch] = {}
+        for k in SCHEDULE_PARAMS:
+            c = f"{actuators}_{ch}_{k}"
+            default = float(kw_b) if k == "b" else 0.0
+            tables[ch][k] = grid(c) if c in num else np.full((ny, nx), default)
+        if np.any(tables[ch]["tf"] < 0) or np.any(tables[ch]["overflow"] < 0):
+            raise InputError(f"schedule.{actuators}_{ch}_tf/overflow", "must be >= 0")
+    Ts, definition = _sample_time(p, Ts)
+    lim, rate_d, kw = _fixed_settings(num, chans, limits, pid_kw)
+    sched = Schedule(x_name=xn, y_name=yn, x=xg, y=yg, Ts=Ts, channels=chans, tables=tables,
+                     limits=lim, rate_limit=rate_d,
+                     source={"file": p.name, "design": actuators, "sweep": definition},
+                     **kw)
+    # every node must make a valid DiscretePid (same checks as the simulator's)
+    for jy in range(ny):
+        for jx in range(nx):
+            sched.controllers_at(xg[jx], yg[jy])
+    return sched
+
+
+def _columns(df: Any, actuators: str, chans: tuple[str, ...], p: Path
+             ) -> tuple[str, str, list[str]]:
+    """The grid coordinates' names and the columns a schedule needs (all checked present)."""
+    cols = list(df.columns)
     need = ["ix", "iy"]
     if len(cols) >= 4 and cols[:2] == ["ix", "iy"]:
         xn, yn = str(cols[2]), str(cols[3])
@@ -269,6 +309,12 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
                          "coordinates, both_stable and {design}_{channel}_{kp,ki,kd,tf})")
     if len(df) == 0:
         raise InputError("--schedule", "has no rows", str(p))
+    return xn, yn, need
+
+
+def _numbers(df: Any, need: list[str], actuators: str, chans: tuple[str, ...], p: Path
+             ) -> dict[str, np.ndarray]:
+    """The numeric columns (the needed ones and the optional gains), checked finite."""
     num = {}
     for c in need:
         if c == f"{actuators}_stable":
@@ -291,13 +337,20 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
                 if not np.all(np.isfinite(a)):
                     raise InputError(f"schedule.{c}", "must be finite at every grid point")
                 num[c] = a
+    return num
+
+
+def _grid(num: Mapping[str, np.ndarray], rows: int, xn: str, yn: str
+          ) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray]:
+    """``(order, nx, ny, x, y)``: the rows in grid order (iy-major), the grid's size and its
+    axes, checked complete, rectangular and strictly increasing."""
     ix, iy = num["ix"], num["iy"]
     if np.any(ix != np.round(ix)) or np.any(iy != np.round(iy)) or ix.min() < 0 or iy.min() < 0:
         raise InputError("schedule.ix/iy", "must be non-negative integers")
     nx, ny = int(ix.max()) + 1, int(iy.max()) + 1
     seen = np.zeros((ny, nx), dtype=int)
     np.add.at(seen, (iy.astype(int), ix.astype(int)), 1)
-    if len(df) != nx * ny or np.any(seen != 1):
+    if rows != nx * ny or np.any(seen != 1):
         raise InputError("schedule.ix/iy", f"must list every point of the {nx} x {ny} grid "
                          "exactly once")
     order = np.lexsort((ix, iy))  # iy-major
@@ -314,23 +367,12 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
         if np.any(np.diff(g) <= 0):
             raise InputError(f"schedule.{name}", f"grid must be strictly increasing with {idx}",
                              [float(v) for v in g])
-    stable = np.asarray(df[f"{actuators}_stable"])
-    stab = np.array([str(s).strip().lower() in ("true", "1", "1.0") for s in stable])
-    if not allow_unstable and not np.all(stab):
-        k = int(np.nonzero(~stab)[0][0])
-        raise InputError(f"schedule.{actuators}_stable", "the design is unstable at a grid point "
-                         f"({xn}={num[xn][k]:g}, {yn}={num[yn][k]:g}); pass --allow-unstable to "
-                         "export it anyway")
-    kw_b = check_finite("setpoint_weight", (pid_kw or {}).get("setpoint_weight", 1.0))
-    tables: dict[str, dict[str, np.ndarray]] = {}
-    for ch in chans:
-        tables[ch] = {}
-        for k in SCHEDULE_PARAMS:
-            c = f"{actuators}_{ch}_{k}"
-            default = float(kw_b) if k == "b" else 0.0
-            tables[ch][k] = grid(c) if c in num else np.full((ny, nx), default)
-        if np.any(tables[ch]["tf"] < 0) or np.any(tables[ch]["overflow"] < 0):
-            raise InputError(f"schedule.{actuators}_{ch}_tf/overflow", "must be >= 0")
+    return order, nx, ny, xg, yg
+
+
+def _sample_time(p: Path, Ts: float | None) -> tuple[float, dict[str, Any]]:
+    """The sample time (given, or the sweep's) and the sweep's definition (``sweep.json``
+    beside the schedule; empty without one)."""
     definition: dict[str, Any] = {}
     sj = p.parent / "sweep.json"
     if sj.is_file():
@@ -347,6 +389,13 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
     Ts = check_positive("--ts", Ts)
     if ts_file is not None and float(ts_file) != Ts:
         raise InputError("--ts", f"must agree with the sweep's Ts = {ts_file} (sweep.json)", Ts)
+    return Ts, definition
+
+
+def _fixed_settings(num: Mapping[str, np.ndarray], chans: tuple[str, ...], limits: bool,
+                    pid_kw: Mapping[str, Any] | None
+                    ) -> tuple[dict[str, tuple[float, float]], dict[str, float], dict[str, Any]]:
+    """The limits and rate limits of each channel and the other fixed PID settings."""
     # the sweep designs every point for RollPlant(A1, A2, KA3) with the default actuators
     plant = RollPlant(A1=float(num["A1"][0]), A2=float(num["A2"][0]), KA3=float(num["KA3"][0]))
     lim = {}
@@ -364,12 +413,4 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
     if unknown:
         raise InputError("pid_kw", "allowed keys: anti_windup, tracking_time, derivative_on, "
                          "setpoint_weight, rate_limit", sorted(unknown))
-    sched = Schedule(x_name=xn, y_name=yn, x=xg, y=yg, Ts=Ts, channels=chans, tables=tables,
-                     limits=lim, rate_limit=rate_d,
-                     source={"file": p.name, "design": actuators, "sweep": definition},
-                     **kw)
-    # every node must make a valid DiscretePid (same checks as the simulator's)
-    for jy in range(ny):
-        for jx in range(nx):
-            sched.controllers_at(xg[jx], yg[jy])
-    return sched
+    return lim, rate_d, kw
