@@ -397,8 +397,11 @@ def test_schedule_replays_python_interpolation(tmp_path, sweep_dir):
     # the gains really move: the fin's kp spans a factor 100 over A1 = 0.02 .. 2
     assert sc.tables["fin"]["kp"].max() / sc.tables["fin"]["kp"].min() > 50
     # at a grid node the schedule runs exactly the sweep's design for that point
-    d = design_autopilot(condition("high").replace(A1=0.2, A2=0.5), "both", **R)
-    at = sc.controllers_at(0.2, 0.5)
+    # (the node's own value: 10**log10-spaced 0.2 is 0.20000000000000004 on some machines)
+    x1, y0 = float(sc.x[1]), float(sc.y[0])
+    assert x1 == pytest.approx(0.2, rel=1e-12) and y0 == 0.5
+    d = design_autopilot(condition("high").replace(A1=x1, A2=y0), "both", **R)
+    at = sc.controllers_at(x1, y0)
     assert at["fin"].gains == d.channels["fin"].gains
     assert at["thruster"].gains == d.channels["thruster"].gains
     # fin-alone design of the same schedule
