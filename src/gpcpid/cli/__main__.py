@@ -1,5 +1,5 @@
 """``python -m gpcpid.cli``: the command line."""
 
-from gpcpid.cli.root import main
+from gpcpid.cli import main
 
 main()

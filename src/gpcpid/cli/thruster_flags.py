@@ -1,10 +1,11 @@
 """Command-line flags of the thruster valve, shared by ``gpcpid simulate``, ``campaign`` and
-``sweep`` (imported by :mod:`gpcpid.cli.root` only).
+``sweep``.
 
 ``--thruster continuous|pwpf`` selects the valve; ``--km``, ``--tm``, ``--u-on``, ``--u-off``,
 ``--min-on``, ``--substeps`` set the PWPF modulator (:class:`~gpcpid.control.pwpf.
 PwpfSettings`; defaults there). In ``gpcpid sweep --pwpf`` the four settings ``--km --tm
---u-on --u-off`` are axes (``LO:HI:N[:log]`` or one value) of :mod:`gpcpid.sweeps.pwpf`.
+--u-on --u-off`` are axes (``LO:HI:N[:log]`` or one value) of :mod:`gpcpid.sweeps.pwpf`
+(:mod:`gpcpid.cli.sweep`).
 """
 
 from __future__ import annotations
@@ -16,10 +17,11 @@ import click
 
 from gpcpid.errors import InputError
 
-# (.pwpf, which compiles numba code, is imported where it is used: gpcpid --help stays fast)
+# (gpcpid.control.pwpf, which compiles numba code, is imported where it is used, so that
+# gpcpid --help stays fast)
 
-__all__ = ["FLAG_OF", "SCENARIO_FLAGS", "pwpf_sweep_command", "sweep_thruster",
-           "thruster_from_flags", "thruster_options", "thruster_overrides"]
+__all__ = ["FLAG_OF", "SCENARIO_FLAGS", "given_settings", "thruster_from_flags",
+           "thruster_options", "thruster_overrides"]
 
 # scenario key / PwpfSettings field -> command-line flag
 FLAG_OF = {"model": "--thruster", "km": "--km", "tm": "--tm", "u_on": "--u-on",
@@ -58,14 +60,15 @@ def thruster_options(axes: bool = False) -> Callable[[Callable[..., Any]], Calla
     return deco
 
 
-def _given(**vals: Any) -> dict[str, Any]:
+def given_settings(**vals: Any) -> dict[str, Any]:
+    """The modulator settings given on the command line (those not ``None``)."""
     return {k: v for k, v in vals.items() if v is not None}
 
 
 def thruster_overrides(thruster: str | None, **settings: Any) -> dict[str, Any]:
     """Scenario overrides (``thruster.model``, ``thruster.km``, ...) from the flags given."""
     out = {"thruster.model": thruster} if thruster is not None else {}
-    out.update({f"thruster.{k}": v for k, v in _given(**settings).items()})
+    out.update({f"thruster.{k}": v for k, v in given_settings(**settings).items()})
     return out
 
 
@@ -77,7 +80,7 @@ def thruster_from_flags(thruster: str | None, **settings: Any) -> dict[str, Any]
     model = "continuous" if thruster is None else thruster
     if model not in THRUSTER_MODELS:
         raise InputError("--thruster", f"must be one of {list(THRUSTER_MODELS)}", thruster)
-    given = _given(**settings)
+    given = given_settings(**settings)
     if model == "continuous":
         if given:
             k = next(iter(given))
@@ -88,47 +91,3 @@ def thruster_from_flags(thruster: str | None, **settings: Any) -> dict[str, Any]
     except InputError as err:
         key = err.field.removeprefix("pwpf.")
         raise InputError(FLAG_OF.get(key, err.field), err.allowed, err.got) from None
-
-
-def sweep_thruster(thruster: str | None, **settings: Any) -> dict[str, Any]:
-    """:func:`thruster_from_flags` for the envelope sweep, whose setting flags are strings
-    (one value each; axes belong to ``--pwpf``)."""
-    from gpcpid.sweeps.pwpf import parse_setting_axis
-
-    vals: dict[str, Any] = {}
-    for k, v in _given(**settings).items():
-        if k in ("km", "tm", "u_on", "u_off"):
-            a = parse_setting_axis(FLAG_OF[k], v)
-            if a.n != 1:
-                raise InputError(FLAG_OF[k], "one value for the envelope sweep (axes of the "
-                                 "modulator's settings need --pwpf)", v)
-            v = a.lo
-        vals[k] = v
-    return thruster_from_flags(thruster, **vals)
-
-
-def pwpf_sweep_command(out: str, *, thruster: str | None, condition: str, actuators: str,
-                       p: int, m: int, ts: float, duration: float, step: float, noise: float,
-                       plot: bool, **settings: Any) -> str:
-    """``gpcpid sweep --pwpf``: run :func:`gpcpid.sweeps.pwpf.run_pwpf_sweep` with the flags'
-    axes (progress on stderr); returns the summary line."""
-    from gpcpid.sweeps.pwpf import PwpfSweepConfig, parse_setting_axis, run_pwpf_sweep
-
-    if thruster not in (None, "pwpf"):
-        raise InputError("--thruster", "the --pwpf sweep runs the on/off valve (pwpf)",
-                         thruster)
-    kw: dict[str, Any] = {}
-    for k in ("km", "tm", "u_on", "u_off"):
-        if settings.get(k) is not None:
-            kw[k] = parse_setting_axis(FLAG_OF[k], settings[k])
-    for k in ("min_on", "substeps"):
-        if settings.get(k) is not None:
-            kw[k] = settings[k]
-    cfg = PwpfSweepConfig(condition=condition, actuators=actuators, p=p, m=m, Ts=ts,
-                          duration=duration, step=step, noise_var=noise, **kw)
-    df = run_pwpf_sweep(out, cfg, plot=plot,
-                        progress=lambda line: click.echo(line, err=True))
-    return (f"gpcpid sweep --pwpf: {len(df)} settings ({int(df['valid'].sum())} valid), "
-            f"{int(df['pareto'].sum())} on the Pareto front of (IAE, firings, propellant); "
-            f"wrote {out}/pwpf_sweep.csv" + ("" if not plot else ", pwpf_tradeoff.png")
-            + ", pwpf_sweep.json")

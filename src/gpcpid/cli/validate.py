@@ -2,18 +2,24 @@
 run before any work and before the first byte is written (``docs/reliability.md``).
 
 The functions raise :class:`~gpcpid.errors.InputError` naming the command-line flag. They are
-called by :mod:`gpcpid.cli.root`; :func:`flag_names` renames the fields of errors raised deeper in
-the library to the flags the user typed.
+called by the command modules of :mod:`gpcpid.cli`; :func:`flag_names` renames the fields of
+errors raised deeper in the library to the flags the user typed.
 """
 
 from __future__ import annotations
 
 import contextlib
 import functools
+import math
+import re
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
+import click
+import numpy as np
+
+from gpcpid.defaults import DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_int_range, check_positive
 from gpcpid.files.outputs import check_out
 from gpcpid.resources import (
@@ -25,14 +31,22 @@ from gpcpid.resources import (
     check_free_space,
     check_samples,
     check_siso_size,
+    samples,
 )
 
+# (the library modules that compile numba code or load pydantic are imported inside the
+# checks that need them, so that gpcpid --help stays fast)
+
 __all__ = [
+    "DESIGN_CONTROLLERS",
     "DESIGN_FLAGS",
     "TUNE_FLAGS",
     "TUNE_METHOD_FLAGS",
+    "check_actuators",
     "check_campaign",
+    "check_campaign_flags",
     "check_cluster",
+    "check_controller",
     "check_design",
     "check_reference",
     "check_reproduce",
@@ -41,6 +55,7 @@ __all__ = [
     "check_tune",
     "flag_errors",
     "flag_names",
+    "plant_condition",
     "usage_line",
 ]
 
@@ -67,6 +82,8 @@ TUNE_METHOD_FLAGS = {"gpc": {"p", "m", "r"}, "zn": {"kind"}, "simc": {"tau_c"},
                      "amigo": {"kind"}, "migo": set()}
 _TUNE_FLAG_SPELLING = {"p": "--p", "m": "--m", "r": "--r", "kind": "--kind",
                        "tau_c": "--tau-c"}
+#: the controllers ``gpcpid design`` / ``simulate --controller`` build (docs/controllers.md)
+DESIGN_CONTROLLERS = ("gpc-pid", "incremental", "full-gpc", "mpc")
 
 
 @contextlib.contextmanager
@@ -98,8 +115,6 @@ def flag_errors(mapping: Mapping[str, str]) -> Callable[[F], F]:
 
 def usage_line(err: Any) -> str:
     """A click usage error as ``<flag>: <what is allowed>`` (one line)."""
-    import click
-
     msg = " ".join(str(err.format_message()).split())
     param = getattr(err, "param", None)
     flag = None
@@ -116,13 +131,30 @@ def usage_line(err: Any) -> str:
     return f"usage: {msg}"
 
 
-def _condition(condition: str) -> Any:
+def plant_condition(condition: str) -> Any:
+    """The :class:`~gpcpid.plant.roll.RollPlant` of ``--condition``."""
     from gpcpid.plant import condition as make_condition
 
     try:
         return make_condition(condition)
     except InputError as err:
         raise InputError("--condition", err.allowed, err.got) from None
+
+
+def check_actuators(actuators: str) -> None:
+    """``--actuators``: one of the actuator sets."""
+    from gpcpid.gpc.channel import ACTUATOR_SETS
+
+    if actuators not in ACTUATOR_SETS:
+        raise InputError("--actuators", f"must be one of {list(ACTUATOR_SETS)}", actuators)
+
+
+def check_controller(kind: str | None) -> str:
+    """``--controller`` of ``design`` / ``simulate`` (``None``: ``gpc-pid``)."""
+    k = "gpc-pid" if kind is None else kind
+    if k not in DESIGN_CONTROLLERS:
+        raise InputError("--controller", f"must be one of {list(DESIGN_CONTROLLERS)}", kind)
+    return k
 
 
 def check_design(condition: str, actuators: str, ts: float, r_fin: Any = None,
@@ -132,13 +164,11 @@ def check_design(condition: str, actuators: str, ts: float, r_fin: Any = None,
     for flag, r in (("--r-fin", r_fin), ("--r-thruster", r_thruster)):
         if r is not None:
             check_positive(flag, r)
-    check_design_size(_condition(condition), actuators, ts, "--ts")
+    check_design_size(plant_condition(condition), actuators, ts, "--ts")
 
 
 def check_cluster(workers: Any, scheduler: Any) -> None:
     """``gpcpid campaign``: ``--workers`` / ``--scheduler`` (before the design is computed)."""
-    import re
-
     if workers is not None:
         check_int_range("--workers", workers, 1, 1024)
     if scheduler is not None:
@@ -153,8 +183,6 @@ def check_cluster(workers: Any, scheduler: Any) -> None:
 def check_tune(ctx: Any, tf_expr: str, method: str, delay: float, ts: float) -> None:
     """``gpcpid tune``: a plant with at least one pole, the size bound (``--ts``), and no flag
     of another method given explicitly."""
-    import math
-
     from gpcpid.lti.expr import parse_tf
 
     if not isinstance(ts, float) or not math.isfinite(ts) or ts <= 0:
@@ -181,13 +209,13 @@ def check_tune(ctx: Any, tf_expr: str, method: str, delay: float, ts: float) -> 
 
 def check_simulate(sc: Any, out: str, given: Mapping[str, Any]) -> None:
     """``gpcpid simulate``: output rule, design size, samples, trace size and free disk."""
-    from gpcpid.scenarios.schema import _perturbed, _plant
+    from gpcpid.scenarios.schema import design_plant, perturbed_plant
 
     check_out(out, "simulate")
-    dp = _plant(sc)
+    dp = design_plant(sc)
     field_ts = "design.Ts"
     check_design_size(dp, sc.design.actuators, sc.design.Ts, field_ts)
-    check_design_size(_perturbed(sc, dp), sc.design.actuators, sc.design.Ts, field_ts)
+    check_design_size(perturbed_plant(sc, dp), sc.design.actuators, sc.design.Ts, field_ts)
     dfield = "--duration" if given.get("simulation.duration") is not None \
         else "simulation.duration"
     n = check_samples(sc.simulation.duration, sc.design.Ts, MAX_TRACE_SAMPLES, dfield)
@@ -204,9 +232,6 @@ def check_reference(reference: Any, duration: float, Ts: float, field: str,
     """Parse the reference and sample it on the run's time grid: every sample must be finite
     (``ramp:1e308`` overflows; a non-finite reference is an input error, not a diverged
     run). The duration is checked first (at most :data:`MAX_RUN_SAMPLES` samples)."""
-    import numpy as np
-
-    from gpcpid.resources import samples
     from gpcpid.sim.signals import parse_reference
 
     check_samples(duration, Ts, MAX_RUN_SAMPLES, duration_field)
@@ -224,6 +249,35 @@ def check_reference(reference: Any, duration: float, Ts: float, field: str,
         k = int(np.argmax(bad))
         raise InputError(field, f"every sample must be a finite number (t = {t[k]:g} s gives "
                          f"{v[k]})", getattr(ref, "spec", reference))
+    return ref
+
+
+def check_campaign_flags(runs: int, chunk_size: int, seed: int, actuators: str,
+                         uncertainty: float, noise: float, duration: float, reference: str,
+                         out: str, workers: Any, scheduler: Any) -> Any:
+    """``gpcpid campaign``: the flags, the output rule, the reference on the run's time grid
+    and the cluster, before the design is computed; returns the parsed reference."""
+    from gpcpid.campaign.run import MAX_RUNS
+    from gpcpid.sim.signals import parse_reference
+
+    check_int_range("--runs", runs, 1, MAX_RUNS)
+    check_int_range("--chunk-size", chunk_size, 1, MAX_RUNS)
+    check_int_range("--seed", seed, 0, 2**64 - 1)
+    check_actuators(actuators)
+    if not 0.0 <= uncertainty < 1.0:
+        raise InputError("--uncertainty", "must be a relative dispersion in [0, 1)",
+                         uncertainty)
+    if not noise >= 0.0 or noise == float("inf"):
+        raise InputError("--noise", "variance must be a finite number >= 0", noise)
+    if not 0.0 < duration < float("inf"):
+        raise InputError("--duration", "must be a finite number > 0", duration)
+    try:
+        ref = parse_reference(reference)
+    except InputError as err:
+        raise InputError("--reference", err.allowed, err.got) from None
+    check_out(out, "campaign")
+    check_reference(ref, duration, DEFAULT_TS, "--reference")  # before the design (seconds)
+    check_cluster(workers, scheduler)
     return ref
 
 
@@ -275,5 +329,5 @@ def check_reproduce(out: str, duration: float | None) -> None:
     """``gpcpid reproduce``: output rule and the samples bound of ``--duration``."""
     check_out(out, "reproduce")
     if duration is not None:
-        check_samples(duration, 0.01, MAX_RUN_SAMPLES, "--duration")
+        check_samples(duration, DEFAULT_TS, MAX_RUN_SAMPLES, "--duration")
     check_free_space(Path(out).absolute().parent, 64 << 20, "--out")

@@ -6,8 +6,11 @@ See :mod:`gpcpid.scenarios.schema` for the schema and ``docs/simulator.md`` for 
 from gpcpid.scenarios.schema import (
     Scenario,
     build_simulation,
+    design_plant,
     load_scenario,
     parse_scenario,
+    perturbed_plant,
 )
 
-__all__ = ["Scenario", "build_simulation", "load_scenario", "parse_scenario"]
+__all__ = ["Scenario", "build_simulation", "design_plant", "load_scenario", "parse_scenario",
+           "perturbed_plant"]

@@ -30,7 +30,7 @@ __all__ = ["run_scenario", "write_scenario_outputs"]
 def run_scenario(sc: Scenario):
     """``(result, built)``: the :class:`~gpcpid.sim.simulate.SimulationResult` of the scenario and
     the objects of :func:`~gpcpid.scenarios.schema.build_simulation`."""
-    from gpcpid.sim.simulate import simulate
+    from gpcpid.sim.simulate import simulate  # heavy: numba (the simulator's kernel)
 
     built = build_simulation(sc)
     res = simulate(built["plant"], built["controllers"], record=True, **built["kwargs"])

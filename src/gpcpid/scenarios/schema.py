@@ -77,6 +77,7 @@ are errors; units degrees and seconds).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -84,10 +85,23 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from gpcpid.defaults import DEFAULT_MS, DEFAULT_TS, PAPER_HORIZONS
 from gpcpid.errors import InputError
+from gpcpid.plant import condition as make_condition
 from gpcpid.resources import MAX_NAME_CHARS, MAX_SCENARIO_BYTES, check_nesting
+from gpcpid.sim.metrics import MetricOptions
+from gpcpid.sim.signals import Disturbances, parse_reference
 
-__all__ = ["Scenario", "build_simulation", "load_scenario", "parse_scenario"]
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+# (the design, the PID, the PWPF modulator and the simulator compile numba code: they are
+# imported inside the functions that build a run, so that validating a scenario stays light)
+
+__all__ = ["Scenario", "build_simulation", "design_plant", "load_scenario", "parse_scenario",
+           "perturbed_plant"]
 
 # strict: a boolean is not an integer, "0.5" is not a number (an integer is a valid float)
 _CFG = ConfigDict(extra="forbid", frozen=True, strict=True)
@@ -144,13 +158,13 @@ class DesignSpec(_Base):
     actuators: Literal["both", "fin", "thruster"] = "both"
     p: int | None = Field(None, ge=1, le=2000)  # gpcpid.gpc.law.MAX_HORIZON
     m: int | None = Field(None, ge=1, le=2000)
-    Ts: float = Field(0.01, gt=0, allow_inf_nan=False)
+    Ts: float = Field(DEFAULT_TS, gt=0, allow_inf_nan=False)
     R_fin: float | None = Field(None, gt=0, allow_inf_nan=False)
     R_thruster: float | None = Field(None, gt=0, allow_inf_nan=False)
     reduction: str | None = None
     numerator: str | None = None
     weights: Literal["auto", "manual"] | None = None
-    ms: float = Field(1.6, gt=1, allow_inf_nan=False)
+    ms: float = Field(DEFAULT_MS, gt=1, allow_inf_nan=False)
     allocation: Literal["joint", "independent"] | None = None
     integral: Literal["fin", "thruster", "separate"] | None = None
     # "auto", "none" or a fraction in (0, 1] of the actuators' authority
@@ -288,10 +302,6 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file."""
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
     p = Path(path)
     if not p.is_file():
         raise InputError("scenario", "file not found", str(path))
@@ -311,12 +321,10 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, source=str(path))
 
 
-def _plant(sc: Scenario):
-    import dataclasses
-
-    from gpcpid.plant import condition
-
-    pl = condition(sc.plant.condition)
+def design_plant(sc: Scenario):
+    """The plant the autopilot is designed for: ``[plant]`` (the condition and its
+    overrides)."""
+    pl = make_condition(sc.plant.condition)
     top = {k: getattr(sc.plant, k) for k in ("A1", "A2", "KA3") if getattr(sc.plant, k)
            is not None}
     for part in ("fin", "thruster", "sensor"):
@@ -328,8 +336,9 @@ def _plant(sc: Scenario):
     return pl
 
 
-def _perturbed(sc: Scenario, pl):
-    from gpcpid.sim.simulate import perturb
+def perturbed_plant(sc: Scenario, pl):
+    """The simulated plant: ``pl`` (the design plant) changed by ``[perturb]``."""
+    from gpcpid.sim.simulate import perturb  # heavy: numba (the simulator's kernel)
 
     d = sc.perturb.model_dump(exclude_none=True)
     ch: dict[str, float] = {}
@@ -349,13 +358,11 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
     ``design`` (an ``AutopilotDesign`` or ``None`` when explicit gains are given),
     ``controllers``, ``kwargs`` (the keyword arguments of ``simulate``) and ``design_dict``
     (the JSON of ``gpcpid design --json``, or a gains-only record for explicit gains)."""
-    from gpcpid.control.pid import DiscretePid, PidGains
-    from gpcpid.sim.metrics import MetricOptions
-    from gpcpid.sim.signals import Disturbances, parse_reference
+    from gpcpid.control.pid import DiscretePid, PidGains  # heavy: numba
 
-    dp = _plant(sc)
-    pl = _perturbed(sc, dp)
-    hp = 30 if sc.design.p is None else sc.design.p
+    dp = design_plant(sc)
+    pl = perturbed_plant(sc, dp)
+    hp = PAPER_HORIZONS[0] if sc.design.p is None else sc.design.p
     if sc.design.m is not None and sc.design.m > hp:
         raise InputError("design.m", f"control horizon must be <= prediction horizon "
                          f"p={hp}", sc.design.m)
@@ -386,7 +393,7 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
             "plant": dp.to_dict(),
             "channels": {ch: {"gains": getattr(c.gains, ch).model_dump()} for ch in chans}}
     else:
-        from gpcpid.gpc.channel import design_autopilot
+        from gpcpid.gpc.channel import design_autopilot  # heavy: numba (the PID)
 
         dkw: dict[str, Any] = {}
         if sc.design.reduction is not None:
@@ -443,7 +450,7 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
 def _thruster_kwargs(sc: Scenario) -> dict[str, Any]:
     """``thruster``/``pwpf`` keyword arguments of ``simulate`` from ``[thruster]`` (none for
     the continuous valve)."""
-    from gpcpid.control.pwpf import PwpfSettings
+    from gpcpid.control.pwpf import PwpfSettings  # heavy: numba (the modulator)
 
     th = sc.thruster.model_dump(exclude_none=True)
     model = th.pop("model")

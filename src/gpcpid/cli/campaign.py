@@ -1,0 +1,108 @@
+"""``gpcpid campaign``: a Monte Carlo campaign, the nominal design on dispersed plants, in a
+resumable campaign directory (:mod:`gpcpid.campaign.distributed`)."""
+
+from __future__ import annotations
+
+import click
+
+from gpcpid.cli.root import guarded
+from gpcpid.cli.thruster_flags import thruster_from_flags, thruster_options
+from gpcpid.cli.validate import (
+    DESIGN_FLAGS,
+    check_campaign,
+    check_campaign_flags,
+    flag_errors,
+    flag_names,
+    plant_condition,
+)
+from gpcpid.defaults import DEFAULT_CHUNK, PAPER_HORIZONS
+from gpcpid.files.outputs import OutputLock
+
+# (the design, the simulator (numba) and the campaign runner (pyarrow, Dask) are imported
+# inside the command, so that gpcpid --help stays fast)
+
+__all__ = ["campaign_cmd"]
+
+
+@click.command("campaign")
+@click.option("--runs", type=int, required=True, help="Number of Monte Carlo runs.")
+@click.option("--condition", type=str, default="high", show_default=True,
+              help="Nominal flight condition (design point): high, middle or low.")
+@click.option("--actuators", type=str, default="both", show_default=True,
+              help="both, fin or thruster.")
+@click.option("--p", "p", type=int, default=PAPER_HORIZONS[0], show_default=True,
+              help="Prediction horizon.")
+@click.option("--m", "m", type=int, default=PAPER_HORIZONS[1], show_default=True,
+              help="Control horizon.")
+@click.option("--duration", type=float, default=200.0, show_default=True,
+              help="Simulated time per run [s].")
+@click.option("--reference", type=str, default="step:20", show_default=True,
+              help="Reference signal (as for simulate).")
+@click.option("--uncertainty", type=float, default=0.3, show_default=True,
+              help="A1 and A2 dispersed uniformly by +-this fraction around the condition.")
+@click.option("--noise", "noise", type=float, default=0.0, show_default=True,
+              help="Measurement-noise variance [deg^2].")
+@click.option("--disturbance", is_flag=True, default=False,
+              help="The paper's input disturbances at t = 100 s.")
+@click.option("--no-limits", "no_limits", is_flag=True, default=False,
+              help="Remove every saturation and rate limit.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Campaign seed.")
+@click.option("--chunk-size", "chunk_size", type=int, default=DEFAULT_CHUNK, show_default=True,
+              help="Runs per chunk (memory bound; results do not depend on it).")
+@click.option("--workers", type=int, default=None,
+              help="Run on a new local Dask cluster with N worker processes (default: in this "
+                   "process).")
+@click.option("--scheduler", type=str, default=None,
+              help="Run on the existing Dask cluster at tcp://HOST:PORT.")
+@click.option("--quiet", is_flag=True, default=False, help="No progress bar.")
+@click.option("--out", "out", type=str, required=True,
+              help="Output directory (runs.parquet, summary.json).")
+@thruster_options()
+@guarded
+@flag_errors(DESIGN_FLAGS)
+def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, duration: float,
+                 reference: str, uncertainty: float, noise: float, disturbance: bool,
+                 no_limits: bool, seed: int, chunk_size: int, quiet: bool, out: str,
+                 workers: int | None = None, scheduler: str | None = None,
+                 thruster: str | None = None, km: float | None = None, tm: float | None = None,
+                 u_on: float | None = None, u_off: float | None = None,
+                 min_on: float | None = None, substeps: int | None = None) -> None:
+    """Monte Carlo campaign: the nominal design on dispersed plants; writes DIR.
+
+    DIR/runs.parquet is a dataset of parts, one per chunk; rerunning the same command on DIR
+    resumes it (finished chunks are kept), a different campaign on DIR is refused."""
+    from gpcpid.campaign.directory import run_campaign_dir, summary_line
+    from gpcpid.campaign.run import CampaignSpec
+    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.sim.signals import Disturbances
+
+    ref = check_campaign_flags(runs, chunk_size, seed, actuators, uncertainty, noise,
+                               duration, reference, out, workers, scheduler)
+    # lock --out now (a second driver is refused at once); released when the command ends
+    click.get_current_context().call_on_close(OutputLock(out, "campaign", "--out").acquire()
+                                              .release)
+    plant = plant_condition(condition)
+    with flag_names(DESIGN_FLAGS):
+        design = design_autopilot(plant, actuators, p=p, m=m)
+    spec = CampaignSpec(plant=plant, controllers={ch: cd.pid() for ch, cd in
+                                                  design.channels.items()},
+                        runs=runs, seed=seed, uncertainty=uncertainty, duration=duration,
+                        reference=ref, noise_var=noise,
+                        disturbances=Disturbances.paper() if disturbance else Disturbances(),
+                        limits=not no_limits, reference_model=design.reference_model,
+                        **thruster_from_flags(thruster, km=km, tm=tm, u_on=u_on, u_off=u_off,
+                                              min_on=min_on, substeps=substeps))
+    check_campaign(spec, out)  # one run in-process: whatever a worker would refuse
+    gains = {ch: cd.gains.to_dict() for ch, cd in design.channels.items()}
+    rm = None if design.reference_model is None else design.reference_model.to_dict()
+    summ = run_campaign_dir(spec, out, chunk_size=chunk_size, workers=workers,
+                            scheduler=scheduler, progress=not quiet,
+                            on_repair=lambda msg: click.echo(f"gpcpid: {msg}", err=True),
+                            summary_extra={"definition": spec.to_definition(),
+                                           "design": {"condition": condition,
+                                                      "actuators": actuators, "p": p, "m": m,
+                                                      "gains": gains,
+                                                      "reference_model": rm}})
+    click.echo(summary_line(summ), err=True)
+    click.echo(f"gpcpid campaign: {runs} runs, {summ['diverged']} diverged; wrote "
+               f"{out}/runs.parquet and {out}/summary.json")

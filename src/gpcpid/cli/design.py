@@ -1,0 +1,178 @@
+"""``gpcpid design``: the GPC-based PID of each actuator for a flight condition, or (with
+``--controller``) another controller of :mod:`gpcpid.compare.registry`.
+
+``--controller gpc-pid`` (the default) designs the GPC-PID (:func:`build_design`, shared with
+``gpcpid export``); ``incremental``, ``full-gpc`` or ``mpc`` designs that controller for the
+condition and prints its JSON (docs/controllers.md).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import click
+
+from gpcpid.cli.options import CONTROLLER, JSON, TS, M, P, channel_table, emit, fmt, help_number
+from gpcpid.cli.root import guarded
+from gpcpid.cli.validate import (
+    DESIGN_FLAGS,
+    check_actuators,
+    check_controller,
+    check_design,
+    flag_names,
+    plant_condition,
+)
+from gpcpid.defaults import DEFAULT_KAPPA, DEFAULT_MS, DEFAULT_Q_INTEGRAL, DEFAULT_TS
+from gpcpid.errors import InputError
+from gpcpid.files.jsonio import dumps
+
+# (the design and the controllers compile numba code: they are imported inside the functions,
+# so that gpcpid --help stays fast)
+
+__all__ = ["build_design", "design_cmd", "design_table", "reference_authority"]
+
+
+def design_table(d: dict[str, Any]) -> str:
+    """The text table of ``gpcpid design`` (the design's JSON as lines)."""
+    pl = d["plant"]
+    lines = [f"gpcpid design: condition={d['condition']} Ts={d['Ts']} p={d['p']} m={d['m']}"
+             f"  A1={pl['A1']} A2={pl['A2']} KA3={pl['KA3']}"]
+    for name, ch in d["channels"].items():
+        lines += channel_table(name, ch)
+    lp = d.get("loop")
+    if lp:
+        mg = lp["margins"]
+        lines.append(f"[loop at the sensor] GM={fmt(mg['gain_db'])} dB  PM={fmt(mg['phase_deg'])}"
+                     f" deg  DM={fmt(mg['delay_s'])} s  closed-loop spectral radius="
+                     f"{lp['spectral_radius']:.9f} ({'stable' if lp['stable'] else 'UNSTABLE'})")
+        if "ms" in lp:
+            lines.append(f"  Ms={fmt(lp['ms'])}  Mt={fmt(lp.get('mt'))}")
+    tun = d.get("tuning")
+    if tun:
+        tgt = tun.get("ms_target")
+        lines.append(f"[tuning] weights={tun['weights']} allocation={d.get('allocation')} "
+                     f"integral={d.get('integral')}"
+                     + (f" ms_target={fmt(tgt)}" if tgt is not None else "")
+                     + f"  ki={fmt(tun['ki'])}")
+    if d.get("time_optimal_s") is not None:
+        rm = d.get("reference_model")
+        lines.append(f"[bounds] time-optimal 20 deg step: {fmt(d['time_optimal_s'])} s"
+                     + (f"  reference model accel={fmt(rm['accel'])} deg/s^2" if rm else
+                        "  no reference model"))
+    return "\n".join(lines)
+
+
+@click.command("design")
+@click.option("--condition", type=str, default="high", show_default=True,
+              help="Flight condition: high, middle or low.")
+@click.option("--actuators", type=str, default="both", show_default=True,
+              help="both, fin or thruster.")
+@P
+@M
+@TS
+@click.option("--r-fin", "r_fin", type=float, default=None,
+              help="Move weight R of the fin channel (default per condition, paper Tables 3-4).")
+@click.option("--r-thruster", "r_thruster", type=float, default=None,
+              help="Move weight R of the thruster channel (default per condition).")
+@click.option("--reduction", type=str, default="dominant", show_default=True,
+              help="Order reduction: dominant, half_rule or frequency.")
+@click.option("--numerator", type=str, default="lump", show_default=True,
+              help="Treatment of b1 z + b2: lump (DC-preserving) or filter (paper literal).")
+@click.option("--weights", type=str, default=None,
+              help="auto (largest integral gain with Ms <= --ms on the full-order loop) or "
+                   "manual (the weight flags; implied by any of them) [auto].")
+@click.option("--ms", "ms", type=float, default=DEFAULT_MS, show_default=True,
+              help="Maximum-sensitivity target of the automatic weights.")
+@click.option("--allocation", type=str, default=None,
+              help="joint (one cost over both actuators) or independent (two SISO designs "
+                   "summed, the paper's) [joint with automatic weights, else independent].")
+@click.option("--integral", type=str, default=None,
+              help="Which actuator holds the pair's single integral: fin, thruster, or "
+                   "separate (one per channel) [fin with automatic weights, else separate].")
+@click.option("--q-integral", "q_integral", type=float, default=None,
+              help=f"Manual weights: integral weight of Q [{help_number(DEFAULT_Q_INTEGRAL)}].")
+@click.option("--kappa", "kappa", type=float, default=None,
+              help=f"Manual weights: scale of the normalised Q [{help_number(DEFAULT_KAPPA)}].")
+@click.option("--q-scale", "q_scale", type=str, default=None,
+              help="Manual weights: normalized (Q / (b1+b2)^2) or absolute [normalized].")
+@click.option("--reference-model", "reference_model", type=str, default="auto",
+              show_default=True,
+              help="auto (time-optimal trajectory at half the authority with automatic "
+                   "weights, none with manual ones), none, or a fraction in (0, 1] of the "
+                   "actuators' authority.")
+@JSON
+@CONTROLLER
+@guarded
+def design_cmd(condition: str, actuators: str, p: int | None, m: int | None, ts: float,
+               r_fin: float | None, r_thruster: float | None, reduction: str, numerator: str,
+               weights: str | None, ms: float, allocation: str | None, integral: str | None,
+               q_integral: float | None, kappa: float | None, q_scale: str | None,
+               reference_model: str, as_json: bool, controller: str | None = None) -> None:
+    """Design the GPC-based PID of each actuator for a flight condition."""
+    kind = check_controller(controller)
+    if kind != "gpc-pid":
+        _design_controller(kind, condition, actuators, ts, as_json)
+        return
+    with flag_names(DESIGN_FLAGS):
+        d = build_design(condition=condition, actuators=actuators, p=p, m=m, ts=ts,
+                         r_fin=r_fin, r_thruster=r_thruster, reduction=reduction,
+                         numerator=numerator, weights=weights, ms=ms, allocation=allocation,
+                         integral=integral, q_integral=q_integral, kappa=kappa,
+                         q_scale=q_scale, reference_model=reference_model)
+        emit(d.to_dict(), as_json, design_table)
+
+
+def reference_authority(spec: str) -> float | str | None:
+    """``--reference-model``: ``"auto"``, ``None`` (``none``) or the fraction of the
+    authority."""
+    if spec in ("auto", "none"):
+        return None if spec == "none" else "auto"
+    try:
+        x = float(spec)
+    except ValueError:
+        raise InputError("--reference-model", "must be auto, none or a number in (0, 1]",
+                         spec) from None
+    if not (x > 0 and x <= 1):
+        raise InputError("--reference-model", "must be auto, none or a number in (0, 1]", spec)
+    return x
+
+
+def build_design(**opts: Any) -> Any:
+    """The ``AutopilotDesign`` of ``gpcpid design``'s options (keyword = option name, ``--json``
+    and ``--controller`` excluded); ``gpcpid export`` takes the same options and builds its
+    design here."""
+    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.plant import condition as make_condition
+
+    check_design(opts["condition"], opts["actuators"], opts["ts"], opts.get("r_fin"),
+                 opts.get("r_thruster"))
+    extra = {k: opts[k] for k in ("q_integral", "kappa", "q_scale") if opts.get(k) is not None}
+    return design_autopilot(make_condition(opts["condition"]), opts["actuators"], p=opts["p"],
+                            m=opts["m"], Ts=opts["ts"], R_fin=opts["r_fin"],
+                            R_thruster=opts["r_thruster"], reduction=opts["reduction"],
+                            numerator=opts["numerator"], weights=opts.get("weights"),
+                            ms=opts.get("ms", DEFAULT_MS), allocation=opts.get("allocation"),
+                            integral=opts.get("integral"),
+                            reference_authority=reference_authority(
+                                opts.get("reference_model", "auto")), **extra)
+
+
+def _design_controller(kind: str, condition: str | None, actuators: str | None,
+                       ts: float | None, as_json: bool) -> None:
+    """``gpcpid design --controller KIND`` for a controller other than the GPC-PID."""
+    from gpcpid.compare.registry import build
+
+    plant = plant_condition(condition or "high")
+    act = actuators or "both"
+    check_actuators(act)
+    b = build(kind, plant, Ts=ts or DEFAULT_TS, actuators=act)
+    d = b.design
+    if as_json:
+        click.echo(dumps(d))
+        return
+    lp = d["loop"]
+    mg = lp["margins"]
+    click.echo(f"gpcpid design --controller {kind}: condition={d['condition']} Ts={d['Ts']} "
+               f"order={d['controller']['order']}  Ms={lp['ms']:.4g}  GM={mg['gain_db']} dB  "
+               f"PM={mg['phase_deg']} deg  spectral radius={lp['spectral_radius']:.9f} "
+               f"({'stable' if lp['stable'] else 'UNSTABLE'})  (--json for the matrices)")

@@ -1,0 +1,221 @@
+"""``gpcpid simulate``: the closed roll loop of a scenario (exact sampled-data), written to
+DIR (:mod:`gpcpid.scenarios.runner`: ``trace.csv``, ``metrics.json``, ``design.json``,
+``roll.png``).
+
+``--controller gpc-pid`` (the default) simulates the scenario's GPC-PID; ``incremental``,
+``full-gpc`` or ``mpc`` simulates the scenario with that controller (:mod:`gpcpid.compare.
+registry`): the same outputs, ``trace.csv`` columns unchanged, ``u_fin``/``u_thruster`` the
+commands applied after saturation; the MPC through its per-sample Python loop, continuous valve
+only.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import click
+import numpy as np
+
+from gpcpid.cli.options import CONTROLLER, HORIZONS_SEARCHED
+from gpcpid.cli.root import guarded
+from gpcpid.cli.thruster_flags import SCENARIO_FLAGS, thruster_options, thruster_overrides
+from gpcpid.cli.validate import check_controller, check_simulate, flag_names
+from gpcpid.defaults import PAPER_HORIZONS
+from gpcpid.errors import InputError
+from gpcpid.files.outputs import check_out, staged_dir
+
+# (the scenarios (pydantic), the design and the simulator (numba) are imported inside the
+# functions, so that gpcpid --help stays fast)
+
+__all__ = ["simulate_cmd"]
+
+# scenario key -> the flag that sets it
+_SIM_FLAGS = {"plant.condition": "--condition", "design.actuators": "--actuators",
+              "design.p": "--p", "design.m": "--m", "simulation.duration": "--duration",
+              "simulation.reference": "--reference", "simulation.noise_var": "--noise",
+              "simulation.seed": "--seed", "simulation.limits": "--no-limits",
+              **SCENARIO_FLAGS}
+
+
+def _flag_error(err: Any, given: dict[str, Any]) -> Any:
+    """Name the command-line flag in an error about a value that came from that flag (else
+    the scenario key)."""
+    field = getattr(err, "field", "")
+    if field in ("reference", "duration", "noise_var", "seed"):  # simulate()'s own names
+        field = f"simulation.{field}"
+    if field in _SIM_FLAGS and given.get(field) is not None:
+        return InputError(_SIM_FLAGS[field], err.allowed, err.got)
+    if field != getattr(err, "field", ""):
+        return InputError(field, err.allowed, err.got)
+    return err
+
+
+def _scenario(scenario: str | None) -> Any:
+    from gpcpid.scenarios.schema import Scenario, load_scenario
+
+    return load_scenario(scenario) if scenario else Scenario()
+
+
+@click.command("simulate")
+@click.argument("scenario", required=False, type=str)
+@click.option("--condition", type=str, default=None,
+              help="Flight condition: high, middle or low [scenario or high].")
+@click.option("--actuators", type=str, default=None, help="both, fin or thruster [both].")
+@click.option("--p", "p", type=int, default=None,
+              help=f"Prediction horizon [scenario, else with automatic weights chosen among "
+                   f"{HORIZONS_SEARCHED}; manual: {PAPER_HORIZONS[0]}].")
+@click.option("--m", "m", type=int, default=None,
+              help=f"Control horizon [scenario, else chosen with p; manual: "
+                   f"{PAPER_HORIZONS[1]}].")
+@click.option("--duration", type=float, default=None, help="Simulated time [s] [200].")
+@click.option("--reference", type=str, default=None,
+              help="step:AMP[:T0], ramp:SLOPE[:T0], square:AMP:PERIOD[:T0] or csv:PATH "
+                   "[step:20].")
+@click.option("--no-limits", "no_limits", is_flag=True, default=False,
+              help="Remove every saturation and rate limit (linear loop).")
+@click.option("--noise", "noise", type=float, default=None,
+              help="Variance [deg^2] of the Gaussian measurement noise [0].")
+@click.option("--disturbance", is_flag=True, default=False,
+              help="The paper's input disturbances: 1 deg on the fin input and 0.3 deg on the "
+                   "thruster input at t = 100 s.")
+@click.option("--seed", type=int, default=None, help="Noise seed [0].")
+@click.option("--out", "out", type=str, required=True,
+              help="Output directory (trace.csv, metrics.json, design.json, roll.png).")
+@thruster_options()
+@CONTROLLER
+@guarded
+def simulate_cmd(scenario: str | None, condition: str | None, actuators: str | None,
+                 p: int | None, m: int | None, duration: float | None, reference: str | None,
+                 no_limits: bool, noise: float | None, disturbance: bool, seed: int | None,
+                 out: str, thruster: str | None = None, km: float | None = None,
+                 tm: float | None = None, u_on: float | None = None, u_off: float | None = None,
+                 min_on: float | None = None, substeps: int | None = None,
+                 controller: str | None = None) -> None:
+    """Simulate the closed roll loop (exact sampled-data, both actuators) and write DIR."""
+    kind = check_controller(controller)
+    pw = {"km": km, "tm": tm, "u_on": u_on, "u_off": u_off, "min_on": min_on,
+          "substeps": substeps}
+    if kind != "gpc-pid":
+        _simulate_controller(kind, scenario, condition=condition, actuators=actuators,
+                             duration=duration, reference=reference, no_limits=no_limits,
+                             noise=noise, disturbance=disturbance, seed=seed, out=out,
+                             thruster=thruster, **pw)
+        return
+    with flag_names({"out": "--out"}):
+        _simulate_gpc_pid(scenario, condition=condition, actuators=actuators, p=p, m=m,
+                          duration=duration, reference=reference, no_limits=no_limits,
+                          noise=noise, disturbance=disturbance, seed=seed, out=out,
+                          thruster=thruster, **pw)
+
+
+def _simulate_gpc_pid(scenario: str | None, *, condition: str | None, actuators: str | None,
+                      p: int | None, m: int | None, duration: float | None,
+                      reference: str | None, no_limits: bool, noise: float | None,
+                      disturbance: bool, seed: int | None, out: str, thruster: str | None,
+                      **pw: Any) -> None:
+    from gpcpid.scenarios.runner import write_scenario_outputs
+
+    sc = _scenario(scenario)
+    over: dict[str, Any] = {"plant.condition": condition, "design.actuators": actuators,
+                            "design.p": p, "design.m": m, "simulation.duration": duration,
+                            "simulation.reference": reference, "simulation.noise_var": noise,
+                            "simulation.seed": seed}
+    over.update(thruster_overrides(thruster, **pw))
+    if no_limits:
+        over["simulation.limits"] = False
+    if disturbance:
+        over.update({"disturbance.paper": True, "disturbance.fin": 0.0,
+                     "disturbance.thruster": 0.0, "disturbance.moment": 0.0})
+    try:
+        sc = sc.with_overrides(**over)
+        check_simulate(sc, out, over)  # sizes, disk, --out rule: before any work
+        met = write_scenario_outputs(sc, out)
+    except InputError as err:
+        raise _flag_error(err, over) from None
+    div = " DIVERGED" if met["diverged"] else ""
+    click.echo(f"gpcpid simulate: wrote {out}/{{trace.csv,metrics.json,design.json,roll.png}}"
+               f"  IAE={met['iae']:.6g}  overshoot={met['overshoot']:.4g}%{div}"
+               + (f"  firings={met['thruster_firings']:.0f}"
+                  f" on-time={met['thruster_on_time_s']:.4g}s"
+                  if met.get("thruster_firings") == met.get("thruster_firings") else ""))
+
+
+def _simulate_controller(kind: str, scenario: str | None, *, condition: str | None,
+                         actuators: str | None, duration: float | None, reference: str | None,
+                         no_limits: bool, noise: float | None, disturbance: bool,
+                         seed: int | None, out: str, thruster: str | None, **pw: Any) -> None:
+    """``gpcpid simulate --controller KIND`` for a controller other than the GPC-PID."""
+    from gpcpid.compare.registry import build
+    from gpcpid.files.tables import json_dumps, to_csv
+    from gpcpid.plotting import plot_result
+    from gpcpid.scenarios.schema import build_simulation
+    from gpcpid.sim.pyloop import simulate_mpc
+    from gpcpid.sim.simulate import simulate
+
+    sc = _scenario(scenario)
+    over: dict[str, Any] = {"plant.condition": condition, "design.actuators": actuators,
+                            "simulation.duration": duration, "simulation.reference": reference,
+                            "simulation.noise_var": noise, "simulation.seed": seed}
+    if no_limits:
+        over["simulation.limits"] = False
+    if disturbance:
+        over.update({"disturbance.paper": True, "disturbance.fin": 0.0,
+                     "disturbance.thruster": 0.0, "disturbance.moment": 0.0})
+    over.update(thruster_overrides(thruster, **pw))
+    sc = sc.with_overrides(**over)
+    check_out(out, "simulate", "--out")
+    built = build_simulation(sc)
+    skw = built["kwargs"]
+    if kind == "mpc" and skw.get("thruster") == "pwpf":
+        raise InputError("--thruster", "the MPC runs with the continuous valve only")
+    nv = float(skw.get("noise_var", 0.0))
+    b = build(kind, built["design_plant"], Ts=sc.design.Ts, actuators=sc.design.actuators,
+              noise_var=nv if nv > 0 else 0.09)
+    with staged_dir(out, "simulate", "--out") as tmp:
+        if b.mpc is None:
+            res = simulate(built["plant"], b.runnable, record=True, **skw)
+            met = res.metrics.run(0)
+        else:
+            r, run = simulate_mpc(b.mpc, built["plant"], duration=skw["duration"],
+                                  reference=skw["reference"],
+                                  disturbances=skw["disturbances"],
+                                  noise_var=skw["noise_var"], seed=skw["seed"],
+                                  limits=skw["limits"], reference_model=None,
+                                  metric_options=skw["metric_options"],
+                                  divergence_bound=skw["divergence_bound"])
+            res = _TraceResult(r)
+            met = dict(r.metrics)
+            met["qp_calls"] = run.osqp_calls
+        info = {"metrics": met, "run": {"controller": kind, "condition": sc.plant.condition,
+                                        "duration": skw["duration"],
+                                        "reference": skw["reference"].spec,
+                                        "noise_var": skw["noise_var"], "seed": skw["seed"],
+                                        "limits": skw["limits"]}}
+        to_csv(res, tmp / "trace.csv")
+        (tmp / "metrics.json").write_text(json_dumps(info) + "\n")
+        (tmp / "design.json").write_text(json_dumps(b.design) + "\n")
+        plot_result(res, 0, tmp / "roll.png", title=f"{kind}, {sc.plant.condition} altitude")
+    div = " DIVERGED" if met.get("diverged") else ""
+    click.echo(f"gpcpid simulate --controller {kind}: wrote "
+               f"{out}/{{trace.csv,metrics.json,design.json,roll.png}}  IAE={met['iae']:.6g}  "
+               f"overshoot={met['overshoot']:.4g}%{div}")
+
+
+class _TraceResult:
+    """A :class:`gpcpid.sim.pyloop.CallbackResult` seen as a one-run simulation result
+    (for :func:`gpcpid.files.tables.to_csv` and the plot)."""
+
+    def __init__(self, r: Any) -> None:
+        from gpcpid.sim.kernel import SIGNALS
+
+        self.t = r.t
+        self.traces = r.traces[None]
+        self.signals = SIGNALS
+        self.batch = 1
+        tr = r.traces
+        self.inputs = r.inputs if r.inputs is not None else np.zeros((r.t.size, 3))
+        self.thruster_command = None
+        self.noise_var = np.array([1.0 if np.any(tr[:, 3] != tr[:, 1]) else 0.0])
+        self.controllers = ({"fin": None, "thruster": None},)
+        self.metrics = type("M", (), {"diverged": np.array([bool(r.metrics.get("diverged"))]),
+                                      "divergence_time": np.array([np.nan])})()

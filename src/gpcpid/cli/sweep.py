@@ -1,0 +1,161 @@
+"""``gpcpid sweep``: the flight-envelope sweep (:mod:`gpcpid.sweeps.envelope`: gain schedule,
+margins, IAE and energy split over a grid) or, with ``--pwpf``, the sweep over the PWPF
+modulator's settings at one condition (:mod:`gpcpid.sweeps.pwpf`: ``--km --tm --u-on --u-off``
+as axes ``LO:HI:N[:log]`` or one value)."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import click
+
+from gpcpid.cli.options import TS, M, P
+from gpcpid.cli.root import guarded
+from gpcpid.cli.thruster_flags import (
+    FLAG_OF,
+    given_settings,
+    thruster_from_flags,
+    thruster_options,
+)
+from gpcpid.cli.validate import DESIGN_FLAGS, check_sweep, flag_errors
+from gpcpid.errors import InputError
+
+# (the sweeps (numba, pandas, matplotlib) are imported inside the functions, so that
+# gpcpid --help stays fast)
+
+__all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
+
+
+@click.command("sweep")
+@click.option("--out", "out", type=str, required=True,
+              help="Output directory (sweep.csv, schedule.csv, heatmaps.png, sweep.json).")
+@click.option("--a1", "a1", type=str, default=None,
+              help="A1 axis LO:HI:N[:log] (aero grid; default 0.02:20:8:log).")
+@click.option("--a2", "a2", type=str, default=None,
+              help="A2 axis LO:HI:N[:log] (aero grid; default 0.1:1:8:log).")
+@click.option("--ka3", "ka3", type=float, default=0.35, show_default=True,
+              help="Thruster effectiveness K*A3 (aero grid).")
+@click.option("--qbar", "qbar", type=str, default=None,
+              help="Dynamic pressure axis [Pa] (physical grid; default 100:100000:8:log).")
+@click.option("--speed", "speed", type=str, default=None,
+              help="Speed axis [m/s] (physical grid; default 150:900:8).")
+@P
+@M
+@TS
+@click.option("--r-fin", "r_fin", type=float, default=125.0, show_default=True,
+              help="Move weight R of the fin channel.")
+@click.option("--r-thruster", "r_thruster", type=float, default=250.0, show_default=True,
+              help="Move weight R of the thruster channel.")
+@click.option("--duration", type=float, default=200.0, show_default=True,
+              help="Simulated time per point [s].")
+@click.option("--step", "step", type=float, default=20.0, show_default=True,
+              help="Reference step [deg].")
+@click.option("--workers", type=int, default=1, show_default=True,
+              help="Processes designing the grid points in parallel (1: in this process).")
+@click.option("--no-plot", "no_plot", is_flag=True, help="Skip heatmaps.png.")
+@click.option("--pwpf", "pwpf", is_flag=True, default=False,
+              help="Sweep the PWPF modulator's settings instead (--km --tm --u-on --u-off as "
+                   "axes) at one condition: pwpf_sweep.csv, pwpf_tradeoff.png, pwpf_sweep.json.")
+@click.option("--condition", "condition", type=str, default=None,
+              help="Flight condition of the --pwpf sweep: high, middle or low [high].")
+@click.option("--actuators", "actuators", type=str, default=None,
+              help="Actuators of the --pwpf sweep: both or thruster [both].")
+@click.option("--noise", "noise", type=float, default=None,
+              help="Measurement-noise variance [deg^2] of the --pwpf sweep [0].")
+@thruster_options(axes=True)
+@guarded
+@flag_errors(DESIGN_FLAGS)
+def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | None,
+              speed: str | None, p: int, m: int, ts: float, r_fin: float, r_thruster: float,
+              duration: float, step: float, workers: int, no_plot: bool, pwpf: bool = False,
+              condition: str | None = None, actuators: str | None = None,
+              noise: float | None = None,
+              thruster: str | None = None, km: str | None = None, tm: str | None = None,
+              u_on: str | None = None, u_off: str | None = None, min_on: float | None = None,
+              substeps: int | None = None) -> None:
+    """Flight-envelope sweep: gain schedule, margins, IAE and energy split over a grid
+    (--pwpf: a sweep over the PWPF modulator's settings instead)."""
+    pw = {"km": km, "tm": tm, "u_on": u_on, "u_off": u_off, "min_on": min_on,
+          "substeps": substeps}
+    if pwpf:
+        if any(v is not None for v in (a1, a2, qbar, speed)):
+            raise InputError("--pwpf", "sweeps the modulator's settings at one --condition; "
+                             "--a1/--a2/--qbar/--speed are for the envelope sweep")
+        click.echo(pwpf_sweep_command(out, thruster=thruster, condition=condition or "high",
+                                      actuators=actuators or "both", p=p, m=m, ts=ts,
+                                      duration=duration, step=step,
+                                      noise=0.0 if noise is None else noise,
+                                      plot=not no_plot, **pw))
+        return
+    for flag, v in (("--condition", condition), ("--actuators", actuators), ("--noise", noise)):
+        if v is not None:
+            raise InputError(flag, "is an option of the --pwpf sweep (the envelope sweep's "
+                             "grid sets the plant)", v)
+    thr = sweep_thruster(thruster, **pw)
+    from gpcpid.sweeps.envelope import SweepConfig, parse_axis, run_sweep
+
+    physical = qbar is not None or speed is not None
+    if physical and (a1 is not None or a2 is not None):
+        raise InputError("grid", "give --a1/--a2 (aero grid) or --qbar/--speed (physical), "
+                                 "not both")
+    if physical:
+        x = parse_axis("qbar", "100:100000:8:log" if qbar is None else qbar)
+        y = parse_axis("speed", "150:900:8" if speed is None else speed)
+    else:
+        x = parse_axis("A1", "0.02:20:8:log" if a1 is None else a1, positive=False)
+        y = parse_axis("A2", "0.1:1:8:log" if a2 is None else a2, positive=False)
+    check_sweep(out, ts, p, m, r_fin, r_thruster, ka3, duration, x.n * y.n)
+    cfg = SweepConfig(grid="physical" if physical else "aero", x=x, y=y, KA3=ka3, p=p, m=m,
+                      Ts=ts, R_fin=r_fin, R_thruster=r_thruster, duration=duration, step=step,
+                      **thr)
+    df = run_sweep(out, cfg, workers=workers, progress=sys.stderr.isatty(), plot=not no_plot)
+    n_fail = int(df["fin_fails"].sum())
+    click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}); "
+               f"fin alone cannot hold the loop at {n_fail}; two actuators fail at "
+               f"{int(df['both_fails'].sum())}; wrote {out}/sweep.csv, schedule.csv"
+               + ("" if no_plot else ", heatmaps.png") + ", sweep.json")
+
+
+def sweep_thruster(thruster: str | None, **settings: Any) -> dict[str, Any]:
+    """:func:`~gpcpid.cli.thruster_flags.thruster_from_flags` for the envelope sweep, whose
+    setting flags are strings (one value each; axes belong to ``--pwpf``)."""
+    from gpcpid.sweeps.pwpf import parse_setting_axis
+
+    vals: dict[str, Any] = {}
+    for k, v in given_settings(**settings).items():
+        if k in ("km", "tm", "u_on", "u_off"):
+            a = parse_setting_axis(FLAG_OF[k], v)
+            if a.n != 1:
+                raise InputError(FLAG_OF[k], "one value for the envelope sweep (axes of the "
+                                 "modulator's settings need --pwpf)", v)
+            v = a.lo
+        vals[k] = v
+    return thruster_from_flags(thruster, **vals)
+
+
+def pwpf_sweep_command(out: str, *, thruster: str | None, condition: str, actuators: str,
+                       p: int, m: int, ts: float, duration: float, step: float, noise: float,
+                       plot: bool, **settings: Any) -> str:
+    """``gpcpid sweep --pwpf``: run :func:`gpcpid.sweeps.pwpf.run_pwpf_sweep` with the flags'
+    axes (progress on stderr); returns the summary line."""
+    from gpcpid.sweeps.pwpf import PwpfSweepConfig, parse_setting_axis, run_pwpf_sweep
+
+    if thruster not in (None, "pwpf"):
+        raise InputError("--thruster", "the --pwpf sweep runs the on/off valve (pwpf)",
+                         thruster)
+    kw: dict[str, Any] = {}
+    for k in ("km", "tm", "u_on", "u_off"):
+        if settings.get(k) is not None:
+            kw[k] = parse_setting_axis(FLAG_OF[k], settings[k])
+    for k in ("min_on", "substeps"):
+        if settings.get(k) is not None:
+            kw[k] = settings[k]
+    cfg = PwpfSweepConfig(condition=condition, actuators=actuators, p=p, m=m, Ts=ts,
+                          duration=duration, step=step, noise_var=noise, **kw)
+    df = run_pwpf_sweep(out, cfg, plot=plot,
+                        progress=lambda line: click.echo(line, err=True))
+    return (f"gpcpid sweep --pwpf: {len(df)} settings ({int(df['valid'].sum())} valid), "
+            f"{int(df['pareto'].sum())} on the Pareto front of (IAE, firings, propellant); "
+            f"wrote {out}/pwpf_sweep.csv" + ("" if not plot else ", pwpf_tradeoff.png")
+            + ", pwpf_sweep.json")
