@@ -1,5 +1,5 @@
 """``gpcpid campaign``: a Monte Carlo campaign, the nominal design on dispersed plants, in a
-resumable campaign directory (:mod:`gpcpid.campaign.distributed`)."""
+resumable campaign directory (:mod:`gpcpid.campaign.directory`)."""
 
 from __future__ import annotations
 
