@@ -41,7 +41,7 @@ def _load() -> str:
 def capture(runs: int, duration: float, noise: bool) -> tuple:
     """The kernel arguments of ``simulate(plants, ctl, record=False, reference_model=...)``
     (the campaign's loop)."""
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition
     from gpcpid.sim.signals import Disturbances
     from gpcpid.sim.simulate import perturb, simulate

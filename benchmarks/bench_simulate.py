@@ -46,7 +46,7 @@ def _load() -> str:
 
 
 def _paper_setup():
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition
 
     plant = condition("high")
@@ -125,7 +125,7 @@ def bench_campaign_cli(runs: int, duration: float) -> dict[str, float]:
 _MEM_CHILD = r"""
 import resource, sys, time
 import numpy as np
-from gpcpid.gpc.channel import design_autopilot
+from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant import condition
 from gpcpid.sim.simulate import perturb, simulate
 n, dur = int(sys.argv[1]), float(sys.argv[2])

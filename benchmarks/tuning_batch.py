@@ -56,9 +56,9 @@ def rate_ablation() -> str:
     without it (the same search over (rho, q_integral) only), Ms <= 1.6."""
     from gpcpid.control.pid import PidGains
     from gpcpid.defaults import DEFAULT_HORIZONS
-    from gpcpid.gpc.channel import _pid_cy, design_siso
+    from gpcpid.gpc.channel import design_siso
     from gpcpid.gpc.search import LoopModel, maximize
-    from gpcpid.gpc.weights import SEARCH_BOX, SEARCH_STEP, GpcProblem
+    from gpcpid.gpc.weights import SEARCH_BOX, SEARCH_STEP, GpcProblem, pid_cy
 
     lines = ["| plant | Ts | ki with q_rate | ki without | ratio |", "|---|---|---|---|---|"]
     for name, num, den, L, Ts in ABLATION:
@@ -73,7 +73,7 @@ def rate_ablation() -> str:
                 g = PidGains(kp=kp, ki=ki / Ts, kd=kd * Ts, tf=0.01)
                 if not g.ki > 0:
                     return False, g.ki, math.inf
-                ok, ms = model.feasible([_pid_cy(g.kp, g.ki, g.kd, 0.01, Ts)], 1.6)
+                ok, ms = model.feasible([pid_cy(g.kp, g.ki, g.kd, 0.01, Ts)], 1.6)
                 return ok, g.ki, ms
 
             r = maximize(f, [b[0] for b in SEARCH_BOX[:2]], [b[1] for b in SEARCH_BOX[:2]],

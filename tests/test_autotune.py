@@ -14,7 +14,8 @@ from scipy.optimize import minimize
 from gpcpid.analysis.time_optimal import bang_bang_time, time_optimal
 from gpcpid.control.reference_model import shape_reference
 from gpcpid.errors import InputError
-from gpcpid.gpc.channel import design_autopilot, design_siso
+from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.gpc.channel import design_siso
 from gpcpid.gpc.law import gpc_gain_multi, gpc_multi_matrices
 from gpcpid.gpc.search import LoopModel
 from gpcpid.gpc.weights import GpcProblem, design_gains
@@ -77,14 +78,14 @@ def test_joint_gain_equals_numerical_minimisation_of_the_two_input_cost():
 def test_fast_search_path_equals_the_design_path():
     """GpcProblem (precomputed matrices, the search's inner loop) gives the gains design_gains
     (gpc_pid / joint_gpc) gives for the same normalised weights."""
-    from gpcpid.gpc.channel import _prepare
+    from gpcpid.gpc.channel import reduce_and_discretize
 
     plant = condition("high")
     models = []
     for ch in ("fin", "thruster"):
         G, L = plant.channel(ch)
-        models.append(_prepare(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L, 0.01,
-                               "dominant", None, "round")[1])
+        models.append(reduce_and_discretize(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]),
+                                            L, 0.01, "dominant", None, "round")[1])
     for joint in (True, False):
         for x in ([6.0, -3.0, 2.0], [9.0, 1.0, 5.0], [3.0, -6.0, -2.0]):
             prob = GpcProblem(models, p=30, m=6, joint=joint, limits=[10.0, 3.0])

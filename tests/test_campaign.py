@@ -110,7 +110,7 @@ def test_campaign_runs_the_design_with_its_reference_model(tmp_path):
     from click.testing import CliRunner
 
     from gpcpid.cli import main
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
 
     out = tmp_path / "c"
     r = CliRunner().invoke(main, ["campaign", "--runs", "6", "--duration", "40", "--out",

@@ -101,7 +101,7 @@ def test_joint_gpc_pid_runs_with_its_reference_model_on_a_custom_plant():
     custom plant too, not only at the preset conditions; the independent pair sees the raw
     reference like the other baselines."""
     from gpcpid.compare.registry import build
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition as make_condition
 
     plant = make_condition("middle").replace(A1=0.9, name="custom")

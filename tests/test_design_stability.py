@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gpcpid import condition
-from gpcpid.gpc.channel import design_autopilot
+from gpcpid.gpc.autopilot import design_autopilot
 
 R_GRID = [1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1e3, 3e3, 1e4]
 

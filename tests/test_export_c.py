@@ -38,7 +38,7 @@ from gpcpid.export.c import (
 )
 from gpcpid.export.replay import compare_commands, read_trace
 from gpcpid.export.schedule import cell, lerp2, read_schedule
-from gpcpid.gpc.channel import design_autopilot
+from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant import condition
 from gpcpid.sim.signals import Disturbances
 from gpcpid.sim.simulate import simulate

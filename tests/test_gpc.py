@@ -23,7 +23,8 @@ from gpcpid.control.pid import (
     pid_step,
     pid_tf_coefficients,
 )
-from gpcpid.gpc.channel import design_autopilot, design_channel, discretize_reduced
+from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.gpc.channel import design_channel, discretize_reduced
 from gpcpid.gpc.law import gpc_gain, gpc_matrices, gpc_pid
 from gpcpid.lti.reduction import reduce
 

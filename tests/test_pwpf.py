@@ -253,7 +253,7 @@ def test_project_design_runs_with_the_modulator():
     """The autopilot designed for the continuous valve (design_autopilot, high altitude,
     both actuators) run with the on/off valve: bounded, and it ends where the continuous
     valve's loop ends (within 0.5 deg), with a limit cycle below 0.5 deg."""
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
 
     pl = condition("high")
     d = design_autopilot(pl, "both")

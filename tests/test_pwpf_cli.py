@@ -146,7 +146,7 @@ def test_pwpf_sweep_cli(tmp_path, capsys):
     ok = df[df["valid"]]
     assert (ok["thruster_firings"] >= 1).all() and df.loc[~df["valid"], "iae"].isna().all()
     # each valid row equals the single run with its settings
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
 
     pl = condition("high")
     d = design_autopilot(pl, "both")

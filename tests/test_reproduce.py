@@ -176,7 +176,7 @@ def test_defaults_are_the_documented_open_points():
 
 
 def test_gpc_is_the_default_design_and_manual_is_the_papers_loop():
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition
     from gpcpid.report.experiments import design_for
 

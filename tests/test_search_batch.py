@@ -18,7 +18,8 @@ from hypothesis import strategies as st
 
 import gpcpid.gpc.weights as gpc_auto
 from gpcpid.control.pid import PidGains, loop_controller, pid_tf_coefficients
-from gpcpid.gpc.channel import _prepare, design_autopilot
+from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.gpc.channel import reduce_and_discretize
 from gpcpid.gpc.search import LoopModel, maximize
 from gpcpid.gpc.weights import GpcProblem
 from gpcpid.plant import condition
@@ -112,8 +113,8 @@ def _models(plant, Ts=0.01):
     out = []
     for ch in ("fin", "thruster"):
         G, L = plant.channel(ch)
-        out.append(_prepare(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L, Ts,
-                            "dominant", None, "round")[1])
+        out.append(reduce_and_discretize(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L,
+                                         Ts, "dominant", None, "round")[1])
     return out
 
 

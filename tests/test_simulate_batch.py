@@ -134,7 +134,7 @@ def test_saturated_commands_stay_within_limits(kp, ki, kd, lim_f, lim_t, aw, rat
 def test_channels_do_not_fight_under_noise(aw):
     """200 s of noise (variance 0.09), both actuators, limits on: no sustained opposite
     saturation (zero net moment), commands bounded, integrators bounded and not drifting."""
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
 
     plant = condition("high")
     # the paper's literal structure (manual weights: two PIDs, two integrals)
@@ -159,7 +159,7 @@ def test_default_pair_has_no_bias_under_noise():
     """The default design (one shared integral, conditional integration) under the paper's
     noise: the roll's mean error after the transient stays small (no standing fight that
     holds the roll off the reference) and the thruster's mean command is near zero."""
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
 
     plant = condition("high")
     d = design_autopilot(plant, "both")

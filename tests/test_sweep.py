@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from gpcpid.errors import InputError
-from gpcpid.gpc.channel import design_autopilot
+from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant import RollPlant, from_physical
 from gpcpid.sweeps.envelope import (
     PHYSICAL_DEFAULTS,

@@ -27,6 +27,14 @@ DEFAULT_R: dict[str, dict[str, float]] = {
     "custom": {"fin": 125.0, "thruster": 250.0},
 }
 """Manual move weights R per condition (paper Tables 3-4; middle altitude shares A2 with high)."""
+DEFAULT_SISO_R = 100.0
+"""Manual weights of a channel designed alone (``design_siso``, ``tune``): move weight R."""
+DEFAULT_TAU_F = 0.01
+"""Time constant [s] of the PID's derivative filter."""
+DEFAULT_REFERENCE_AUTHORITY = 0.5
+"""Fraction of the actuators' authority the reference model uses with automatic weights."""
+DEFAULT_NOISE_AUTHORITY = 0.25
+"""Fraction of each actuator's limit its closed-loop noise RMS may reach (``noise_var > 0``)."""
 
 # --- controllers beyond the PID (gpcpid.controllers) -----------------------------------------
 DEFAULT_FULL_HORIZONS: tuple[int, int] = (100, 5)

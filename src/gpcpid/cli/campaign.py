@@ -73,7 +73,7 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
     resumes it (finished chunks are kept), a different campaign on DIR is refused."""
     from gpcpid.campaign.directory import run_campaign_dir, summary_line
     from gpcpid.campaign.run import CampaignSpec
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.sim.signals import Disturbances
 
     ref = check_campaign_flags(runs, chunk_size, seed, actuators, uncertainty, noise,

@@ -29,7 +29,7 @@ from gpcpid.files.jsonio import dumps
 # (the design and the controllers compile numba code: they are imported inside the functions,
 # so that gpcpid --help stays fast)
 
-__all__ = ["build_design", "design_cmd", "design_table", "reference_authority"]
+__all__ = ["build_design", "design_cmd", "design_table"]
 
 
 def design_table(d: dict[str, Any]) -> str:
@@ -122,26 +122,12 @@ def design_cmd(condition: str, actuators: str, p: int | None, m: int | None, ts:
         emit(d.to_dict(), as_json, design_table)
 
 
-def reference_authority(spec: str) -> float | str | None:
-    """``--reference-model``: ``"auto"``, ``None`` (``none``) or the fraction of the
-    authority."""
-    if spec in ("auto", "none"):
-        return None if spec == "none" else "auto"
-    try:
-        x = float(spec)
-    except ValueError:
-        raise InputError("--reference-model", "must be auto, none or a number in (0, 1]",
-                         spec) from None
-    if not (x > 0 and x <= 1):
-        raise InputError("--reference-model", "must be auto, none or a number in (0, 1]", spec)
-    return x
-
-
 def build_design(**opts: Any) -> Any:
     """The ``AutopilotDesign`` of ``gpcpid design``'s options (keyword = option name, ``--json``
     and ``--controller`` excluded); ``gpcpid export`` takes the same options and builds its
     design here."""
-    from gpcpid.gpc.channel import design_autopilot
+    from gpcpid.control.reference_model import parse_reference_authority
+    from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition as make_condition
 
     check_design(opts["condition"], opts["actuators"], opts["ts"], opts.get("r_fin"),
@@ -153,8 +139,9 @@ def build_design(**opts: Any) -> Any:
                             numerator=opts["numerator"], weights=opts.get("weights"),
                             ms=opts.get("ms", DEFAULT_MS), allocation=opts.get("allocation"),
                             integral=opts.get("integral"),
-                            reference_authority=reference_authority(
-                                opts.get("reference_model", "auto")), **extra)
+                            reference_authority=parse_reference_authority(
+                                opts.get("reference_model", "auto"), "--reference-model",
+                                "must be auto, none or a number in (0, 1]"), **extra)
 
 
 def _design_controller(kind: str, condition: str | None, actuators: str | None,

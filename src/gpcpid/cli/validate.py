@@ -143,7 +143,7 @@ def plant_condition(condition: str) -> Any:
 
 def check_actuators(actuators: str) -> None:
     """``--actuators``: one of the actuator sets."""
-    from gpcpid.gpc.channel import ACTUATOR_SETS
+    from gpcpid.plant import ACTUATOR_SETS
 
     if actuators not in ACTUATOR_SETS:
         raise InputError("--actuators", f"must be one of {list(ACTUATOR_SETS)}", actuators)

@@ -33,6 +33,7 @@ import numpy as np
 
 from gpcpid.control.pid import DiscretePid, loop_controller
 from gpcpid.control.statespace import StateSpaceController
+from gpcpid.defaults import DEFAULT_TS
 from gpcpid.errors import InputError
 from gpcpid.plant.roll import RollPlant
 
@@ -123,14 +124,14 @@ def _baseline(plant: RollPlant, method: str, Ts: float, channels: tuple[str, ...
     return pids, info
 
 
-def build(name: str, plant: RollPlant, *, Ts: float = 0.01, actuators: str = "both",
+def build(name: str, plant: RollPlant, *, Ts: float = DEFAULT_TS, actuators: str = "both",
           p: int = 30, m: int = 6, noise_var: float = 0.09,
           cache: dict[str, Any] | None = None) -> Built:
     """Build controller ``name`` for ``plant`` (module docstring). ``p, m``: the GPC-PID's
     horizons (``gpcpid simulate``'s defaults); ``noise_var``: the sensor-noise variance the
     full-order GPC's Kalman filter and weight search assume; ``cache``: a dict shared by
     calls for one plant (the MPC reuses the full-order GPC's design)."""
-    from gpcpid.gpc.channel import ACTUATOR_SETS
+    from gpcpid.plant import ACTUATOR_SETS
 
     if name not in CONTROLLERS:
         raise InputError("controller", f"must be one of {list(CONTROLLERS)}", name)

@@ -25,6 +25,10 @@ metrics are always computed on the raw reference.
 
 The model is open loop (it sees only the reference), so the simulator computes ``r_c`` before
 the loop (:func:`shape_reference`); a flight computer runs :func:`reference_step` per sample.
+
+Users name the reference model as ``auto | none | FRACTION`` (``--reference-model``, a
+scenario's ``design.reference_model``): :func:`parse_reference_authority` reads that form into
+``design_autopilot``'s ``reference_authority``.
 """
 
 from __future__ import annotations
@@ -36,8 +40,38 @@ import numba as nb
 import numpy as np
 
 from gpcpid.errors import InputError, check_finite
+from gpcpid.lti.zoh import zoh
 
-__all__ = ["ReferenceModel", "reference_step", "shape_reference"]
+__all__ = [
+    "REFERENCE_MODEL_ALLOWED",
+    "ReferenceModel",
+    "parse_reference_authority",
+    "reference_step",
+    "shape_reference",
+]
+
+REFERENCE_MODEL_ALLOWED = "must be 'auto', 'none' or a number in (0, 1]"
+"""What :func:`parse_reference_authority` says it accepts when it refuses a value."""
+
+
+def parse_reference_authority(spec: str | float, field: str = "reference_model",
+                              allowed: str = REFERENCE_MODEL_ALLOWED) -> float | str | None:
+    """The reference model named as ``"auto" | "none" | FRACTION``: ``"auto"`` (the design
+    decides: half the authority with automatic weights, none with manual ones), ``None`` for
+    ``"none"`` (the raw reference), or the fraction in (0, 1] of the actuators' authority as a
+    float (a number, or a string that reads as one). Anything else raises
+    ``InputError(field, allowed, spec)``."""
+    if spec in ("auto", "none"):
+        return None if spec == "none" else "auto"
+    if isinstance(spec, bool) or not isinstance(spec, (str, int, float)):
+        raise InputError(field, allowed, spec)
+    try:
+        x = float(spec)
+    except ValueError:
+        raise InputError(field, allowed, spec) from None
+    if not (x > 0 and x <= 1):
+        raise InputError(field, allowed, spec)
+    return x
 
 
 @nb.njit(cache=True, fastmath=False, error_model="numpy")
@@ -75,8 +109,6 @@ def _shape(r: np.ndarray, accel: float, Ts: float, x1: float, ad: np.ndarray, bd
 
 def smoothing_filter(omega: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """``(Ad, Bd)``: exact ZOH of ``omega^2/(s + omega)^2`` in the states ``(z1, z1')``."""
-    from gpcpid.lti.zoh import zoh
-
     A = np.array([[0.0, 1.0], [-omega * omega, -2.0 * omega]])
     B = np.array([[0.0], [omega * omega]])
     Ad, Bd = zoh(A, B, Ts)

@@ -40,10 +40,9 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.statespace import StateSpaceController, embed_channels
-from gpcpid.defaults import DEFAULT_FULL_HORIZONS
+from gpcpid.defaults import DEFAULT_FULL_HORIZONS, DEFAULT_MS, DEFAULT_TS
 from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
-from gpcpid.gpc.channel import ACTUATOR_SETS
-from gpcpid.plant.roll import CHANNELS, RollPlant
+from gpcpid.plant.roll import ACTUATOR_SETS, CHANNELS, RollPlant
 
 __all__ = ["DEFAULT_FULL_HORIZONS", "FullGpc", "PredictionModel", "design_full_gpc",
            "prediction_model"]
@@ -257,9 +256,9 @@ def _prediction(model: PredictionModel, p: int, m: int) -> tuple[np.ndarray, ...
     return Psi, Gam, S, Gam @ S
 
 
-def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = 0.01,
+def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = DEFAULT_TS,
                     p: int | None = None, m: int | None = None, weights: str = "auto",
-                    ms: float = 1.6, rho: float | None = None, q_dist: float | None = None,
+                    ms: float = DEFAULT_MS, rho: float | None = None, q_dist: float | None = None,
                     hold: float = 0.01, noise_var: float = 0.09,
                     move_weights: tuple[float, float] | None = None,
                     noise_authority: float = 0.25,

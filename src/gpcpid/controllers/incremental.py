@@ -60,9 +60,10 @@ import numpy as np
 
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.control.statespace import StateSpaceController, embed_channels
+from gpcpid.defaults import DEFAULT_MS, DEFAULT_TS
 from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
-from gpcpid.gpc.channel import ACTUATOR_SETS, DiscreteModel
-from gpcpid.plant.roll import RollPlant
+from gpcpid.gpc.channel import DiscreteModel
+from gpcpid.plant.roll import ACTUATOR_SETS, RollPlant
 
 __all__ = ["IncrementalGpc", "design_incremental", "incremental_gpc"]
 
@@ -316,9 +317,9 @@ def incremental_gpc(models: list[DiscreteModel], channels: tuple[str, ...], *, p
                           info={"move_weights": w})
 
 
-def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float = 0.01,
+def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float = DEFAULT_TS,
                        p: int | None = None, m: int | None = None, weights: str = "auto",
-                       ms: float = 1.6, lam: float | None = None,
+                       ms: float = DEFAULT_MS, lam: float | None = None,
                        q_rate: float | None = None, hold: float = 0.01,
                        numerator: str = "lump", noise_var: float = 0.0,
                        noise_authority: float = 0.25, reduction: str = "dominant",
@@ -328,7 +329,7 @@ def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float =
     ``q_rate`` with ``weights="manual"`` (defaults 1 and 0)."""
     from gpcpid.controllers.full_gpc import _reference_model
     from gpcpid.controllers.linear import low_frequency_gain
-    from gpcpid.gpc.channel import _prepare
+    from gpcpid.gpc.channel import reduce_and_discretize
     from gpcpid.gpc.search import LoopModel, maximize
 
     if actuators not in ACTUATOR_SETS:
@@ -348,8 +349,8 @@ def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float =
     models = []
     for ch in chans:
         G, L = plant.channel(ch)
-        models.append(_prepare(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L, Ts,
-                               reduction, None, "round")[1])
+        models.append(reduce_and_discretize(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]),
+                                            L, Ts, reduction, None, "round")[1])
     lims = [plant.actuator(ch).limit for ch in chans]
     mw = None if move_weights is None else list(move_weights)
     info: dict[str, Any]

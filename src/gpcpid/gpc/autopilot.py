@@ -22,28 +22,30 @@ from typing import Any
 import numpy as np
 
 from gpcpid.analysis.closed_loop import closed_loop_poles, spectral_radius
+from gpcpid.analysis.time_optimal import TimeOptimal, time_optimal
 from gpcpid.control.pid import DiscretePid, loop_controller
 from gpcpid.control.reference_model import ReferenceModel
-from gpcpid.defaults import DEFAULT_KAPPA, DEFAULT_MS, DEFAULT_Q_INTEGRAL, DEFAULT_R
-from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.defaults import (
+    DEFAULT_KAPPA,
+    DEFAULT_MS,
+    DEFAULT_NOISE_AUTHORITY,
+    DEFAULT_Q_INTEGRAL,
+    DEFAULT_R,
+    DEFAULT_TS,
+)
+from gpcpid.errors import InputError
 from gpcpid.gpc.channel import (
-    ACTUATOR_SETS,
-    ALLOCATIONS,
-    INTEGRAL_MODES,
     ChannelDesign,
     DiscreteModel,
-    _auto_search,
-    _check_ms,
-    _horizons,
-    _loop_ki,
-    _prepare,
-    _runtime_integral,
-    _weight_mode,
-    _weights,
     design_channel,
+    reduce_and_discretize,
 )
-from gpcpid.gpc.law import GpcPid, check_gpc_settings
-from gpcpid.gpc.weights import TuningInfo, design_gains, joint_gpc
+from gpcpid.gpc.integral import loop_ki, runtime_integral
+from gpcpid.gpc.law import GpcPid
+from gpcpid.gpc.search import LoopEvaluation, LoopModel
+from gpcpid.gpc.spec import AutopilotOptions, check_ms, resolve_autopilot_options
+from gpcpid.gpc.weights import TuningInfo, design_gains, joint_gpc, manual_q, search_weights
+from gpcpid.lti.reduction import ReducedModel
 from gpcpid.plant.roll import RollPlant
 
 __all__ = ["AutopilotDesign", "design_autopilot"]
@@ -90,21 +92,19 @@ class AutopilotDesign:
     def stable(self) -> bool:
         return self.spectral_radius < 1.0
 
-    def loop_model(self):
+    def loop_model(self) -> LoopModel:
         """The full-order loop's :class:`gpcpid.gpc.search.LoopModel` (the plant driven by
         the actuators in use)."""
-        from gpcpid.gpc.search import LoopModel
-
         return LoopModel.from_roll(self.plant, list(self.channels), self.Ts)
 
-    def loop_evaluation(self, model: Any = None):
+    def loop_evaluation(self, model: LoopModel | None = None) -> LoopEvaluation:
         """Stability, ``Ms`` and ``Mt`` of the loop broken at the sensor (refined peak);
         ``model`` a :meth:`loop_model` already built."""
         model = self.loop_model() if model is None else model
         return model.evaluate([cd.controller_coefficients()[1]
                                for cd in self.channels.values()], refine=True)
 
-    def loop_crossover(self, model: Any = None) -> float:
+    def loop_crossover(self, model: LoopModel | None = None) -> float:
         """Highest frequency [rad/s] where ``|L| = 1`` for the loop broken at the sensor
         (log-interpolated on the evaluation grid; ``nan`` if ``|L|`` never crosses 1);
         ``model`` a :meth:`loop_model` already built."""
@@ -120,11 +120,9 @@ class AutopilotDesign:
         f = lm[i] / (lm[i] - lm[i + 1])
         return float(np.exp(lw[i] + f * (lw[i + 1] - lw[i])))
 
-    def time_optimal(self, step: float = 20.0):
+    def time_optimal(self, step: float = 20.0) -> TimeOptimal:
         """Lower bound on the time to move the roll by ``step`` and stop with the actuators in
         use at their limits (:func:`gpcpid.analysis.time_optimal.time_optimal`)."""
-        from gpcpid.analysis.time_optimal import time_optimal
-
         return time_optimal(self.plant, step, tuple(self.channels))
 
     def loop_controller(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -204,33 +202,14 @@ class AutopilotDesign:
         }
 
 
-def _finish(plant: RollPlant, Ts: float, p: int, m: int, chans: dict[str, ChannelDesign],
-            allocation: str, integral: str, mode: str, ms: float, x: np.ndarray | None,
-            n_eval: int, model: Any) -> AutopilotDesign:
-    d = AutopilotDesign(plant=plant, Ts=float(Ts), p=int(p), m=int(m), channels=chans,
-                        allocation=allocation, integral=integral)
-    ev = d.loop_evaluation(model)
-    names = list(chans)
-    ref = names.index(integral) if integral in names else 0
-    ki = _loop_ki([cd.gains for cd in chans.values()],
-                  [cd.discrete for cd in chans.values()], ref)
-    tun = TuningInfo(weights=mode, ms_target=ms if mode == "auto" else None, ms=ev.ms,
-                     mt=ev.mt, ki=float(ki), rho=None if x is None else float(10.0 ** x[0]),
-                     q_integral=None if x is None else float(10.0 ** x[1]),
-                     q_rate=None if x is None or len(x) < 3 else float(10.0 ** x[2]),
-                     p=int(p), m=int(m), evaluations=n_eval)
-    chans = {ch: dataclasses.replace(cd, tuning=tun) for ch, cd in chans.items()}
-    return dataclasses.replace(d, channels=chans, tuning=tun)
-
-
 def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None = None,
-                     m: int | None = None, Ts: float = 0.01, weights: str | None = None,
+                     m: int | None = None, Ts: float = DEFAULT_TS, weights: str | None = None,
                      ms: float = DEFAULT_MS, allocation: str | None = None,
                      integral: str | None = None, R_fin: float | None = None,
                      R_thruster: float | None = None,
                      move_weights: tuple[float, float] | None = None,
                      mt: float | None = None, noise_var: float = 0.0,
-                     noise_authority: float = 0.25,
+                     noise_authority: float = DEFAULT_NOISE_AUTHORITY,
                      reference_authority: float | str | None = "auto",
                      setpoint_weight: float | str = "auto",
                      **kw: Any) -> AutopilotDesign:
@@ -275,7 +254,8 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         The autopilot's reference model (:mod:`gpcpid.control.reference_model`) bounds the command
         trajectory's acceleration to this fraction of the rigid body's acceleration with the
         actuators in use at their limits; ``None`` feeds the raw reference to the PIDs (the
-        paper's loop). ``"auto"``: 0.5 with automatic weights, ``None`` with manual ones.
+        paper's loop). ``"auto"``: 0.5 (:data:`gpcpid.defaults.DEFAULT_REFERENCE_AUTHORITY`) with
+        automatic weights, ``None`` with manual ones.
     setpoint_weight : float or "auto"
         ``b`` in ``kp (b r - y)``. ``"auto"`` with automatic weights: 0 on the channel that
         holds the integral (its proportional and derivative act on the measurement, the
@@ -287,6 +267,13 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         ``reduction``, ``numerator``, ``tail``, ``tau_f``, ``delay_rule``, ``derivative_on``,
         ``w_max``).
 
+    The keywords are validated and resolved into one :class:`gpcpid.gpc.spec.AutopilotOptions`
+    first; the design then runs in steps: the gains (:func:`_independent_channels` for the
+    paper's two SISO designs with manual weights, else :func:`_manual_joint_gains` or
+    :func:`_searched_gains` on the reduced, discretised channels), the channel designs
+    (:func:`_channel_designs`) and the loop's completion (:func:`_complete`: pair mode, tuning
+    record, reference model).
+
     Examples
     --------
     >>> from gpcpid.plant import condition
@@ -294,152 +281,159 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
     >>> sorted(d.channels), d.stable, d.allocation, d.tuning.ms <= 1.6 * 1.02
     (['fin', 'thruster'], True, 'joint', True)
     """
-    if not isinstance(plant, RollPlant):  # strict types: a string is not a plant
-        raise InputError("plant", "must be a RollPlant (e.g. gpcpid.condition('high'))",
-                         type(plant).__name__)
-    if not isinstance(actuators, str) or actuators not in ACTUATOR_SETS:
-        raise InputError("actuators", f"must be one of {list(ACTUATOR_SETS)}", actuators)
-    names = list(ACTUATOR_SETS[actuators])
-    for ch in names:
-        if plant.effectiveness(ch) == 0:
-            raise InputError("actuators", f"channel {ch!r} has zero effectiveness in this plant")
-    mode = _weight_mode(weights, {"R_fin": R_fin, "R_thruster": R_thruster,
-                                  **{k: kw.get(k) for k in ("Q", "q_integral", "kappa", "R",
-                                                            "q_scale")}})
-    if "R" in kw:
-        raise InputError("R", "use R_fin / R_thruster for the autopilot's move weights")
-    if allocation is None:
-        allocation = "joint" if (mode == "auto" and len(names) == 2) else "independent"
-    if allocation not in ALLOCATIONS:
-        raise InputError("allocation", f"must be one of {list(ALLOCATIONS)}", allocation)
-    if integral is None:
-        integral = "fin" if (mode == "auto" and len(names) == 2) else "separate"
-    if integral not in INTEGRAL_MODES:
-        raise InputError("integral", f"must be one of {list(INTEGRAL_MODES)}", integral)
-    if len(names) == 1:
-        integral = "separate"
-    if move_weights is not None:
-        if mode != "auto" or len(move_weights) != 2:
-            raise InputError("move_weights", "a pair (w_fin, w_thruster) for automatic weights")
-        mw = [float(x) for x in move_weights]
-        if not all(math.isfinite(x) and x > 0 for x in mw):
-            raise InputError("move_weights", "must be finite numbers > 0", move_weights)
-    horizons = _horizons(p, m, mode)
-    nv = check_nonneg("noise_var", noise_var)
-    na = check_positive("noise_authority", noise_authority)
-    if isinstance(reference_authority, str):
-        if reference_authority != "auto":
-            raise InputError("reference_authority", "must be a number in (0, 1], 'auto' or "
-                             "None", reference_authority)
-        reference_authority = 0.5 if mode == "auto" else None
-    if reference_authority is not None:
-        ra = check_positive("reference_authority", reference_authority)
-        if ra > 1.0:
-            raise InputError("reference_authority", "must be in (0, 1] (a fraction of the "
-                             "actuators' authority) or None", reference_authority)
-    tau_f = kw.get("tau_f", 0.01)
-    numerator = kw.get("numerator", "lump")
-    tail = kw.get("tail", "hold")
-    for hp, hm in horizons:
-        check_gpc_settings(Ts=Ts, p=hp, m=hm, R=1.0, numerator=numerator, tail=tail,
-                           tau_f=tau_f)
-    derivative_on = kw.get("derivative_on", "measurement")
-    if setpoint_weight == "auto":
-        sp_w = dict.fromkeys(names, 1.0)
-        if mode == "auto":  # 0 on the channel(s) holding an integral, 1 on a pair's secondary
-            sp_w = {ch: (0.0 if integral in ("separate", ch) or len(names) == 1 else 1.0)
-                    for ch in names}
+    opts = resolve_autopilot_options(
+        plant, actuators, p=p, m=m, Ts=Ts, weights=weights, ms=ms, allocation=allocation,
+        integral=integral, R_fin=R_fin, R_thruster=R_thruster, move_weights=move_weights, mt=mt,
+        noise_var=noise_var, noise_authority=noise_authority,
+        reference_authority=reference_authority, setpoint_weight=setpoint_weight, channel_kw=kw)
+    if opts.mode == "manual" and opts.allocation == "independent":
+        hp, hm = opts.horizons[0]
+        return _complete(plant, opts, _independent_channels(plant, opts),
+                         _Gains(p=hp, m=hm, ms_target=opts.ms))
+    prep = {ch: reduce_and_discretize(*plant.channel_coeffs(ch), opts.Ts, opts.reduction,
+                                      opts.w_max, opts.delay_rule) for ch in opts.names}
+    models = [prep[ch][1] for ch in opts.names]
+    if opts.mode == "manual":  # joint cost with manual weights
+        g = _manual_joint_gains(plant, opts, models)
     else:
-        b = check_finite("setpoint_weight", setpoint_weight)
-        sp_w = dict.fromkeys(names, b)
+        g = _searched_gains(plant, opts, models)
+    return _complete(plant, opts, _channel_designs(plant, opts, prep, g), g)
 
-    if mode == "manual" and allocation == "independent":
-        defaults = DEFAULT_R.get(plant.name, DEFAULT_R["custom"])
-        Rs = {"fin": defaults["fin"] if R_fin is None else R_fin,
-              "thruster": defaults["thruster"] if R_thruster is None else R_thruster}
-        hp, hm = horizons[0]
-        chans = {ch: dataclasses.replace(
-            design_channel(plant, ch, p=hp, m=hm, Ts=Ts, R=Rs[ch], weights="manual", **kw),
-            setpoint_weight=sp_w[ch]) for ch in names}
-        return _apply_integral(plant, Ts, hp, hm, chans, allocation, integral, mode, ms, None, 0,
-                               reference_authority, None)
 
-    reduction = kw.get("reduction", "dominant")
-    prep = {}
-    for ch in names:
-        num, den, L = plant.channel_coeffs(ch)
-        prep[ch] = _prepare(num, den, L, Ts, reduction, kw.get("w_max"),
-                            kw.get("delay_rule", "round"))
-    models: list[DiscreteModel] = [prep[ch][1] for ch in names]
+@dataclass(frozen=True)
+class _Gains:
+    """The GPCs of the channels in use (``gpcs``, their weights ``Q``, ``R``) at the horizons
+    ``p, m``; ``x`` the searched normalised weights (None: manual), ``evaluations`` the
+    search's, ``model`` its full-order :class:`gpcpid.gpc.search.LoopModel` (None: built when
+    needed) and ``ms_target`` the Ms target as checked."""
+
+    p: int
+    m: int
+    ms_target: float
+    gpcs: list[GpcPid] = field(default_factory=list)
+    Q: list[np.ndarray] = field(default_factory=list)
+    R: list[float] = field(default_factory=list)
+    x: np.ndarray | None = None
+    evaluations: int = 0
+    model: LoopModel | None = None
+
+
+def _manual_R(plant: RollPlant, opts: AutopilotOptions) -> dict[str, float]:
+    """The manual move weights: as given, else the condition's (paper Tables 3-4)."""
+    defaults = DEFAULT_R.get(plant.name, DEFAULT_R["custom"])
+    return {"fin": defaults["fin"] if opts.R_fin is None else opts.R_fin,
+            "thruster": defaults["thruster"] if opts.R_thruster is None else opts.R_thruster}
+
+
+def _independent_channels(plant: RollPlant, opts: AutopilotOptions
+                          ) -> dict[str, ChannelDesign]:
+    """The paper's structure with manual weights: one SISO design per actuator."""
+    Rs = _manual_R(plant, opts)
+    hp, hm = opts.horizons[0]
+    return {ch: dataclasses.replace(
+        design_channel(plant, ch, p=hp, m=hm, Ts=opts.Ts, R=Rs[ch], weights="manual",
+                       **opts.channel_kw),
+        setpoint_weight=opts.setpoint_weights[ch]) for ch in opts.names}
+
+
+def _manual_joint_gains(plant: RollPlant, opts: AutopilotOptions,
+                        models: list[DiscreteModel]) -> _Gains:
+    """One GPC cost over the actuators with manual weights (``Q`` normalised by the pair's
+    authority ``sum_i |b1 + b2|_i ulim_i``)."""
+    kw = opts.channel_kw
+    given = _manual_R(plant, opts)
+    Rs_ = [float(given[ch]) for ch in opts.names]
+    limits = [plant.actuator(ch).limit for ch in opts.names]
+    beta = sum(abs(dm.b1 + dm.b2) * (u if math.isfinite(u) else 1.0)
+               for dm, u in zip(models, limits, strict=True))
+    Qm = manual_q(kw.get("Q"), kw.get("q_scale") or "normalized",
+                  DEFAULT_Q_INTEGRAL if kw.get("q_integral") is None else kw["q_integral"],
+                  DEFAULT_KAPPA if kw.get("kappa") is None else kw["kappa"], beta)
+    hp, hm = opts.horizons[0]
+    gpcs = joint_gpc(models, p=hp, m=hm, Q=Qm, Rs=Rs_, tau_f=opts.tau_f, tail=opts.tail)
+    return _Gains(p=hp, m=hm, ms_target=opts.ms, gpcs=gpcs, Q=[Qm] * len(opts.names), R=Rs_)
+
+
+def _searched_gains(plant: RollPlant, opts: AutopilotOptions,
+                    models: list[DiscreteModel]) -> _Gains:
+    """The automatic weights: searched on the full-order loop (:func:`search_weights`)."""
+    names = list(opts.names)
+    ms = check_ms(opts.ms)
     limits = [plant.actuator(ch).limit for ch in names]
-    joint = allocation == "joint"
-    if mode == "manual":  # joint cost with manual weights
-        defaults = DEFAULT_R.get(plant.name, DEFAULT_R["custom"])
-        given = {"fin": R_fin, "thruster": R_thruster}
-        Rs_ = [defaults[ch] if given[ch] is None else float(given[ch]) for ch in names]
-        beta = sum(abs(dm.b1 + dm.b2) * (u if math.isfinite(u) else 1.0)
-                   for dm, u in zip(models, limits, strict=True))
-        Qm = _weights(kw.get("Q"), kw.get("q_scale") or "normalized",
-                      DEFAULT_Q_INTEGRAL if kw.get("q_integral") is None else kw["q_integral"],
-                      DEFAULT_KAPPA if kw.get("kappa") is None else kw["kappa"], beta)
-        hp, hm = horizons[0]
-        gpcs = joint_gpc(models, p=hp, m=hm, Q=Qm, Rs=Rs_, tau_f=tau_f, tail=tail)
-        Qs, Rl = [Qm] * len(names), Rs_
-        x, n_eval, model = None, 0, None
-    else:
-        from gpcpid.gpc.search import LoopModel
+    joint = opts.allocation == "joint"
+    model = LoopModel.from_roll(plant, names, opts.Ts)  # also the final design's loop_model()
+    nv, na = opts.noise_var, opts.noise_authority
+    x, hp, hm, n_eval = search_weights(model, models, list(opts.horizons), ms=ms, joint=joint,
+                                       integral=opts.integral, names=names, tau_f=opts.tau_f,
+                                       tail=opts.tail, numerator=opts.numerator,
+                                       limits=limits, move_weights=opts.move_weights,
+                                       mt=opts.mt,
+                                       noise=(nv, [na * u for u in limits]) if nv > 0
+                                       else None)
+    gpcs, Qs, Rl = design_gains(models, x, p=hp, m=hm, joint=joint, tau_f=opts.tau_f,
+                                tail=opts.tail, numerator=opts.numerator, limits=limits,
+                                move_weights=opts.move_weights)
+    return _Gains(p=hp, m=hm, ms_target=ms, gpcs=gpcs, Q=Qs, R=Rl, x=x, evaluations=n_eval,
+                  model=model)
 
-        ms = _check_ms(ms)
-        model = LoopModel.from_roll(plant, names, Ts)  # also the final design's loop_model()
-        x, hp, hm, n_eval = _auto_search(model, models, horizons, ms=ms, joint=joint,
-                                         integral=integral, names=names, tau_f=tau_f,
-                                         tail=tail, numerator=numerator, limits=limits,
-                                         move_weights=move_weights, mt=mt,
-                                         noise=(nv, [na * u for u in limits]) if nv > 0
-                                         else None)
-        gpcs, Qs, Rl = design_gains(models, x, p=hp, m=hm, joint=joint, tau_f=tau_f, tail=tail,
-                                    numerator=numerator, limits=limits,
-                                    move_weights=move_weights)
+
+def _channel_designs(plant: RollPlant, opts: AutopilotOptions,
+                     prep: dict[str, tuple[ReducedModel, DiscreteModel]], g: _Gains
+                     ) -> dict[str, ChannelDesign]:
+    """One :class:`ChannelDesign` per channel from its reduced and discrete models and GPC."""
     chans = {}
-    for i, ch in enumerate(names):
+    for i, ch in enumerate(opts.names):
         red, dm = prep[ch]
         chans[ch] = ChannelDesign(name=ch, plant_num=tuple(red.full_num),
                                   plant_den=tuple(red.full_den),
                                   plant_delay=float(plant.actuator(ch).delay), reduced=red,
-                                  discrete=dm, Q=Qs[i], R=float(Rl[i]), gpc=gpcs[i], p=hp, m=hm,
-                                  derivative_on=derivative_on,
-                                  setpoint_weight=sp_w[ch],
-                                  anti_windup="conditional" if mode == "auto"
+                                  discrete=dm, Q=g.Q[i], R=float(g.R[i]), gpc=g.gpcs[i],
+                                  p=g.p, m=g.m, derivative_on=opts.derivative_on,
+                                  setpoint_weight=opts.setpoint_weights[ch],
+                                  anti_windup="conditional" if opts.mode == "auto"
                                   else "back-calculation")
-    return _apply_integral(plant, Ts, hp, hm, chans, allocation, integral, mode, ms, x, n_eval,
-                           reference_authority, model)
+    return chans
 
 
-def _apply_integral(plant: RollPlant, Ts: float, p: int, m: int,
-                    chans: dict[str, ChannelDesign], allocation: str, integral: str, mode: str,
-                    ms: float, x: np.ndarray | None, n_eval: int,
-                    reference_authority: float | None, model: Any) -> AutopilotDesign:
-    """Pair mode onto the channels, the tuning report and the reference model; ``model`` the
-    search's :class:`gpcpid.gpc.search.LoopModel` of the same loop (None: built here)."""
+def _tuning_info(opts: AutopilotOptions, g: _Gains, chans: dict[str, ChannelDesign],
+                 ev: LoopEvaluation) -> TuningInfo:
+    """How the weights were chosen and the robustness reached (``ev``: the loop's)."""
+    names = list(chans)
+    ref = names.index(opts.integral) if opts.integral in names else 0
+    ki = loop_ki([cd.gains for cd in chans.values()],
+                 [cd.discrete for cd in chans.values()], ref)
+    x = g.x
+    return TuningInfo(weights=opts.mode, ms_target=g.ms_target if opts.mode == "auto" else None,
+                      ms=ev.ms, mt=ev.mt, ki=float(ki),
+                      rho=None if x is None else float(10.0 ** x[0]),
+                      q_integral=None if x is None else float(10.0 ** x[1]),
+                      q_rate=None if x is None or len(x) < 3 else float(10.0 ** x[2]),
+                      p=int(g.p), m=int(g.m), evaluations=g.evaluations)
+
+
+def _complete(plant: RollPlant, opts: AutopilotOptions, chans: dict[str, ChannelDesign],
+              g: _Gains) -> AutopilotDesign:
+    """Pair mode onto the channels, the tuning report and the reference model; ``g.model``
+    the search's :class:`gpcpid.gpc.search.LoopModel` of the same loop (None: built here)."""
     names = list(chans)
     gpcs: list[GpcPid] = [chans[ch].gpc for ch in names]
-    kr, ovf = _runtime_integral(gpcs, [chans[ch].discrete for ch in names], integral, names)
+    kr, ovf = runtime_integral(gpcs, [chans[ch].discrete for ch in names], opts.integral,
+                               names)
     chans = {ch: dataclasses.replace(chans[ch], Ki_run=kr[i], overflow=ovf[i])
              for i, ch in enumerate(names)}
-    if model is None:
-        from gpcpid.gpc.search import LoopModel
-
-        model = LoopModel.from_roll(plant, names, Ts)
-    d = _finish(plant, Ts, p, m, chans, allocation, integral, mode, ms, x, n_eval, model)
-    if reference_authority is None:
+    model = LoopModel.from_roll(plant, names, opts.Ts) if g.model is None else g.model
+    d = AutopilotDesign(plant=plant, Ts=float(opts.Ts), p=int(g.p), m=int(g.m), channels=chans,
+                        allocation=opts.allocation, integral=opts.integral)
+    tun = _tuning_info(opts, g, chans, d.loop_evaluation(model))
+    chans = {ch: dataclasses.replace(cd, tuning=tun) for ch, cd in chans.items()}
+    d = dataclasses.replace(d, channels=chans, tuning=tun)
+    if opts.reference_authority is None:
         return d
-    from gpcpid.control.reference_model import ReferenceModel
-
     try:
         m_max = d.time_optimal().m_max
     except InputError:  # an actuator without a limit: no authority bound to shape with
         return d
     wc = d.loop_crossover(model)
     omega = 0.5 * wc if math.isfinite(wc) and wc > 0 else None
-    return dataclasses.replace(d, reference_model=ReferenceModel(reference_authority * m_max,
-                                                                 omega))
+    return dataclasses.replace(d, reference_model=ReferenceModel(
+        opts.reference_authority * m_max, omega))

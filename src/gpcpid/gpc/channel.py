@@ -1,8 +1,10 @@
 """From a roll channel to PID gains: reduction, ZOH discretisation, GPC-based PID, margins.
 
-:func:`design_channel` designs one actuator's PID; :func:`design_autopilot` designs the channels
-in use and analyses the loop on the FULL-order plant (closed-loop eigenvalues, margins with the
-exact delay).
+:func:`design_siso` designs the PID of any SISO plant, :func:`design_channel` that of one
+actuator of a roll plant; :func:`gpcpid.gpc.autopilot.design_autopilot` designs the channels in
+use together and analyses the loop on the FULL-order plant (closed-loop eigenvalues, margins with
+the exact delay). The options are validated in :mod:`gpcpid.gpc.spec`, the weights built and
+searched in :mod:`gpcpid.gpc.weights`.
 
 Weights (``weights=``):
 
@@ -34,7 +36,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -42,43 +44,34 @@ from gpcpid.control.pid import (
     DiscretePid,
     PidGains,
     discrete_to_continuous,
-    loop_controller,
     pid_tf,
     pid_tf_coefficients,
 )
 from gpcpid.defaults import (
-    DEFAULT_HORIZONS,
     DEFAULT_KAPPA,
     DEFAULT_MS,
     DEFAULT_Q_INTEGRAL,
-    PAPER_HORIZONS,
+    DEFAULT_SISO_R,
+    DEFAULT_TAU_F,
+    DEFAULT_TS,
 )
-from gpcpid.errors import InputError, check_finite, check_positive, check_psd
+from gpcpid.errors import InputError, check_positive
 from gpcpid.gpc.law import MAX_HORIZON, GpcPid, check_gpc_settings, gpc_pid
-from gpcpid.gpc.weights import TuningInfo, design_gains, search_gpc
+from gpcpid.gpc.search import LoopModel
+from gpcpid.gpc.spec import DELAY_RULES, check_ms, design_horizons, weight_mode
+from gpcpid.gpc.weights import TuningInfo, design_gains, manual_q, search_weights
+from gpcpid.lti.convert import c2d_zoh
 from gpcpid.lti.reduction import REDUCTION_METHODS, ReducedModel, reduce
 from gpcpid.plant.roll import CHANNELS, RollPlant
 
 __all__ = [
-    "ACTUATOR_SETS",
-    "ALLOCATIONS",
-    "DELAY_RULES",
-    "INTEGRAL_MODES",
-    "WEIGHT_MODES",
-    "AutopilotDesign",
     "ChannelDesign",
     "DiscreteModel",
-    "design_autopilot",
     "design_channel",
     "design_siso",
     "discretize_reduced",
+    "reduce_and_discretize",
 ]
-
-ACTUATOR_SETS = {"both": ("fin", "thruster"), "fin": ("fin",), "thruster": ("thruster",)}
-WEIGHT_MODES = ("auto", "manual")
-ALLOCATIONS = ("joint", "independent")
-INTEGRAL_MODES = ("fin", "thruster", "separate")
-DELAY_RULES = ("round", "floor", "ceil")
 
 
 @dataclass(frozen=True)
@@ -101,8 +94,6 @@ class DiscreteModel:
 def discretize_reduced(red: ReducedModel, Ts: float, delay_rule: str = "round") -> DiscreteModel:
     """ZOH discretisation of the reduced model (:func:`gpcpid.lti.convert.c2d_zoh`, python-control's
     ``c2d`` algorithm); the delay becomes ``h = rule(L / Ts)`` samples."""
-    from gpcpid.lti.convert import c2d_zoh
-
     Ts = check_positive("Ts", Ts)
     if delay_rule not in DELAY_RULES:
         raise InputError("delay_rule", f"must be one of {list(DELAY_RULES)}", delay_rule)
@@ -166,7 +157,7 @@ class ChannelDesign:
         return self.gpc.post
 
     def plant_tf(self):
-        import control
+        import control  # heavy: python-control, only for its transfer-function object
 
         return control.tf(list(self.plant_num), list(self.plant_den))
 
@@ -214,193 +205,25 @@ class ChannelDesign:
         return out
 
 
-def _weights(Q: object, q_scale: str, q_integral: float, kappa: float, bd: float) -> np.ndarray:
-    if q_scale not in ("normalized", "absolute"):
-        raise InputError("q_scale", "must be 'normalized' or 'absolute'", q_scale)
-    base = (np.diag([0.0, 1.0, check_finite("q_integral", q_integral)]) if Q is None
-            else check_psd("Q", Q, 3))
-    if q_integral < 0:
-        raise InputError("q_integral", "must be >= 0", q_integral)
-    if not np.any(base):
-        raise InputError("Q", "must not be all zero")
-    if q_scale == "normalized":
-        if bd == 0:
-            raise InputError("b1+b2", "zero discrete gain; cannot normalise Q")
-        return base * check_positive("kappa", kappa) / bd**2
-    return base
-
-
-def _weight_mode(weights: str | None, given: dict[str, Any]) -> str:
-    """``"manual"`` when asked, or when any weight is given; ``"auto"`` otherwise."""
-    named = sorted(k for k, v in given.items() if v is not None)
-    if weights is None:
-        return "manual" if named else "auto"
-    if weights not in WEIGHT_MODES:
-        raise InputError("weights", f"must be one of {list(WEIGHT_MODES)}", weights)
-    if weights == "auto" and named:
-        raise InputError("weights", f"'auto' chooses the weights itself; {', '.join(named)} "
-                         "need weights='manual'")
-    return weights
-
-
-def _horizons(p: int | None, m: int | None, mode: str) -> list[tuple[int, int]]:
-    if p is None and m is None:
-        return list(DEFAULT_HORIZONS) if mode == "auto" else [PAPER_HORIZONS]
-    return [(30 if p is None else p, 6 if m is None else m)]
-
-
-def _check_ms(ms: float) -> float:
-    ms = check_finite("ms", ms)
-    if not ms > 1.0:
-        raise InputError("ms", "must be a number > 1 (maximum sensitivity target)", ms)
-    return ms
-
-
-def _runtime_integral(gpcs: list[GpcPid], models: list[DiscreteModel], integral: str,
-                      names: list[str]) -> tuple[list[float | None], list[float]]:
-    """``(Ki_run, overflow)`` per channel: the pair's integral moved onto the primary
-    (``sum_i Ki_i bd_i / bd_primary``, same integral action on the rigid body), 0 on the
-    other; ``overflow = bd_primary / bd_other``."""
-    n = len(gpcs)
-    if n < 2 or integral == "separate":
-        return [None] * n, [0.0] * n
-    if integral not in names:
-        raise InputError("integral", f"must be one of {list(INTEGRAL_MODES)}", integral)
-    ip = names.index(integral)
-    bd = [dm.b1 + dm.b2 for dm in models]
-    ki: list[float | None] = list(_pair_integral([g.Ki for g in gpcs], bd, ip))
-    ovf = [0.0] * n
-    other = 1 - ip
-    ovf[ip] = abs(bd[ip] / bd[other])
-    return ki, ovf
-
-
-def _integral_on(Kis: list[Any], bd: list[float], ref: int) -> Any:
-    """``sum_i Ki_i bd_i / bd_ref``: the channels' integral gains as one integral moment on
-    the rigid body, in units of channel ``ref``'s command. ``Kis`` may be numbers or arrays
-    (one candidate per element)."""
-    return sum(k * b for k, b in zip(Kis, bd, strict=True)) / bd[ref]
-
-
-def _pair_integral(Kis: list[Any], bd: list[float], ip: int) -> list[Any]:
-    """Discrete integral gains with the pair's whole integral action on channel ``ip``:
-    :func:`_integral_on` ``ip`` there (the same integral moment on the rigid body), 0 on the
-    other channels."""
-    total = _integral_on(Kis, bd, ip)
-    return [total if i == ip else 0.0 for i in range(len(Kis))]
-
-
-def _running_gains(gpcs: list[GpcPid], ki_run: list[float | None]) -> list[PidGains]:
-    return [g.gains if k is None else discrete_to_continuous(g.Kp, k, g.Kd, g.Ts, g.tau_f)
-            for g, k in zip(gpcs, ki_run, strict=True)]
-
-
-def _loop_ki(gains: list[PidGains], models: list[DiscreteModel], ref: int) -> float:
-    """Integral action of the loop in units of channel ``ref`` (rigid-body moment per unit
-    of ``ref``'s command)."""
-    return _integral_on([g.ki for g in gains], [dm.b1 + dm.b2 for dm in models], ref)
-
-
-def _pid_cy(kp: float, ki: float, kd: float, tf: float, Ts: float
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """``Cy(z)`` of :func:`gpcpid.control.pid.pid_tf_coefficients` (no post filter) in closed form:
-    ``kp + ki Ts/(z - 1) + kd (z - 1)/((tf + Ts) z - tf)``, monic denominator."""
-    c = tf + Ts
-    den = np.array([c, -(2.0 * tf + Ts), tf])
-    num = kp * den + np.array([0.0, ki * Ts * c, -ki * Ts * tf]) + kd * np.array([1.0, -2.0, 1.0])
-    return num / c, den / c
-
-
-def _auto_search(model: Any, models: list[DiscreteModel], horizons: list[tuple[int, int]], *,
-                 ms: float, joint: bool, integral: str, names: list[str], tau_f: float,
-                 tail: str, numerator: str, limits: list[float] | None,
-                 move_weights: list[float] | None, mt: float | None = None,
-                 noise: tuple[float, list[float]] | None = None
-                 ) -> tuple[np.ndarray, int, int, int]:
-    """The automatic weights: :func:`gpcpid.gpc.weights.search_gpc` over the normalised
-    weights, each candidate turned into the controllers that run (pair mode included) and
-    checked on ``model`` (the full-order loop)."""
-    from gpcpid.gpc.weights import GpcProblem
-
-    if numerator != "lump":
-        raise InputError("numerator", "automatic weights need numerator='lump' (use "
-                         "weights='manual' for the paper's literal filter)", numerator)
-    ref = names.index(integral) if integral in names else 0
-    Ts = models[0].Ts
-    bd = [dm.b1 + dm.b2 for dm in models]
-    n = len(models)
-    ip = names.index(integral) if (n == 2 and integral in names) else -1
-    problems: dict[tuple[int, int], GpcProblem] = {}
-    with np.errstate(all="ignore"):
-        zi = Ts / (model.z - 1.0)
-        zd = (model.z - 1.0) / ((tau_f + Ts) * model.z - tau_f)
-
-    def objective_many(X: np.ndarray, p: int, m: int) -> list[tuple[bool, float, float]]:
-        prob = problems.get((p, m))
-        if prob is None:
-            prob = problems[(p, m)] = GpcProblem(models, p=p, m=m, joint=joint, tail=tail,
-                                                 limits=limits, move_weights=move_weights)
-        K = prob.gains_many(X)  # (B, n, [Kp, Ki, Kd]) discrete
-        Kis = K[:, :, 1]
-        if ip >= 0:  # the pair's integral on the primary
-            Kis = np.column_stack([np.broadcast_to(k, Kis.shape[:1]) for k in
-                                   _pair_integral(list(Kis.T), bd, ip)])
-        kp, ki, kd = K[:, :, 0], Kis / Ts, K[:, :, 2] * Ts
-        ki_loop = _integral_on(list(ki.T), bd, ref)  # (_loop_ki, row by row)
-        finite = np.all(np.isfinite(kp) & np.isfinite(ki) & np.isfinite(kd), axis=1)
-        live = finite & (ki_loop > 0)
-        out: list[tuple[bool, float, float]] = [(False, -math.inf, math.inf)] * len(X)
-        for b in np.flatnonzero(finite & ~live):
-            out[b] = (False, float(ki_loop[b]), math.inf)
-        idx = np.flatnonzero(live)
-        if idx.size == 0:
-            return out
-        # Cy_i = kp_i + ki_i Ts/(z - 1) + kd_i (z - 1)/((tf + Ts) z - tf) (_pid_cy) on the
-        # grid, and L = sum_i Cy_i G_i: linear in the gains, so a few row operations each
-        Cz = [kp[idx, i, None] + ki[idx, i, None] * zi + kd[idx, i, None] * zd
-              for i in range(n)]
-        L = sum(Cz[i] * model.G[i] for i in range(n))
-        passes, ms_x = model.screen_response(L, ms, mt_target=mt, noise=noise,
-                                             C=np.stack(Cz, axis=1) if noise else None)
-        cand = idx[passes]
-        ctrls = []
-        for b in cand:
-            gains = [PidGains(kp=float(kp[b, i]), ki=float(ki[b, i]), kd=float(kd[b, i]),
-                              tf=tau_f) for i in range(n)]
-            A, B, C, D = loop_controller({names[i]: (g, 0.0, "measurement")
-                                          for i, g in enumerate(gains)}, Ts, tuple(names))
-            ctrls.append((A, B[:, 1:], C, D[:, 1:]))
-        rho = model.spectral_radii(ctrls) if ctrls else np.zeros(0)
-        stable = dict(zip(cand.tolist(), rho.tolist(), strict=True))
-        for b, msb in zip(idx.tolist(), ms_x.tolist(), strict=True):
-            r = stable.get(b)
-            if r is not None and math.isnan(r):  # eigenvalues failed: as an error
-                out[b] = (False, -math.inf, math.inf)
-            else:
-                out[b] = (r is not None and r < 1.0, float(ki_loop[b]), float(msb))
-        return out
-
-    def objective(x: np.ndarray, p: int, m: int) -> tuple[bool, float, float]:
-        return objective_many(np.asarray(x, dtype=float)[None, :], p, m)[0]
-
-    return search_gpc(objective, horizons, ms, objective_many)
-
-
-def _prepare(num: Any, den: Any, delay: float, Ts: float, reduction: str, w_max: float | None,
-             delay_rule: str) -> tuple[ReducedModel, DiscreteModel]:
+def reduce_and_discretize(num: Any, den: Any, delay: float, Ts: float, reduction: str,
+                          w_max: float | None, delay_rule: str
+                          ) -> tuple[ReducedModel, DiscreteModel]:
+    """The reduced model (:func:`gpcpid.lti.reduction.reduce`) of ``num/den e^{-delay s}``
+    and its ZOH discretisation (:func:`discretize_reduced`)."""
     if reduction not in REDUCTION_METHODS:
         raise InputError("reduction", f"must be one of {list(REDUCTION_METHODS)}", reduction)
     red = reduce(num, den, delay, method=reduction, w_max=w_max)
     return red, discretize_reduced(red, Ts, delay_rule)
 
 
-def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant", Ts: float = 0.01,
+def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
+                Ts: float = DEFAULT_TS,
                 p: int | None = None, m: int | None = None, weights: str | None = None,
                 ms: float = DEFAULT_MS, R: float | None = None, Q: object = None,
                 q_scale: str | None = None, q_integral: float | None = None,
                 kappa: float | None = None, reduction: str = "dominant",
                 w_max: float | None = None, numerator: str = "lump", tail: str = "hold",
-                tau_f: float = 0.01, delay_rule: str = "round",
+                tau_f: float = DEFAULT_TAU_F, delay_rule: str = "round",
                 derivative_on: str = "measurement") -> ChannelDesign:
     """GPC-based PID for any proper continuous plant ``num/den e^{-delay s}``.
 
@@ -418,15 +241,15 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant", 
     >>> cd.tuning.ms <= 1.6 * 1.02, cd.gains.ki > 0.2
     (True, True)
     """
-    mode = _weight_mode(weights, {"R": R, "Q": Q, "q_integral": q_integral, "kappa": kappa,
+    mode = weight_mode(weights, {"R": R, "Q": Q, "q_integral": q_integral, "kappa": kappa,
                                   "q_scale": q_scale})
     q_scale = "normalized" if q_scale is None else q_scale
-    horizons = _horizons(p, m, mode)
-    R_ = 100.0 if R is None else R
+    horizons = design_horizons(p, m, mode)
+    R_ = DEFAULT_SISO_R if R is None else R
     for hp, hm in horizons:  # fail before any work is done
         Ts, _, _, R_, tau_f = check_gpc_settings(Ts=Ts, p=hp, m=hm, R=R_, numerator=numerator,
                                                  tail=tail, tau_f=tau_f)
-    red, dm = _prepare(num, den, delay, Ts, reduction, w_max, delay_rule)
+    red, dm = reduce_and_discretize(num, den, delay, Ts, reduction, w_max, delay_rule)
     bd = dm.b1 + dm.b2 if numerator == "lump" else dm.b1
     if mode == "auto" and p is None and m is None:
         # horizons are counted in samples: for a plant slower than 80 samples also try one
@@ -440,21 +263,19 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant", 
         hp, hm = horizons[0]
         qi = DEFAULT_Q_INTEGRAL if q_integral is None else q_integral
         kp_ = DEFAULT_KAPPA if kappa is None else kappa
-        Qm = _weights(Q, q_scale, qi, kp_, bd)
+        Qm = manual_q(Q, q_scale, qi, kp_, bd)
         g = gpc_pid(dm.b1, dm.b2, dm.a1, dm.a2, dm.h, Ts=Ts, p=hp, m=hm, Q=Qm, R=R_,
                     numerator=numerator, tail=tail, tau_f=tau_f)
         Rm: float = R_
         x = None
         n_eval = 0
     else:
-        from gpcpid.gpc.search import LoopModel
-
-        ms = _check_ms(ms)
+        ms = check_ms(ms)
         model = LoopModel.from_siso(red.full_num, red.full_den, delay, Ts)
-        x, hp, hm, n_eval = _auto_search(model, [dm], horizons, ms=ms, joint=False,
-                                         integral="separate", names=[name], tau_f=tau_f,
-                                         tail=tail, numerator=numerator, limits=None,
-                                         move_weights=None)
+        x, hp, hm, n_eval = search_weights(model, [dm], horizons, ms=ms, joint=False,
+                                           integral="separate", names=[name], tau_f=tau_f,
+                                           tail=tail, numerator=numerator, limits=None,
+                                           move_weights=None)
         gs, Qs, Rs = design_gains([dm], x, p=hp, m=hm, joint=False, tau_f=tau_f, tail=tail,
                                   numerator=numerator)
         g, Qm, Rm = gs[0], Qs[0], Rs[0]
@@ -466,8 +287,6 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant", 
 
 def _siso_tuning(cd: ChannelDesign, mode: str, ms: float, x: np.ndarray | None,
                  n_eval: int) -> TuningInfo:
-    from gpcpid.gpc.search import LoopModel
-
     model = LoopModel.from_siso(cd.plant_num, cd.plant_den, cd.plant_delay, cd.Ts)
     ev = model.evaluate([cd.controller_coefficients()[1]], refine=True)
     return TuningInfo(weights=mode, ms_target=ms if mode == "auto" else None, ms=ev.ms,
@@ -484,17 +303,3 @@ def design_channel(plant: RollPlant, ch: str, **kw: Any) -> ChannelDesign:
         raise InputError("actuators", f"channel must be one of {list(CHANNELS)}", ch)
     num, den, L = plant.channel_coeffs(ch)
     return design_siso(num, den, L, name=ch, **kw)
-
-
-# the autopilot (both actuators on one loop) lives in its own module; re-exported here on
-# first access (PEP 562), so that importing either module first works
-if TYPE_CHECKING:  # pragma: no cover - for type checkers
-    from gpcpid.gpc.autopilot import AutopilotDesign, design_autopilot
-
-
-def __getattr__(name: str) -> Any:
-    if name in ("AutopilotDesign", "design_autopilot"):
-        import gpcpid.gpc.autopilot as autopilot
-
-        return getattr(autopilot, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpcpid.control.pid import PidGains, discrete_to_continuous
+from gpcpid.defaults import DEFAULT_TAU_F
 from gpcpid.errors import InputError, check_finite, check_int_range, check_positive, check_psd
 
 __all__ = [
@@ -173,7 +174,7 @@ class GpcPid:
 
 def gpc_pid(b1: float, b2: float, a1: float, a2: float, h: int, *, Ts: float, p: int, m: int,
             Q: object = None, R: float = 1.0, numerator: str = "lump", tail: str = "hold",
-            tau_f: float = 0.01) -> GpcPid:
+            tau_f: float = DEFAULT_TAU_F) -> GpcPid:
     """GPC-based PID gains for ``(b1 z + b2)/(z^2 + a1 z + a2) z^{-h}``.
 
     Parameters

@@ -34,8 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from gpcpid.errors import InputError
-from gpcpid.gpc.law import GpcPid, gpc_gain_multi, gpc_pid
+from gpcpid.control.pid import PidGains, loop_controller
+from gpcpid.errors import InputError, check_finite, check_positive, check_psd
+from gpcpid.gpc.integral import integral_on, pair_integral
+from gpcpid.gpc.law import GpcPid, gpc_gain_multi, gpc_multi_matrices, gpc_pid
 from gpcpid.gpc.search import maximize
 
 __all__ = [
@@ -44,8 +46,11 @@ __all__ = [
     "TuningInfo",
     "design_gains",
     "joint_gpc",
+    "manual_q",
     "normalised_weights",
+    "pid_cy",
     "search_gpc",
+    "search_weights",
 ]
 
 # search box in decades: log10 rho, log10 q_integral, log10 q_rate
@@ -167,8 +172,6 @@ class GpcProblem:
     def __init__(self, models: Sequence[Any], *, p: int, m: int, joint: bool,
                  tail: str = "hold", limits: Sequence[float] | None = None,
                  move_weights: Sequence[float] | None = None) -> None:
-        from gpcpid.gpc.law import gpc_multi_matrices
-
         self.models = list(models)
         n = len(self.models)
         lims = [1.0] * n if limits is None else [(u if math.isfinite(u) and u > 0 else 1.0)
@@ -271,3 +274,107 @@ def search_gpc(objective: Callable[[np.ndarray, int, int], tuple[bool, float, fl
                          "horizons")
     return best[1], best[2], best[3], n_eval
 
+
+def manual_q(Q: object, q_scale: str, q_integral: float, kappa: float, bd: float) -> np.ndarray:
+    """The manual cost weights ``Q`` of a channel (:mod:`gpcpid.gpc.channel`'s docstring):
+    ``q_scale * diag(0, 1, q_integral)`` or the given ``Q``, normalised by ``bd^2`` (``bd``
+    the discrete input effectiveness) when ``q_scale="normalized"``."""
+    if q_scale not in ("normalized", "absolute"):
+        raise InputError("q_scale", "must be 'normalized' or 'absolute'", q_scale)
+    base = (np.diag([0.0, 1.0, check_finite("q_integral", q_integral)]) if Q is None
+            else check_psd("Q", Q, 3))
+    if q_integral < 0:
+        raise InputError("q_integral", "must be >= 0", q_integral)
+    if not np.any(base):
+        raise InputError("Q", "must not be all zero")
+    if q_scale == "normalized":
+        if bd == 0:
+            raise InputError("b1+b2", "zero discrete gain; cannot normalise Q")
+        return base * check_positive("kappa", kappa) / bd**2
+    return base
+
+
+def pid_cy(kp: float, ki: float, kd: float, tf: float, Ts: float
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """``Cy(z)`` of :func:`gpcpid.control.pid.pid_tf_coefficients` (no post filter) in closed form:
+    ``kp + ki Ts/(z - 1) + kd (z - 1)/((tf + Ts) z - tf)``, monic denominator (what
+    :func:`search_weights` evaluates on its grid, row by row)."""
+    c = tf + Ts
+    den = np.array([c, -(2.0 * tf + Ts), tf])
+    num = kp * den + np.array([0.0, ki * Ts * c, -ki * Ts * tf]) + kd * np.array([1.0, -2.0, 1.0])
+    return num / c, den / c
+
+
+def search_weights(model: Any, models: list[Any], horizons: list[tuple[int, int]], *,
+                 ms: float, joint: bool, integral: str, names: list[str], tau_f: float,
+                 tail: str, numerator: str, limits: list[float] | None,
+                 move_weights: list[float] | None, mt: float | None = None,
+                 noise: tuple[float, list[float]] | None = None
+                 ) -> tuple[np.ndarray, int, int, int]:
+    """The automatic weights: :func:`gpcpid.gpc.weights.search_gpc` over the normalised
+    weights, each candidate turned into the controllers that run (pair mode included) and
+    checked on ``model`` (the full-order loop, a :class:`gpcpid.gpc.search.LoopModel`);
+    returns ``(x, p, m, evaluations)``. ``noise`` is ``(noise_var, [RMS bound per
+    channel])``."""
+    if numerator != "lump":
+        raise InputError("numerator", "automatic weights need numerator='lump' (use "
+                         "weights='manual' for the paper's literal filter)", numerator)
+    ref = names.index(integral) if integral in names else 0
+    Ts = models[0].Ts
+    bd = [dm.b1 + dm.b2 for dm in models]
+    n = len(models)
+    ip = names.index(integral) if (n == 2 and integral in names) else -1
+    problems: dict[tuple[int, int], GpcProblem] = {}
+    with np.errstate(all="ignore"):
+        zi = Ts / (model.z - 1.0)
+        zd = (model.z - 1.0) / ((tau_f + Ts) * model.z - tau_f)
+
+    def objective_many(X: np.ndarray, p: int, m: int) -> list[tuple[bool, float, float]]:
+        prob = problems.get((p, m))
+        if prob is None:
+            prob = problems[(p, m)] = GpcProblem(models, p=p, m=m, joint=joint, tail=tail,
+                                                 limits=limits, move_weights=move_weights)
+        K = prob.gains_many(X)  # (B, n, [Kp, Ki, Kd]) discrete
+        Kis = K[:, :, 1]
+        if ip >= 0:  # the pair's integral on the primary
+            Kis = np.column_stack([np.broadcast_to(k, Kis.shape[:1]) for k in
+                                   pair_integral(list(Kis.T), bd, ip)])
+        kp, ki, kd = K[:, :, 0], Kis / Ts, K[:, :, 2] * Ts
+        ki_loop = integral_on(list(ki.T), bd, ref)  # (loop_ki, row by row)
+        finite = np.all(np.isfinite(kp) & np.isfinite(ki) & np.isfinite(kd), axis=1)
+        live = finite & (ki_loop > 0)
+        out: list[tuple[bool, float, float]] = [(False, -math.inf, math.inf)] * len(X)
+        for b in np.flatnonzero(finite & ~live):
+            out[b] = (False, float(ki_loop[b]), math.inf)
+        idx = np.flatnonzero(live)
+        if idx.size == 0:
+            return out
+        # Cy_i = kp_i + ki_i Ts/(z - 1) + kd_i (z - 1)/((tf + Ts) z - tf) (pid_cy) on the
+        # grid, and L = sum_i Cy_i G_i: linear in the gains, so a few row operations each
+        Cz = [kp[idx, i, None] + ki[idx, i, None] * zi + kd[idx, i, None] * zd
+              for i in range(n)]
+        L = sum(Cz[i] * model.G[i] for i in range(n))
+        passes, ms_x = model.screen_response(L, ms, mt_target=mt, noise=noise,
+                                             C=np.stack(Cz, axis=1) if noise else None)
+        cand = idx[passes]
+        ctrls = []
+        for b in cand:
+            gains = [PidGains(kp=float(kp[b, i]), ki=float(ki[b, i]), kd=float(kd[b, i]),
+                              tf=tau_f) for i in range(n)]
+            A, B, C, D = loop_controller({names[i]: (g, 0.0, "measurement")
+                                          for i, g in enumerate(gains)}, Ts, tuple(names))
+            ctrls.append((A, B[:, 1:], C, D[:, 1:]))
+        rho = model.spectral_radii(ctrls) if ctrls else np.zeros(0)
+        stable = dict(zip(cand.tolist(), rho.tolist(), strict=True))
+        for b, msb in zip(idx.tolist(), ms_x.tolist(), strict=True):
+            r = stable.get(b)
+            if r is not None and math.isnan(r):  # eigenvalues failed: as an error
+                out[b] = (False, -math.inf, math.inf)
+            else:
+                out[b] = (r is not None and r < 1.0, float(ki_loop[b]), float(msb))
+        return out
+
+    def objective(x: np.ndarray, p: int, m: int) -> tuple[bool, float, float]:
+        return objective_many(np.asarray(x, dtype=float)[None, :], p, m)[0]
+
+    return search_gpc(objective, horizons, ms, objective_many)

@@ -29,10 +29,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.lti.convert import series
 
-__all__ = ["CONDITIONS", "Actuator", "RollPlant", "Sensor", "condition", "from_physical"]
+__all__ = [
+    "ACTUATOR_SETS",
+    "CHANNELS",
+    "CONDITIONS",
+    "Actuator",
+    "RollPlant",
+    "Sensor",
+    "condition",
+    "from_physical",
+]
 
 CHANNELS = ("fin", "thruster")
+"""The actuator channels of the roll plant, in the order of the kernel's command vector."""
+ACTUATOR_SETS = {"both": ("fin", "thruster"), "fin": ("fin",), "thruster": ("thruster",)}
+"""The actuator sets an autopilot can use (``--actuators``): name -> channels in use."""
 
 
 @dataclass(frozen=True)
@@ -133,7 +146,7 @@ class RollPlant:
 
     def rigid_body_tf(self, ch: str):
         """``gain/(s (s + A2))`` for channel ``ch`` (python-control, continuous)."""
-        import control
+        import control  # heavy: python-control, only for its transfer-function objects
 
         return control.tf([self.effectiveness(ch)], [1.0, self.A2, 0.0])
 
@@ -142,8 +155,6 @@ class RollPlant:
         continuous coefficients (descending powers of s, without the delay) and the transport
         delay [s]; the coefficients of :meth:`channel`'s transfer function, without importing
         python-control."""
-        from gpcpid.lti.convert import series
-
         act = self.actuator(ch)
         num, den = series((act.num, act.den),
                           (np.array([self.effectiveness(ch)]), np.array([1.0, self.A2, 0.0])),
@@ -154,7 +165,7 @@ class RollPlant:
         """Full-order channel ``actuator x rigid body x sensor`` as a continuous python-control
         transfer function (without the delay) and its transport delay [s] (see
         :meth:`channel_coeffs`)."""
-        import control
+        import control  # heavy: python-control, only for its transfer-function objects
 
         num, den, delay = self.channel_coeffs(ch)
         return control.tf(num, den), delay

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from gpcpid.control.pid import ANTI_WINDUP_MODES
+from gpcpid.defaults import DEFAULT_MS, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 
 __all__ = ["ALLOCATION_CHOICES", "CONDITION_CHOICES", "ENERGY_DEFINITIONS", "NOISE_ENTRIES",
@@ -128,7 +129,7 @@ class ReproduceOptions:
     """
 
     duration: float = 200.0
-    Ts: float = 0.01
+    Ts: float = DEFAULT_TS
     reference_deg: float = 20.0
     reference_time: float = 0.0
     p: int = 30
@@ -138,7 +139,7 @@ class ReproduceOptions:
     energy: str = "integral"
     weights: str = "auto"
     allocation: str | None = None
-    ms: float = 1.6
+    ms: float = DEFAULT_MS
     q_integral: float = 1e-5
     kappa: float = 1e-5
     move_weight_sweep: tuple[float, ...] = (0.25, 1.0, 4.0)

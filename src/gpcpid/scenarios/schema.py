@@ -393,26 +393,21 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
             "plant": dp.to_dict(),
             "channels": {ch: {"gains": getattr(c.gains, ch).model_dump()} for ch in chans}}
     else:
-        from gpcpid.gpc.channel import design_autopilot  # heavy: numba (the PID)
+        from gpcpid.control.reference_model import parse_reference_authority
+        from gpcpid.gpc.autopilot import design_autopilot  # heavy: numba (the PID)
 
         dkw: dict[str, Any] = {}
         if sc.design.reduction is not None:
             dkw["reduction"] = sc.design.reduction
         if sc.design.numerator is not None:
             dkw["numerator"] = sc.design.numerator
-        ra: Any = sc.design.reference_model
-        if isinstance(ra, str) and ra not in ("auto", "none"):
-            raise InputError("design.reference_model", "must be 'auto', 'none' or a number in "
-                             "(0, 1]", ra)
-        if not isinstance(ra, str) and not (0 < ra <= 1):
-            raise InputError("design.reference_model", "must be 'auto', 'none' or a number in "
-                             "(0, 1]", ra)
+        ra = parse_reference_authority(sc.design.reference_model, "design.reference_model")
         design = design_autopilot(dp, sc.design.actuators, p=sc.design.p, m=sc.design.m,
                                   Ts=Ts, R_fin=sc.design.R_fin, R_thruster=sc.design.R_thruster,
                                   weights=sc.design.weights, ms=sc.design.ms,
                                   allocation=sc.design.allocation,
                                   integral=sc.design.integral,
-                                  reference_authority=None if ra == "none" else ra, **dkw)
+                                  reference_authority=ra, **dkw)
         ctl = {}
         for ch, cd in design.channels.items():
             kw = dict(pid_kw)

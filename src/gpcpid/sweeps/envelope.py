@@ -68,10 +68,11 @@ import pandas as pd
 
 from gpcpid.analysis.margins import loop_margins_multi
 from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
+from gpcpid.defaults import DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_positive
 from gpcpid.files.jsonio import write_json
 from gpcpid.files.outputs import staged_dir
-from gpcpid.gpc.channel import design_autopilot
+from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant.roll import RollPlant, from_physical
 from gpcpid.sim.simulate import resolve_controllers
 from gpcpid.sim.simulate import simulate as run_simulation
@@ -142,7 +143,7 @@ class SweepConfig:
     KA3: float = 0.35
     p: int = 30
     m: int = 6
-    Ts: float = 0.01
+    Ts: float = DEFAULT_TS
     R_fin: float = 125.0
     R_thruster: float = 250.0
     duration: float = 200.0

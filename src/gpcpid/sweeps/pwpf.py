@@ -34,10 +34,11 @@ import numpy as np
 import pandas as pd
 
 from gpcpid.control.pwpf import PwpfSettings
+from gpcpid.defaults import DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 from gpcpid.files.jsonio import write_json
 from gpcpid.files.outputs import staged_dir
-from gpcpid.gpc.channel import design_autopilot
+from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant import condition
 from gpcpid.sim.signals import Step
 from gpcpid.sim.simulate import simulate
@@ -86,7 +87,7 @@ class PwpfSweepConfig:
     actuators: str = "both"
     p: int = 30
     m: int = 6
-    Ts: float = 0.01
+    Ts: float = DEFAULT_TS
     duration: float = 100.0
     step: float = 20.0
     noise_var: float = 0.0

@@ -47,7 +47,9 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.pid import PidGains
+from gpcpid.defaults import DEFAULT_TAU_F
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.lti.zoh import zoh
 
 __all__ = ["AMIGO_KINDS", "AmigoDesign", "StepModel", "amigo_gains", "amigo_rule",
            "fit_step_model"]
@@ -158,10 +160,8 @@ def fit_step_model(num: Any, den: Any, delay: float = 0.0) -> StepModel:
 
 def _fit_fotd(num: np.ndarray, den: np.ndarray, delay: float, K: float) -> StepModel:
     """Tangent + 63 % fit of the unit-gain (``num/den`` normalised to DC gain 1) response."""
-    import control
-    from scipy.optimize import brentq, minimize_scalar
-
-    from gpcpid.lti.zoh import zoh
+    import control  # heavy: python-control, for the state-space realisation
+    from scipy.optimize import brentq, minimize_scalar  # heavy: scipy.optimize, only for the fit
 
     sys = control.ss(control.tf(num, den))
     A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
@@ -213,7 +213,7 @@ def _fit_fotd(num: np.ndarray, den: np.ndarray, delay: float, K: float) -> StepM
 
 
 def amigo_gains(num: Any, den: Any, delay: float = 0.0, *, kind: str = "pid",
-                tf: float = 0.01) -> AmigoDesign:
+                tf: float = DEFAULT_TAU_F) -> AmigoDesign:
     """AMIGO PI or PID for ``num/den e^{-delay s}``: :func:`fit_step_model` then
     :func:`amigo_rule`.
 

@@ -36,7 +36,11 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.defaults import DEFAULT_MS
 from gpcpid.errors import InputError
+from gpcpid.lti.expr import parse_tf
+from gpcpid.lti.zoh import delayed_ss
+from gpcpid.tuning.tune import tune
 
 __all__ = ["BATCH", "MAX_SAMPLES", "BatchPlant", "LoopResponse", "criterion", "loop_response",
            "markdown_table", "run_batch"]
@@ -120,9 +124,7 @@ def loop_response(num: Sequence[float], den: Sequence[float], delay: float, Ts: 
     ``controller`` is the ``"controller"`` entry of :func:`gpcpid.tuning.tune.tune`
     (``r_to_u`` and ``y_to_u`` numerators and denominators in powers of z, same denominator).
     """
-    import control
-
-    from gpcpid.lti.zoh import delayed_ss
+    import control  # heavy: python-control, for the state-space realisation
 
     G = control.ss(control.tf(list(num), list(den)))
     P = delayed_ss(G.A, G.B, G.C, G.D, Ts, delay)
@@ -172,15 +174,12 @@ def loop_response(num: Sequence[float], den: Sequence[float], delay: float, Ts: 
                         float(y[-1, 0]), float(N * Ts))
 
 
-def run_batch(plants: Sequence[BatchPlant] = BATCH, *, ms: float = 1.6,
+def run_batch(plants: Sequence[BatchPlant] = BATCH, *, ms: float = DEFAULT_MS,
               methods: Sequence[str] = METHODS) -> list[dict[str, Any]]:
     """Tune every plant with every method (defaults, ``ms`` the gpc/MIGO target) and measure
     the loops. One row per (plant, method): ``plant``, ``family``, ``method``, ``stable``,
     ``ms``, ``ki``, ``ki_ratio_migo``, ``load_iae``, ``overshoot``, ``settling``, ``kp``,
     ``kd``, ``error`` (the one-line reason when a method refuses the plant)."""
-    from gpcpid.lti.expr import parse_tf
-    from gpcpid.tuning.tune import tune
-
     rows: list[dict[str, Any]] = []
     for pl in plants:
         num, den = parse_tf(pl.expr)

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.pid import PidGains
+from gpcpid.defaults import DEFAULT_MS, DEFAULT_TAU_F, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_nonneg
 from gpcpid.gpc.search import LoopModel, maximize
 
@@ -160,7 +161,7 @@ class _Problem:
         return 0.0
 
 
-def migo(model: LoopModel, ms: float = 1.6, *, tf: float = 0.01) -> MigoDesign:
+def migo(model: LoopModel, ms: float = DEFAULT_MS, *, tf: float = DEFAULT_TAU_F) -> MigoDesign:
     """MIGO on a precomputed loop ``model`` (one plant input; module docstring)."""
     ms = check_finite("ms", ms)
     if not ms > 1.0:
@@ -216,8 +217,8 @@ def migo(model: LoopModel, ms: float = 1.6, *, tf: float = 0.01) -> MigoDesign:
                       evaluations=pr.n_eval)
 
 
-def migo_gains(num: Any, den: Any, delay: float = 0.0, *, Ts: float = 0.01, ms: float = 1.6,
-               tf: float = 0.01) -> MigoDesign:
+def migo_gains(num: Any, den: Any, delay: float = 0.0, *, Ts: float = DEFAULT_TS,
+               ms: float = DEFAULT_MS, tf: float = DEFAULT_TAU_F) -> MigoDesign:
     """MIGO PID for the continuous plant ``num/den e^{-delay s}`` sampled at ``Ts`` (ZOH).
 
     Examples

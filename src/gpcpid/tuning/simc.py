@@ -64,7 +64,9 @@ import math
 from dataclasses import dataclass
 
 from gpcpid.control.pid import PidGains
+from gpcpid.defaults import DEFAULT_TAU_F
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.lti.reduction import REAL_TOL, ReducedModel
 
 __all__ = ["SimcDesign", "reduced_poles", "series_to_parallel", "simc_gains", "simc_reduced"]
 
@@ -111,7 +113,8 @@ class SimcDesign:
     zero_rule: str | None = None
 
 
-def series_to_parallel(kc: float, tau_i: float, tau_d: float, tf: float = 0.01) -> PidGains:
+def series_to_parallel(kc: float, tau_i: float, tau_d: float, tf: float = DEFAULT_TAU_F
+                       ) -> PidGains:
     """``Kc (1 + 1/(τI s)) (1 + τD s)`` -> parallel ``kp + ki/s + kd s``.
 
     ``kp = Kc (1 + τD/τI)``, ``ki = Kc/τI``, ``kd = Kc τD``.
@@ -150,7 +153,7 @@ def _remove_zero(T0: float, p_slow: float, p_fast: float, theta: float
 
 
 def simc_gains(c: float, d: float, a: float, b: float, delay: float,
-               tau_c: float | None = None, tf: float = 0.01) -> SimcDesign:
+               tau_c: float | None = None, tf: float = DEFAULT_TAU_F) -> SimcDesign:
     """SIMC PID for ``g = (d s + c)/((s + a)(s + b)) e^{-delay s}``.
 
     Parameters
@@ -250,8 +253,6 @@ def reduced_poles(alpha1: float, alpha0: float) -> tuple[float, float]:
     ``zeta >= 0.9987``) is read as the real double root ``alpha1 / 2``. A genuinely complex pair
     is refused (:class:`InputError`).
     """
-    from gpcpid.lti.reduction import REAL_TOL
-
     a1, a0 = check_finite("alpha1", alpha1), check_finite("alpha0", alpha0)
     disc = a1 * a1 - 4.0 * a0
     if disc >= 0.0:
@@ -268,7 +269,8 @@ def reduced_poles(alpha1: float, alpha0: float) -> tuple[float, float]:
                      f"{a1 / (2.0 * math.sqrt(a0)):.3g}); SIMC needs real ones")
 
 
-def simc_reduced(red: object, tau_c: float | None = None, tf: float = 0.01) -> SimcDesign:
+def simc_reduced(red: object, tau_c: float | None = None, tf: float = DEFAULT_TAU_F
+                 ) -> SimcDesign:
     """SIMC PID for a :class:`gpcpid.lti.reduction.ReducedModel`.
 
     The reduced poles are read as real by :func:`reduced_poles` (split double roots), and a
@@ -285,8 +287,6 @@ def simc_reduced(red: object, tau_c: float | None = None, tf: float = 0.01) -> S
     >>> d.kc, d.tau_i, d.gains.kd
     (1.5, 3.0, 0.0)
     """
-    from gpcpid.lti.reduction import ReducedModel
-
     if not isinstance(red, ReducedModel):
         raise InputError("red", "must be a ReducedModel")
     theta = check_nonneg("delay", red.delay)

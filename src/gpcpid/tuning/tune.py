@@ -20,10 +20,19 @@ import functools
 import warnings
 from typing import Any
 
+from gpcpid.analysis.margins import loop_margins
 from gpcpid.control.pid import PidGains, pid_tf_coefficients
-from gpcpid.defaults import DEFAULT_MS
-from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
-from gpcpid.lti.reduction import REDUCTION_METHODS
+from gpcpid.defaults import DEFAULT_MS, DEFAULT_TAU_F, DEFAULT_TS
+from gpcpid.errors import InputError, check_nonneg, check_positive
+from gpcpid.gpc.channel import design_siso, discretize_reduced
+from gpcpid.gpc.search import LoopModel
+from gpcpid.gpc.spec import check_ms
+from gpcpid.lti.expr import parse_tf
+from gpcpid.lti.reduction import REDUCTION_METHODS, reduce
+from gpcpid.tuning.amigo import amigo_gains
+from gpcpid.tuning.migo import migo_gains
+from gpcpid.tuning.simc import simc_reduced
+from gpcpid.tuning.ziegler_nichols import zn_gains
 
 __all__ = ["TUNE_METHODS", "tune"]
 
@@ -48,8 +57,6 @@ def _migo_reference(num: tuple[float, ...], den: tuple[float, ...], delay: float
                     ms: float, tf: float) -> Any:
     """MIGO for one plant and target (deterministic, so cached: comparing the methods on
     one plant computes it once)."""
-    from gpcpid.tuning.migo import migo_gains
-
     return migo_gains(list(num), list(den), delay, Ts=Ts, ms=ms, tf=tf)
 
 
@@ -63,12 +70,12 @@ def _refuse_foreign(method: str, given: dict[str, Any]) -> None:
                              f"{method}", value)
 
 
-def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc",
+def tune(expr: str, *, delay: float = 0.0, Ts: float = DEFAULT_TS, method: str = "gpc",
          p: int | None = None, m: int | None = None, R: float | None = None,
          weights: str | None = None, ms: float = DEFAULT_MS, q_integral: float | None = None,
          kappa: float | None = None, q_scale: str | None = None, kind: str | None = None,
          tau_c: float | None = None, reduction: str | None = None,
-         tau_f: float = 0.01, migo_reference: bool = True) -> dict[str, Any]:
+         tau_f: float = DEFAULT_TAU_F, migo_reference: bool = True) -> dict[str, Any]:
     """Tune a PID for the plant ``expr`` (a rational function of ``s``) with ``delay``.
 
     Parameters
@@ -106,11 +113,7 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
         ``ki_ratio_migo``, ``ms_migo``; per method ``p``/``m`` (gpc), ``ultimate`` (zn),
         ``simc``, ``amigo``, ``migo``.
     """
-    import control
-
-    from gpcpid.analysis.margins import loop_margins
-    from gpcpid.gpc.search import LoopModel
-    from gpcpid.lti.expr import parse_tf
+    import control  # heavy: python-control, for the exact margins and ZN's plant object
 
     if method not in TUNE_METHODS:
         raise InputError("method", f"must be one of {list(TUNE_METHODS)}", method)
@@ -119,9 +122,7 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
                              "kind": kind, "tau_c": tau_c, "reduction": reduction})
     delay = check_nonneg("delay", delay)
     Ts = check_positive("Ts", Ts)
-    ms = check_finite("ms", ms)
-    if not ms > 1.0:
-        raise InputError("ms", "must be a number > 1 (maximum sensitivity target)", ms)
+    ms = check_ms(ms)
     red_method = "dominant" if reduction is None else reduction
     if red_method not in REDUCTION_METHODS:
         raise InputError("reduction", f"must be one of {list(REDUCTION_METHODS)}", reduction)
@@ -134,74 +135,16 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
     ms_target: float | None = None
     wmode = method
     if method == "gpc":
-        from gpcpid.gpc.channel import design_siso
-
-        if q_scale is not None:  # a weight flag: implies manual weights, as in design_siso
-            if q_scale not in ("normalized", "absolute"):
-                raise InputError("q_scale", "must be 'normalized' or 'absolute'", q_scale)
-            if weights == "auto":
-                raise InputError("weights", "'auto' chooses the weights itself; q_scale "
-                                 "needs weights='manual'")
-            weights = "manual" if weights is None else weights
-        wkw = {k: v for k, v in {"R": R, "q_integral": q_integral, "kappa": kappa,
-                                 "q_scale": q_scale}.items() if v is not None}
-        cd = design_siso(num, den, delay, Ts=Ts, p=p, m=m, weights=weights, ms=ms,
-                         reduction=red_method, tau_f=tau_f, **wkw)
-        ch = cd.to_dict()
-        ch.pop("reduction_method", None)
-        out.update(ch)
-        out["p"], out["m"] = cd.p, cd.m
-        out["reduction"] = red_method
-        gains = cd.gains
-        assert cd.tuning is not None
-        wmode, ms_target = cd.tuning.weights, cd.tuning.ms_target
-        gpc_tuning = cd.tuning.to_dict()
+        gains, wmode, ms_target, gpc_tuning = _tune_gpc(
+            out, num, den, delay, Ts=Ts, p=p, m=m, R=R, weights=weights, ms=ms,
+            q_integral=q_integral, kappa=kappa, q_scale=q_scale, red_method=red_method,
+            tau_f=tau_f)
     else:
-        from gpcpid.gpc.channel import discretize_reduced
-        from gpcpid.lti.reduction import reduce
-
         gpc_tuning = None
-        red = None
-        if method != "simc":  # the reduced model is reported for every method
-            try:
-                red = reduce(num, den, delay, method=red_method)
-            except InputError:
-                red = None  # e.g. a RHP pole: zn/amigo/migo work on the full plant
-        if method == "zn":
-            from gpcpid.tuning.ziegler_nichols import zn_gains
-
-            zn = zn_gains(control.tf(num, den), delay, kind="pid" if kind is None else kind,
-                          tf=tau_f)
-            gains = zn.gains
-            out["ultimate"] = {"ku": zn.ultimate.ku, "tu": zn.ultimate.tu}
-        elif method == "simc":
-            from gpcpid.tuning.simc import simc_reduced
-
-            red = reduce(num, den, delay, method=red_method)
-            sd = simc_reduced(red, tau_c=tau_c, tf=tau_f)
-            gains = sd.gains
-            out["simc"] = {"tau_c": sd.tau_c, "kc": sd.kc, "tau_i": sd.tau_i,
-                           "tau_d": sd.tau_d, "form": sd.form}
-            out["reduction"] = red_method
-        elif method == "amigo":
-            from gpcpid.tuning.amigo import amigo_gains
-
-            ad = amigo_gains(num, den, delay, kind="pid" if kind is None else kind, tf=tau_f)
-            gains = ad.gains
-            out["amigo"] = {"model": ad.model.to_dict(), "kind": ad.kind, "kc": ad.kc,
-                            "ti": ad.ti, "td": ad.td}
-        else:
-            ref = _migo_reference(tuple(map(float, num)), tuple(map(float, den)), delay, Ts,
-                                  ms, tau_f)
-            gains = ref.gains
+        gains, ref = _tune_rule(out, method, num, den, delay, Ts=Ts, ms=ms, kind=kind,
+                                tau_c=tau_c, red_method=red_method, tau_f=tau_f)
+        if method == "migo":
             ms_target = ms
-            out["migo"] = ref.to_dict()
-        with warnings.catch_warnings():  # a first-order plant's placeholder pole is stiff
-            warnings.simplefilter("ignore")
-            dm = None if red is None else discretize_reduced(red, Ts).to_dict()
-        out.update({"reduced": None if red is None else red.to_dict(), "discrete": dm,
-                    "weights": {"Q": None, "R": None}, "gains": gains.to_dict(),
-                    "controller": _controller_dict(gains, Ts)})
     (_, _), (ny, dy) = pid_tf_coefficients(gains, Ts)
     with warnings.catch_warnings():  # scipy's tf2ss rounding notice on the round trip
         warnings.filterwarnings("ignore", message="Badly conditioned filter coefficients")
@@ -224,3 +167,75 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = 0.01, method: str = "gpc"
     out["ki_ratio_migo"] = (None if ref is None or not ref.gains.ki > 0
                             else float(gains.ki) / float(ref.gains.ki))
     return out
+
+
+def _tune_gpc(out: dict[str, Any], num: Any, den: Any, delay: float, *, Ts: float,
+              p: int | None, m: int | None, R: float | None, weights: str | None, ms: float,
+              q_integral: float | None, kappa: float | None, q_scale: str | None,
+              red_method: str, tau_f: float
+              ) -> tuple[PidGains, str, float | None, dict[str, Any]]:
+    """The GPC-based PID (:func:`design_siso`): its channel keys into ``out``; returns
+    ``(gains, weight mode, Ms target, the search's tuning record)``."""
+    if q_scale is not None:  # a weight flag: implies manual weights, as in design_siso
+        if q_scale not in ("normalized", "absolute"):
+            raise InputError("q_scale", "must be 'normalized' or 'absolute'", q_scale)
+        if weights == "auto":
+            raise InputError("weights", "'auto' chooses the weights itself; q_scale "
+                             "needs weights='manual'")
+        weights = "manual" if weights is None else weights
+    wkw = {k: v for k, v in {"R": R, "q_integral": q_integral, "kappa": kappa,
+                             "q_scale": q_scale}.items() if v is not None}
+    cd = design_siso(num, den, delay, Ts=Ts, p=p, m=m, weights=weights, ms=ms,
+                     reduction=red_method, tau_f=tau_f, **wkw)
+    ch = cd.to_dict()
+    ch.pop("reduction_method", None)
+    out.update(ch)
+    out["p"], out["m"] = cd.p, cd.m
+    out["reduction"] = red_method
+    assert cd.tuning is not None
+    return cd.gains, cd.tuning.weights, cd.tuning.ms_target, cd.tuning.to_dict()
+
+
+def _tune_rule(out: dict[str, Any], method: str, num: Any, den: Any, delay: float, *,
+               Ts: float, ms: float, kind: str | None, tau_c: float | None, red_method: str,
+               tau_f: float) -> tuple[PidGains, Any]:
+    """ZN, SIMC, AMIGO or MIGO: the method's keys and the channel keys into ``out``; returns
+    ``(gains, the MIGO reference if computed)``."""
+    import control  # heavy: python-control, ZN's plant object
+
+    ref = None
+    red = None
+    if method != "simc":  # the reduced model is reported for every method
+        try:
+            red = reduce(num, den, delay, method=red_method)
+        except InputError:
+            red = None  # e.g. a RHP pole: zn/amigo/migo work on the full plant
+    if method == "zn":
+        zn = zn_gains(control.tf(num, den), delay, kind="pid" if kind is None else kind,
+                      tf=tau_f)
+        gains = zn.gains
+        out["ultimate"] = {"ku": zn.ultimate.ku, "tu": zn.ultimate.tu}
+    elif method == "simc":
+        red = reduce(num, den, delay, method=red_method)
+        sd = simc_reduced(red, tau_c=tau_c, tf=tau_f)
+        gains = sd.gains
+        out["simc"] = {"tau_c": sd.tau_c, "kc": sd.kc, "tau_i": sd.tau_i,
+                       "tau_d": sd.tau_d, "form": sd.form}
+        out["reduction"] = red_method
+    elif method == "amigo":
+        ad = amigo_gains(num, den, delay, kind="pid" if kind is None else kind, tf=tau_f)
+        gains = ad.gains
+        out["amigo"] = {"model": ad.model.to_dict(), "kind": ad.kind, "kc": ad.kc,
+                        "ti": ad.ti, "td": ad.td}
+    else:
+        ref = _migo_reference(tuple(map(float, num)), tuple(map(float, den)), delay, Ts,
+                              ms, tau_f)
+        gains = ref.gains
+        out["migo"] = ref.to_dict()
+    with warnings.catch_warnings():  # a first-order plant's placeholder pole is stiff
+        warnings.simplefilter("ignore")
+        dm = None if red is None else discretize_reduced(red, Ts).to_dict()
+    out.update({"reduced": None if red is None else red.to_dict(), "discrete": dm,
+                "weights": {"Q": None, "R": None}, "gains": gains.to_dict(),
+                "controller": _controller_dict(gains, Ts)})
+    return gains, ref

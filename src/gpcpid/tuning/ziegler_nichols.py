@@ -48,6 +48,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from gpcpid.control.pid import PidGains
+from gpcpid.defaults import DEFAULT_TAU_F
 from gpcpid.errors import InputError, check_nonneg, check_positive
 
 __all__ = [
@@ -108,7 +109,7 @@ def _check_kind(kind: str) -> str:
     return k
 
 
-def zn_table(ku: float, tu: float, kind: str = "pid", tf: float = 0.01) -> PidGains:
+def zn_table(ku: float, tu: float, kind: str = "pid", tf: float = DEFAULT_TAU_F) -> PidGains:
     """Classic Ziegler–Nichols ultimate-gain table as continuous parallel gains.
 
     Parameters
@@ -140,7 +141,7 @@ def zn_table(ku: float, tu: float, kind: str = "pid", tf: float = 0.01) -> PidGa
 
 
 def _siso_coeffs(G, field: str) -> tuple[np.ndarray, np.ndarray]:
-    import control
+    import control  # heavy: python-control, only to read the given plant object
 
     if isinstance(G, control.StateSpace):
         G = control.ss2tf(G)
@@ -289,7 +290,7 @@ def ultimate_point(G, delay: float = 0.0, *, field: str = "tf") -> UltimatePoint
     return UltimatePoint(ku=1.0 / mag, tu=2.0 * math.pi / wu, wu=wu)
 
 
-def zn_gains(G, delay: float = 0.0, kind: str = "pid", tf: float = 0.01, *,
+def zn_gains(G, delay: float = 0.0, kind: str = "pid", tf: float = DEFAULT_TAU_F, *,
              field: str = "tf") -> ZieglerNicholsDesign:
     """Ziegler–Nichols ultimate-gain design for ``G(s) e^{-s delay}``.
 

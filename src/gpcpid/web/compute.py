@@ -47,15 +47,11 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.pid import DiscretePid, PidGains, pid_tf_coefficients
-from gpcpid.defaults import DEFAULT_R
+from gpcpid.defaults import DEFAULT_MS, DEFAULT_R, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
-from gpcpid.gpc.channel import (
-    ACTUATOR_SETS,
-    AutopilotDesign,
-    design_autopilot,
-    design_siso,
-)
-from gpcpid.plant import CONDITIONS, RollPlant, condition, from_physical
+from gpcpid.gpc.autopilot import AutopilotDesign, design_autopilot
+from gpcpid.gpc.channel import design_siso
+from gpcpid.plant import ACTUATOR_SETS, CONDITIONS, RollPlant, condition, from_physical
 
 __all__ = [
     "BASELINES",
@@ -107,7 +103,8 @@ DEFAULTS: dict[str, Any] = {
     "plant": {"mode": "preset", "condition": "high", "A1": None, "A2": None, "KA3": None,
               "physical": dict(PHYSICAL_DEFAULTS),
               "fin": {"limit": 10.0, "delay": 0.01}, "thruster": {"limit": 3.0, "delay": 0.01}},
-    "design": {"actuators": "both", "p": 30, "m": 6, "Ts": 0.01, "weights": None, "ms": 1.6,
+    "design": {"actuators": "both", "p": 30, "m": 6, "Ts": DEFAULT_TS, "weights": None,
+               "ms": DEFAULT_MS,
                "R_fin": None, "R_thruster": None, "q_integral": None, "kappa": None,
                "allocation": None, "options": {}},
     "controller": {"anti_windup": "design"},
@@ -180,7 +177,7 @@ def capabilities() -> dict[str, Any]:
               if k in params and isinstance(params[k].default, (int, float))}
     return {"auto_weights": "ms" in params, "weights_keyword": "weights" in params,
             "allocation": "allocation" in params, "options": opts,
-            "ms_default": _default("ms", 1.6), "manual_defaults": manual}
+            "ms_default": _default("ms", DEFAULT_MS), "manual_defaults": manual}
 
 
 def _default(name: str, fallback: Any) -> Any:

@@ -15,7 +15,7 @@ import numpy as np
 from gpcpid.analysis.margins import margins_from_function
 from gpcpid.control.pid import DiscretePid, PidGains, pid_tf_coefficients
 from gpcpid.defaults import DEFAULT_R
-from gpcpid.gpc.channel import AutopilotDesign, design_autopilot
+from gpcpid.gpc.autopilot import AutopilotDesign, design_autopilot
 from gpcpid.gpc.search import LoopModel
 from gpcpid.plant.roll import RollPlant
 from gpcpid.report.options import ReproduceOptions

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from gpcpid.gpc.channel import AutopilotDesign
+from gpcpid.gpc.autopilot import AutopilotDesign
 from gpcpid.plant.roll import RollPlant
 from gpcpid.report.claims import Table
 from gpcpid.report.experiments.controllers import Controller, actuator_limit
