@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from gpcpid.analysis.time_optimal import bang_bang_time, time_optimal
-from gpcpid.control.reference_model import shape_reference
+from gpcpid.control.reference_model import parse_reference_authority, shape_reference
 from gpcpid.errors import InputError
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.gpc.channel import design_siso
@@ -298,3 +298,19 @@ def test_margins_agree_with_eigenvalues_over_a_grid():
             assert mg.stable is stable
             if not stable:
                 assert not (mg.gain_db > 0 and mg.phase_deg > 0)
+
+
+def test_parse_reference_authority_one_grammar() -> None:
+    """``auto | none | FRACTION``, the form of --reference-model and of a scenario's
+    design.reference_model, read by one parser."""
+    assert parse_reference_authority("auto") == "auto"
+    assert parse_reference_authority("none") is None
+    assert parse_reference_authority("0.25") == 0.25
+    assert parse_reference_authority(1) == 1.0
+    for bad in ("half", "0", "1.5", "nan", -0.5, 2.0, True, None):
+        with pytest.raises(InputError, match=r"^design.reference_model: must be 'auto', 'none'"):
+            parse_reference_authority(bad, "design.reference_model")
+    with pytest.raises(InputError) as err:
+        parse_reference_authority("2", "--reference-model", "must be auto, none or a number "
+                                  "in (0, 1]")
+    assert str(err.value) == "--reference-model: must be auto, none or a number in (0, 1] (got '2')"

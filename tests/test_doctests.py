@@ -6,7 +6,8 @@ import importlib
 import pytest
 
 MODULES = ["gpcpid.control.pid", "gpcpid.plant.roll", "gpcpid.lti.reduction", "gpcpid.gpc.law",
-           "gpcpid.gpc.channel", "gpcpid.tuning.ziegler_nichols", "gpcpid.lti.convert"]
+           "gpcpid.gpc.channel", "gpcpid.gpc.autopilot", "gpcpid.tuning.ziegler_nichols",
+           "gpcpid.lti.convert"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -2,7 +2,7 @@
 
 The paper (section 4) does not state the reference signal, the energy definition, the GPC
 weight ``Q``, where the measurement noise enters, or how Ziegler–Nichols is applied to two
-actuators. The GPC-PID is the library's default design (:func:`gpcpid.gpc.channel.design_autopilot`:
+actuators. The GPC-PID is the library's default design (:func:`gpcpid.design_autopilot`:
 automatic weights from an ``Ms`` target, joint allocation, shared integral on the fin, reference
 model); the previous default weights and the paper's literal structure are
 ``weights="manual"``. :class:`ReproduceOptions` names each choice; the defaults are listed in

@@ -20,7 +20,7 @@ are errors; units degrees and seconds).
     A1_factor = 1.3         # A1, A2, KA3 as factors ..._factor or absolute values,
     # fin_delay = 0.015     # fin_/thruster_{w,eta,delay,limit}, sensor_{k,wn,xi}
 
-    [design]                # gpcpid.gpc.channel.design_autopilot
+    [design]                # gpcpid.gpc.autopilot.design_autopilot
     actuators = "both"      # both | fin | thruster
     p = 30
     m = 6

@@ -1,6 +1,6 @@
 """Flight-envelope sweep: a gain schedule over a grid of flight conditions, simulated.
 
-At every point of a 2-D grid the GPC-based PID is designed anew (:func:`~gpcpid.gpc.channel.
+At every point of a 2-D grid the GPC-based PID is designed anew (:func:`~gpcpid.gpc.autopilot.
 design_autopilot`), once with both actuators and once with the fin alone, the loop is analysed
 on the full-order plant (closed-loop spectral radius, margins at the sensor with the exact
 delay) and both designs are simulated on the nonlinear loop (saturations, delays, sensor) with

@@ -1,7 +1,7 @@
 """Sweep over the PWPF modulator's settings: roll error against valve firings and propellant.
 
 The autopilot is designed once for the continuous valve at one flight condition
-(:func:`~gpcpid.gpc.channel.design_autopilot`, as everywhere in the package) and the same loop is
+(:func:`~gpcpid.gpc.autopilot.design_autopilot`, as everywhere in the package) and the same loop is
 simulated with the on/off valve for every combination of ``Km x Tm x Uon x Uoff`` on the grid
 (one batch), plus once with the continuous valve as the reference. Combinations the modulator
 does not accept (``Uoff >= Uon`` or ``Uon >= Km``) are kept as rows with ``valid = False`` and

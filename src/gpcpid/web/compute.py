@@ -21,7 +21,7 @@ Numbers may be sent as JSON numbers or as the text typed in a field; every value
 by the library's own checks (:mod:`gpcpid.errors`, the plant's and the design's validation),
 and a bad one raises :class:`FieldError`: the page field it belongs to and the library's
 one-line message. ``design.weights = "auto"``, ``design.allocation`` and the keys of
-``design.options`` are passed to :func:`gpcpid.gpc.channel.design_autopilot` only when its
+``design.options`` are passed to :func:`gpcpid.gpc.autopilot.design_autopilot` only when its
 signature (or that of :func:`gpcpid.gpc.channel.design_siso`, which receives its extra keywords)
 accepts them; the design's extra report keys (``tuning``, ``allocation``, ``time_optimal_s``,
 ``loop.ms``) are shown whenever the library provides them.

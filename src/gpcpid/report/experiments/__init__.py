@@ -1,6 +1,6 @@
 """The paper's experiments E1-E8 (section 4; ``../shared/paper/READING.md`` section 3).
 
-Each experiment builds its controllers with the library (GPC-PID: :func:`gpcpid.gpc.channel.
+Each experiment builds its controllers with the library (GPC-PID: :func:`gpcpid.gpc.autopilot.
 design_autopilot` with its defaults, i.e. automatic weights from an ``Ms`` target, joint
 allocation, shared integral on the fin and the reference model; ``weights="manual"`` gives the
 previous default weights in the paper's literal loop. ZN-PID: :func:`gpcpid.tuning.
