@@ -314,3 +314,6 @@ def test_parse_reference_authority_one_grammar() -> None:
         parse_reference_authority("2", "--reference-model", "must be auto, none or a number "
                                   "in (0, 1]")
     assert str(err.value) == "--reference-model: must be auto, none or a number in (0, 1] (got '2')"
+    with pytest.raises(InputError, match=r"got '0\.5'"):  # typed (TOML): a string is no number
+        parse_reference_authority("0.5", "design.reference_model", text=False)
+    assert parse_reference_authority(0.5, "design.reference_model", text=False) == 0.5

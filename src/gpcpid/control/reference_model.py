@@ -55,15 +55,18 @@ REFERENCE_MODEL_ALLOWED = "must be 'auto', 'none' or a number in (0, 1]"
 
 
 def parse_reference_authority(spec: str | float, field: str = "reference_model",
-                              allowed: str = REFERENCE_MODEL_ALLOWED) -> float | str | None:
+                              allowed: str = REFERENCE_MODEL_ALLOWED, *,
+                              text: bool = True) -> float | str | None:
     """The reference model named as ``"auto" | "none" | FRACTION``: ``"auto"`` (the design
     decides: half the authority with automatic weights, none with manual ones), ``None`` for
     ``"none"`` (the raw reference), or the fraction in (0, 1] of the actuators' authority as a
-    float (a number, or a string that reads as one). Anything else raises
-    ``InputError(field, allowed, spec)``."""
+    float: a number, or with ``text=True`` (a command-line value) a string that reads as one;
+    ``text=False`` for a typed value (a scenario's TOML, where ``"0.5"`` is a string, not a
+    number). Anything else raises ``InputError(field, allowed, spec)``."""
     if spec in ("auto", "none"):
         return None if spec == "none" else "auto"
-    if isinstance(spec, bool) or not isinstance(spec, (str, int, float)):
+    if isinstance(spec, bool) or not isinstance(spec, (str, int, float)) or \
+            (isinstance(spec, str) and not text):
         raise InputError(field, allowed, spec)
     try:
         x = float(spec)

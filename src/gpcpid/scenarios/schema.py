@@ -393,15 +393,16 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
             "plant": dp.to_dict(),
             "channels": {ch: {"gains": getattr(c.gains, ch).model_dump()} for ch in chans}}
     else:
-        from gpcpid.control.reference_model import parse_reference_authority
-        from gpcpid.gpc.autopilot import design_autopilot  # heavy: numba (the PID)
+        from gpcpid.control.reference_model import parse_reference_authority  # numba: deferred
+        from gpcpid.gpc.autopilot import design_autopilot
 
         dkw: dict[str, Any] = {}
         if sc.design.reduction is not None:
             dkw["reduction"] = sc.design.reduction
         if sc.design.numerator is not None:
             dkw["numerator"] = sc.design.numerator
-        ra = parse_reference_authority(sc.design.reference_model, "design.reference_model")
+        ra = parse_reference_authority(sc.design.reference_model, "design.reference_model",
+                                       text=False)
         design = design_autopilot(dp, sc.design.actuators, p=sc.design.p, m=sc.design.m,
                                   Ts=Ts, R_fin=sc.design.R_fin, R_thruster=sc.design.R_thruster,
                                   weights=sc.design.weights, ms=sc.design.ms,
