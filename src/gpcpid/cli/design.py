@@ -23,7 +23,6 @@ from gpcpid.cli.validate import (
     plant_condition,
 )
 from gpcpid.defaults import DEFAULT_KAPPA, DEFAULT_MS, DEFAULT_Q_INTEGRAL, DEFAULT_TS
-from gpcpid.errors import InputError
 from gpcpid.files.jsonio import dumps
 
 # (the design and the controllers compile numba code: they are imported inside the functions,
