@@ -1,16 +1,17 @@
-"""The scalar loop kernel (``gpcpid.sim.kernel.run_batch``) against the lane-group SIMD kernel
-(``gpcpid.sim.lanes``) on the same batch, in the same process, best of N.
+"""The scalar loop kernel (``gpcpid.sim.kernel.run``) against the lane-group SIMD kernel
+(``gpcpid.sim.lanes.run``) on the same batch, in the same process, best of N.
 
     python benchmarks/bench_kernels.py                  # 4000 runs x 200 s, best of 3
     python benchmarks/bench_kernels.py --runs 2000 --repeat 5 --json out.json
 
-Both kernels get identical arguments (captured from one ``simulate(..., record=False)`` call
-of the campaign's loop: the high-altitude design of ``gpcpid campaign``, both actuators, A1/A2
-dispersed +-30 %, limits, anti-windup, streaming metrics), once without noise or disturbance
-(what ``gpcpid campaign`` runs by default) and once with noise variance 0.09 and the paper's
-disturbances at 100 s. The timings alternate between the kernels (old, new, old, new, ...)
-so that the load of a shared machine hits both alike; the best of ``--repeat`` is kept and the
-median printed beside it. ``--threads`` sets numba's thread count (default: all cores).
+Both kernels get identical batches (the ``KernelBatch`` captured from one ``simulate(...,
+record=False)`` call of the campaign's loop: the high-altitude design of ``gpcpid campaign``,
+both actuators, A1/A2 dispersed +-30 %, limits, anti-windup, streaming metrics), once without
+noise or disturbance (what ``gpcpid campaign`` runs by default) and once with noise variance
+0.09 and the paper's disturbances at 100 s. The timings alternate between the kernels (old,
+new, old, new, ...) so that the load of a shared machine hits both alike; the best of
+``--repeat`` is kept and the median printed beside it. ``--threads`` sets numba's thread count
+(default: all cores).
 
 A run-step is one controller sample of one run. The floating-point operations per run-step
 are counted in the lane kernel's source (:func:`count_flops`; ``--flops`` prints only them).
@@ -24,7 +25,6 @@ import json
 import os
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
@@ -38,15 +38,16 @@ def _load() -> str:
         return "load n/a"
 
 
-def capture(runs: int, duration: float, noise: bool) -> tuple:
-    """The kernel arguments of ``simulate(plants, ctl, record=False, reference_model=...)``
+def capture(runs: int, duration: float, noise: bool):
+    """The ``KernelBatch`` of ``simulate(plants, ctl, record=False, reference_model=...)``
     (the campaign's loop)."""
+    import gpcpid.sim.lanes as lanes
     from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition
+    from gpcpid.plant.perturb import perturb
     from gpcpid.sim.signals import Disturbances
-    from gpcpid.sim.simulate import perturb, simulate
+    from gpcpid.sim.simulate import simulate
 
-    sim = sys.modules["gpcpid.sim.simulate"]
     plant = condition("high")
     design = design_autopilot(plant, "both", p=30, m=6)
     ctl = {ch: cd.pid() for ch, cd in design.channels.items()}
@@ -59,27 +60,26 @@ def capture(runs: int, duration: float, noise: bool) -> tuple:
     if noise:
         kw.update(noise_var=0.09, seed=list(range(runs)), disturbances=Disturbances.paper())
     got: dict = {}
-    orig = sim._lanes.run_batch
-    sim._lanes.run_batch = lambda *a: got.setdefault("args", a)
+    orig = lanes.run
+    lanes.run = lambda b: got.setdefault("batch", b)
     try:
         simulate(plants, ctl, **kw)
     finally:
-        sim._lanes.run_batch = orig
-    return got["args"]
+        lanes.run = orig
+    return got["batch"]
 
 
-def bench(args: tuple, repeat: int) -> dict:
+def bench(batch, repeat: int) -> dict:
     import gpcpid.sim.kernel as _kernel
     import gpcpid.sim.lanes as _kernel_lanes
 
-    a = list(args)
-    acc_old = np.zeros_like(a[16])
-    acc_new = np.zeros_like(a[16])
-    a_old = (*a[:16], acc_old, *a[17:])
-    a_new = (*a[:16], acc_new, *a[17:])
-    assert _kernel_lanes.supports(a_new)
-    nrs = a[0].shape[0] * a[5].shape[0]
-    fns = {"old": lambda: _kernel.run_batch(*a_old), "new": lambda: _kernel_lanes.run_batch(*a_new)}
+    acc_old = np.zeros_like(batch.acc)
+    acc_new = np.zeros_like(batch.acc)
+    b_old = batch.replace(acc=acc_old)
+    b_new = batch.replace(acc=acc_new)
+    assert _kernel_lanes.supports(b_new)
+    nrs = batch.n * batch.n_samples
+    fns = {"old": lambda: _kernel.run(b_old), "new": lambda: _kernel_lanes.run(b_new)}
     for f in fns.values():  # compile / load the cache, warm the threads
         f()
     wall: dict = {"old": [], "new": []}
@@ -94,9 +94,9 @@ def bench(args: tuple, repeat: int) -> dict:
     # thruster), relative per run; a run that sits on its limits amplifies the rounding
     # differences (which samples saturate can change), so the largest is given beside the
     # median and 99th percentile over the runs
-    import gpcpid.sim.kernel as k
+    from gpcpid.sim.layout import ACC
 
-    cols = [k.ACC.index(c) for c in ("sum_abs_e", "sum_sq_e", "u2_fin", "u2_thr", "uabs_thr")]
+    cols = [ACC.index(c) for c in ("sum_abs_e", "sum_sq_e", "u2_fin", "u2_thr", "uabs_thr")]
     o, w = acc_old[:, cols], acc_new[:, cols]
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.where(np.isfinite(o) & (o != 0), np.abs(w - o) / np.abs(o), 0.0).max(axis=1)
@@ -119,6 +119,8 @@ def bench(args: tuple, repeat: int) -> dict:
 
 
 _FLOP_OPS = (ast.Add, ast.Sub, ast.Mult, ast.Div)
+# gpcpid.sim.step's loads and stores of the lane block: integer index arithmetic only
+_INDEX_ONLY = ("acc_read", "acc_write", "plant_coeffs")
 
 
 def _flops_in(node: ast.AST, mode: int, funcs: dict[str, ast.FunctionDef]) -> int:
@@ -127,6 +129,9 @@ def _flops_in(node: ast.AST, mode: int, funcs: dict[str, ast.FunctionDef]) -> in
     inlined PID functions counted through their own source)."""
     if isinstance(node, ast.Subscript):  # index arithmetic (integers) is not floating point
         return _flops_in(node.value, mode, funcs) if not isinstance(node.value, ast.Name) else 0
+    if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+            and node.func.id in _INDEX_ONLY):
+        return 0
     if isinstance(node, ast.If):
         t = node.test
         if (isinstance(t, ast.Compare) and isinstance(t.left, ast.Name) and t.left.id == "PAIR"
@@ -145,9 +150,10 @@ def _flops_in(node: ast.AST, mode: int, funcs: dict[str, ast.FunctionDef]) -> in
 
 def count_flops() -> dict:
     """Floating-point operations per run-step of the lane kernel, counted in its source: the
-    lane loops (``for ln in range(G)``) of ``_kernel_lanes._steps`` with the PID functions it
+    lane loops (``for ln in range(G)``) of ``_kernel_lanes.lane_steps`` with the PID functions it
     inlines (``pid_update``, ``pair_update``, ``pid_core``, ``pid_integrate`` of
-    ``gpcpid.control.pid``), per pair mode. An FMA counts 2 (a multiply and an add); compares,
+    ``gpcpid.control.pid``; ``plant_rows``, ``accumulate`` of ``gpcpid.sim.step``), per pair
+    mode. An FMA counts 2 (a multiply and an add); compares,
     selects,
     ``abs``, min/max and integer index arithmetic are not counted; every operation of a
     branch-free lane is executed whatever the run's options (the vector code computes both
@@ -157,11 +163,13 @@ def count_flops() -> dict:
 
     import gpcpid.control.pid as pid
     import gpcpid.sim.lanes as _kernel_lanes
+    import gpcpid.sim.step as step
 
     funcs = {}
-    for f in (pid.pid_update, pid.pair_update, pid.pid_core, pid.pid_integrate):
+    for f in (pid.pid_update, pid.pair_update, pid.pid_core, pid.pid_integrate,
+              step.plant_rows, step.accumulate):
         funcs[f.__name__] = ast.parse(textwrap.dedent(inspect.getsource(f.py_func))).body[0]
-    steps = ast.parse(textwrap.dedent(inspect.getsource(_kernel_lanes._steps.py_func))).body[0]
+    steps = ast.parse(textwrap.dedent(inspect.getsource(_kernel_lanes.lane_steps.py_func))).body[0]
     lane_loops = [n for n in ast.walk(steps) if isinstance(n, ast.For)
                   and isinstance(n.target, ast.Name) and n.target.id == "ln"]
     out: dict = {}

@@ -58,8 +58,9 @@ def _paper_setup():
 def bench_kernel(runs: int, reps: int, noise: bool) -> dict[str, float]:
     import numba
 
+    from gpcpid.plant.perturb import perturb
     from gpcpid.sim.signals import Disturbances
-    from gpcpid.sim.simulate import perturb, simulate
+    from gpcpid.sim.simulate import simulate
 
     plant, ctl = _paper_setup()
     rng = np.random.default_rng(0)
@@ -127,7 +128,8 @@ import resource, sys, time
 import numpy as np
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant import condition
-from gpcpid.sim.simulate import perturb, simulate
+from gpcpid.plant.perturb import perturb
+from gpcpid.sim.simulate import simulate
 n, dur = int(sys.argv[1]), float(sys.argv[2])
 plant = condition("high")
 ctl = {ch: cd.pid() for ch, cd in design_autopilot(plant, "both").channels.items()}
@@ -188,17 +190,18 @@ def bench_python_control(duration: float, ours_ms_per_200s: float,
                          batch_rate: float) -> dict[str, float]:
     import control
 
-    import gpcpid.sim.kernel as _kernel
+    from gpcpid.sim.pack import effective_pid
+    from gpcpid.sim.rng import normal_samples, seed_to_state
     from gpcpid.sim.signals import Disturbances
-    from gpcpid.sim.simulate import SIGNALS, _effective_pid, simulate
+    from gpcpid.sim.simulate import SIGNALS, simulate
 
     plant, ctl = _paper_setup()
-    eff = {ch: _effective_pid(p, plant, ch, True) for ch, p in ctl.items()}
+    eff = {ch: effective_pid(p, plant, ch, True) for ch, p in ctl.items()}
     dist = Disturbances(fin=1.0, fin_start=duration / 2, thruster=0.3,
                         thruster_start=duration / 2)
     res = simulate(plant, eff, duration=duration, noise_var=0.09, seed=4, disturbances=dist)
     t = res.t
-    noise = 0.3 * _kernel.normal_samples(_kernel.seed_to_state(4), t.size)
+    noise = 0.3 * normal_samples(seed_to_state(4), t.size)
     sysc = _pc_loop(plant, eff, res.Ts)
     U = np.vstack([np.full(t.size, 20.0), res.inputs[:, 2], res.inputs[:, 0],
                    res.inputs[:, 1], noise])

@@ -1,6 +1,6 @@
 """Proof that the lane kernel runs the scalar kernel's equations: compiled *without* FMA
-contraction (strict IEEE, uncached copies of both), ``gpcpid.sim.kernel._run_one`` and
-``gpcpid.sim.lanes._group`` give the same accumulators bit for bit, on the campaign's loop
+contraction (strict IEEE, uncached copies of both), ``gpcpid.sim.kernel.run_one`` and
+``gpcpid.sim.lanes.run_group`` give the same accumulators bit for bit, on the campaign's loop
 with noise and the paper's disturbances over 200 s. (With contraction, as shipped, they
 differ by rounding, which loops that sit on their limits amplify; docs/performance.md.)
 
@@ -31,24 +31,23 @@ def main() -> None:
 
     import gpcpid.sim.kernel as _kernel
     import gpcpid.sim.lanes as _kernel_lanes
+    from gpcpid.sim.layout import ACC
 
-    args = bench_kernels.capture(a.runs, a.duration, noise=True)
-    (W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg, rec, tr, acc,
-     pwp, G, dsub, ctr, rctl) = args
+    b = bench_kernels.capture(a.runs, a.duration, noise=True)
     t0 = time.perf_counter()
-    one = nb.njit(error_model="numpy")(_kernel._run_one.py_func)
-    grp = nb.njit(error_model="numpy")(_kernel_lanes._group.py_func)
-    old = np.zeros_like(acc)
-    for i in range(W.shape[0]):
-        one(i, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg, rec,
-            tr, old, pwp, G, dsub, ctr, rctl, None, None)  # (no state-space controller)
-    new = np.zeros_like(acc)
-    groups, modes = _kernel_lanes.make_groups(dint, pidp, active)
+    one = nb.njit(error_model="numpy")(_kernel.run_one.py_func)
+    grp = nb.njit(error_model="numpy")(_kernel_lanes.run_group.py_func)
+    old = np.zeros_like(b.acc)
+    args = b.replace(acc=old).arrays()
+    for i in range(b.n):
+        one(i, *args, None, None)  # (no state-space controller)
+    new = np.zeros_like(b.acc)
+    groups, modes = _kernel_lanes.make_groups(b.dint, b.pidp, b.active)
     for g in range(groups.shape[0]):
-        grp(groups[g], modes[g], W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed,
-            zx, zr, cfg, new, float(pwp[0, 9]), rctl)
+        grp(groups[g], modes[g], b.W, b.dint, b.pidp, b.active, b.x0, b.ref, b.dfin, b.dthr,
+            b.mdis, b.sigma, b.seed, b.zx, b.zr, b.cfg, new, float(b.pwp[0, 9]), b.rctl)
     same = np.array_equal(old, new, equal_nan=True)
-    bad = [n for j, n in enumerate(_kernel.ACC)
+    bad = [n for j, n in enumerate(ACC)
            if not np.array_equal(old[:, j], new[:, j], equal_nan=True)]
     print(f"{a.runs} runs x {a.duration:g} s, noise + disturbances, pair modes "
           f"{sorted(set(modes.tolist()))}, no contraction: bit-identical {same}"

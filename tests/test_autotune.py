@@ -20,7 +20,8 @@ from gpcpid.gpc.law import gpc_gain_multi, gpc_multi_matrices
 from gpcpid.gpc.search import LoopModel
 from gpcpid.gpc.weights import GpcProblem, design_gains
 from gpcpid.plant import condition
-from gpcpid.sim.simulate import perturb, simulate
+from gpcpid.plant.perturb import perturb
+from gpcpid.sim.simulate import simulate
 
 
 @pytest.fixture(scope="module")

@@ -1,15 +1,14 @@
 """The SIMD lane-group kernel (gpcpid.sim.lanes): a run's numbers do not depend on its
 batch, lane group or lane, and they agree with the scalar kernel (gpcpid.sim.kernel) to rounding.
 
-The two kernels run the same equations (pid.pid_update / pair_update inlined, the same plant
-update); they are not bit-identical to each other because LLVM contracts multiply-adds into
-FMAs differently in scalar and packed code (see docs/performance.md), so that comparison has
-a tolerance, while every comparison *within* the lane kernel is bit for bit.
+The two kernels run the same equations (pid.pid_update / pair_update inlined, the plant update
+and metric accumulators of gpcpid.sim.step); they are not bit-identical to each other because
+LLVM contracts multiply-adds into FMAs differently in scalar and packed code (see
+docs/performance.md), so that comparison has a tolerance, while every comparison *within* the
+lane kernel is bit for bit.
 """
 
 from __future__ import annotations
-
-import sys
 
 import numpy as np
 import pytest
@@ -18,10 +17,11 @@ import gpcpid.sim.kernel as _kernel
 import gpcpid.sim.lanes as _kernel_lanes
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.plant import condition
+from gpcpid.plant.perturb import perturb
+from gpcpid.sim.layout import ACC, KernelBatch
 from gpcpid.sim.signals import Disturbances
-from gpcpid.sim.simulate import perturb, simulate
+from gpcpid.sim.simulate import simulate
 
-SIM = sys.modules["gpcpid.sim.simulate"]
 Ts = 0.01
 FIN = PidGains(kp=2.0, ki=0.2, kd=1.5, tf=0.01)
 THR = PidGains(kp=1.0, ki=0.05, kd=0.8, tf=0.01)
@@ -55,16 +55,16 @@ def _cases():
 
 
 def _capture(monkeypatch, plants, ctls, **kw):
-    """The kernel arguments of a record=False simulate() call, and its accumulators."""
+    """The KernelBatch of a record=False simulate() call."""
     got = {}
 
-    def spy(*args):  # capture only; the tests run the kernels themselves
-        got["args"] = args
+    def spy(batch):  # capture only; the tests run the kernels themselves
+        got["batch"] = batch
 
-    monkeypatch.setattr(SIM._lanes, "run_batch", spy)
+    monkeypatch.setattr(_kernel_lanes, "run", spy)
     simulate(plants, ctls, record=False, **kw)
     monkeypatch.undo()
-    return got["args"]
+    return got["batch"]
 
 
 X0 = np.zeros((24, 8))
@@ -86,12 +86,11 @@ def batch():
     return plants, ctls, args
 
 
-def _lanes(args, groups=None):
-    (W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg, _r, _t, acc,
-     pwp, _g, _d, _c, rctl) = args
-    out = np.full_like(acc, -7.0)
-    _kernel_lanes.run_lanes(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx,
-                            zr, cfg, out, rctl, float(pwp[0, 9]), groups=groups)
+def _lanes(b, groups=None):
+    out = np.full_like(b.acc, -7.0)
+    _kernel_lanes.run_lanes(b.W, b.dint, b.pidp, b.active, b.x0, b.ref, b.dfin, b.dthr, b.mdis,
+                            b.sigma, b.seed, b.zx, b.zr, b.cfg, out, b.rctl, float(b.pwp[0, 9]),
+                            groups=groups)
     return out
 
 
@@ -102,10 +101,10 @@ def _same(a, b):
 def test_the_cases_cover_the_modes_and_a_divergence(batch):
     _, _, args = batch
     acc = _lanes(args)
-    modes = _kernel_lanes.pair_modes(args[2], args[3])
+    modes = _kernel_lanes.pair_modes(args.pidp, args.active)
     assert set(modes.tolist()) == {0, 1, 2}
-    div = acc[:, _kernel.ACC.index("diverged")] > 0
-    n = acc[:, _kernel.ACC.index("n_steps")]
+    div = acc[:, ACC.index("diverged")] > 0
+    n = acc[:, ACC.index("n_steps")]
     assert div[11] and n[11] == 0 and div[1] and 0 < n[1] < 1201 and not div[0]
     assert 0 < div.sum() < 12
     assert np.all(acc != -7.0)  # every accumulator of every run written
@@ -115,7 +114,7 @@ def test_grouping_and_lane_position_do_not_change_a_bit(batch):
     _, _, args = batch
     ref = _lanes(args)
     G = _kernel_lanes.G
-    key = _kernel_lanes._group_keys(args[1], args[2], args[3])
+    key = _kernel_lanes.group_keys(args.dint, args.pidp, args.active)
     rng = np.random.default_rng(0)
     for _ in range(3):  # each run alone, at a random lane, among copies of others of its kind
         groups = []
@@ -148,10 +147,8 @@ def test_agrees_with_the_scalar_kernel_to_rounding(batch):
     _, _, args = batch
     new = _lanes(args)
     old = np.full_like(new, -7.0)
-    a = list(args)
-    a[16] = old
-    _kernel.run_batch(*a)
-    for j, name in enumerate(_kernel.ACC):
+    _kernel.run(args.replace(acc=old))
+    for j, name in enumerate(ACC):
         x, y = new[:, j], old[:, j]
         if name in EXACT:
             assert _same(x, y), name
@@ -164,12 +161,11 @@ def test_agrees_with_the_scalar_kernel_to_rounding(batch):
 
 def test_unsupported_calls_go_to_the_scalar_kernel(batch):
     _, _, args = batch
-    a = list(args)
-    a[14] = True  # record: traces
-    assert not _kernel_lanes.supports(tuple(a))
-    a = list(args)
-    pwp = a[17].copy()
+    assert not _kernel_lanes.supports(args.replace(record=True))  # traces
+    pwp = args.pwp.copy()
     pwp[0, 0] = 1.0  # an on/off thruster
-    a[17] = pwp
-    assert not _kernel_lanes.supports(tuple(a))
-    assert not _kernel_lanes.supports(tuple(args[:-1]))  # another kernel signature
+    assert not _kernel_lanes.supports(args.replace(pwp=pwp))
+    ssk = np.full(args.n, -1, dtype=np.int64)  # (state-space controllers)
+    assert not _kernel_lanes.supports(args.replace(ssk=ssk, ssm=np.zeros((1, 2, 2))))
+    assert not _kernel_lanes.supports(args.arrays())  # not a KernelBatch
+    assert isinstance(args, KernelBatch)

@@ -13,9 +13,10 @@ from gpcpid.control.pwpf import PwpfSettings, modulate, parse_pwpf, static_chara
 from gpcpid.errors import InputError
 from gpcpid.lti.zoh import zoh_input_delays
 from gpcpid.plant import condition
+from gpcpid.plant.perturb import perturb
 from gpcpid.sim.metrics import metrics_from_trace
 from gpcpid.sim.signals import Disturbances
-from gpcpid.sim.simulate import discretize_plants, perturb, simulate
+from gpcpid.sim.simulate import discretize_plants, simulate
 from gpcpid.sim.subgrid import thruster_subgrid
 
 Ts = 0.01

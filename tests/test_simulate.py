@@ -12,8 +12,9 @@ from scipy.linalg import expm
 from gpcpid.control.pid import DiscretePid, PidGains, pair_step, pid_init_state, pid_step, pid_tf
 from gpcpid.lti.zoh import zoh_input_delays
 from gpcpid.plant import condition
+from gpcpid.plant.perturb import perturb
 from gpcpid.sim.signals import Disturbances
-from gpcpid.sim.simulate import SIGNALS, discretize_plants, perturb, simulate
+from gpcpid.sim.simulate import SIGNALS, discretize_plants, simulate
 
 Ts = 0.01
 # hand-made gains that stabilise the loops used here (the design module is tested elsewhere)

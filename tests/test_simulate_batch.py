@@ -9,11 +9,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-import gpcpid.sim.kernel as _kernel
+import gpcpid.sim.rng as _rng
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.plant import condition
+from gpcpid.plant.perturb import perturb
 from gpcpid.sim.signals import Disturbances
-from gpcpid.sim.simulate import SIGNALS, perturb, simulate
+from gpcpid.sim.simulate import SIGNALS, simulate
 
 Ts = 0.01
 FIN = PidGains(kp=2.0, ki=0.2, kd=1.5, tf=0.01)
@@ -91,7 +92,7 @@ def test_noise_is_the_seeded_gaussian_stream():
     res = simulate(condition("high"), zero, duration=30.0, reference=0.0, noise_var=0.09,
                    seed=12345)
     n = res.signal("roll_measured")[0]  # plant at rest: the reading is the noise alone
-    expect = 0.3 * _kernel.normal_samples(_kernel.seed_to_state(12345), n.size)
+    expect = 0.3 * _rng.normal_samples(_rng.seed_to_state(12345), n.size)
     assert np.array_equal(n, expect)
     again = simulate(condition("high"), zero, duration=30.0, reference=0.0, noise_var=0.09,
                      seed=12345)
@@ -102,7 +103,7 @@ def test_noise_is_the_seeded_gaussian_stream():
 
 
 def test_normal_generator_statistics():
-    z = _kernel.normal_samples(np.uint64(2024), 400_000)
+    z = _rng.normal_samples(np.uint64(2024), 400_000)
     assert abs(z.mean()) < 0.01 and abs(z.var() - 1.0) < 0.01
     assert stats.kstest(z, "norm").pvalue > 1e-3
     # the tails are there (ziggurat tail branch) and not too heavy

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from gpcpid.errors import InputError
+from gpcpid.plant.perturb import perturb
 from gpcpid.scenarios import Scenario, build_simulation, parse_scenario
 from gpcpid.sim.signals import Disturbances, Ramp, Square, Step, Table, parse_reference
-from gpcpid.sim.simulate import perturb
 
 T = np.arange(0, 1001) * 0.01
 

@@ -42,7 +42,7 @@ _EXPORTS = {
     "ReproduceOptions": "report", "reproduce": "report",
     "load_scenario": "scenarios",
     "Disturbances": "sim.signals", "parse_reference": "sim.signals",
-    "SimulationResult": "sim.simulate", "perturb": "sim.simulate", "simulate": "sim.simulate",
+    "SimulationResult": "sim.simulate", "perturb": "plant.perturb", "simulate": "sim.simulate",
     "gpc_pid": "gpc.law",
     "tune": "tuning.tune",
     "time_optimal": "analysis.time_optimal",
@@ -66,11 +66,12 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from gpcpid.lti.expr import parse_tf
     from gpcpid.lti.reduction import ReducedModel, reduce
     from gpcpid.plant import CONDITIONS, Actuator, RollPlant, Sensor, condition, from_physical
+    from gpcpid.plant.perturb import perturb
     from gpcpid.report import ReproduceOptions, reproduce
     from gpcpid.scenarios import load_scenario
     from gpcpid.sim.metrics import MetricOptions, Metrics
     from gpcpid.sim.signals import Disturbances, parse_reference
-    from gpcpid.sim.simulate import SimulationResult, perturb, simulate
+    from gpcpid.sim.simulate import SimulationResult, simulate
     from gpcpid.tuning.amigo import amigo_gains
     from gpcpid.tuning.migo import migo_gains
     from gpcpid.tuning.simc import simc_gains

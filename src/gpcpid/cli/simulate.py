@@ -206,7 +206,7 @@ class _TraceResult:
     (for :func:`gpcpid.files.tables.to_csv` and the plot)."""
 
     def __init__(self, r: Any) -> None:
-        from gpcpid.sim.kernel import SIGNALS
+        from gpcpid.sim.layout import SIGNALS
 
         self.t = r.t
         self.traces = r.traces[None]

@@ -43,7 +43,7 @@ def controllers_for(design: Any, *, plant: Any = None, limits: bool = True
     limit of ``plant`` (by default the design's plant) applied as the simulator applies it
     (``limits=False``: no saturation and no rate limit, as ``gpcpid simulate --no-limits``)."""
     # deferred: the simulator loads numba and scipy (seconds); a schedule export does not
-    from gpcpid.sim.simulate import _effective_pid as effective_pid
+    from gpcpid.sim.pack import effective_pid
     from gpcpid.sim.simulate import resolve_controllers  # deferred: as above
 
     ctl = resolve_controllers(design)

@@ -88,6 +88,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from gpcpid.defaults import DEFAULT_MS, DEFAULT_TS, PAPER_HORIZONS
 from gpcpid.errors import InputError
 from gpcpid.plant import condition as make_condition
+from gpcpid.plant.perturb import perturb
 from gpcpid.resources import MAX_NAME_CHARS, MAX_SCENARIO_BYTES, check_nesting
 from gpcpid.sim.metrics import MetricOptions
 from gpcpid.sim.signals import Disturbances, parse_reference
@@ -338,8 +339,6 @@ def design_plant(sc: Scenario):
 
 def perturbed_plant(sc: Scenario, pl):
     """The simulated plant: ``pl`` (the design plant) changed by ``[perturb]``."""
-    from gpcpid.sim.simulate import perturb  # heavy: numba (the simulator's kernel)
-
     d = sc.perturb.model_dump(exclude_none=True)
     ch: dict[str, float] = {}
     for k in ("A1", "A2", "KA3"):

@@ -80,6 +80,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.sim.layout import ACC
 
 __all__ = ["METRIC_NAMES", "MetricOptions", "Metrics", "metrics_from_trace"]
 
@@ -208,11 +209,9 @@ METRIC_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Metrics) if f.name 
 Metrics.NAMES = METRIC_NAMES
 
 
-def _finalize(acc: np.ndarray, *, Ts: float, options: MetricOptions, n_samples: int) -> Metrics:
-    """Turn the kernel's raw accumulators (``(batch, len(ACC))``, see ``_kernel.ACC``) into
-    :class:`Metrics`. Pure numpy, vectorised over the batch."""
-    from gpcpid.sim.kernel import ACC
-
+def finalize(acc: np.ndarray, *, Ts: float, options: MetricOptions, n_samples: int) -> Metrics:
+    """Turn the kernel's raw accumulators (``(batch, len(ACC))``, see
+    :data:`gpcpid.sim.layout.ACC`) into :class:`Metrics`. Pure numpy, vectorised over the batch."""
     a = {name: acc[:, j] for j, name in enumerate(ACC)}
     N = float(n_samples)
     div = a["diverged"] > 0.5

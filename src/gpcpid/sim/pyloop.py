@@ -2,10 +2,10 @@
 
 For controllers the numba kernel cannot run (the constrained MPC solves a QP per sample) the
 loop is a plain Python loop around the SAME exact discrete plant as the kernel:
-:func:`gpcpid.sim.simulate.discretize_plants` (``W``, integer delays), the same per-sample order
+:func:`gpcpid.sim.discretize.discretize_plants` (``W``, integer delays), the same per-sample order
 (measurement, controller, input disturbance added after saturation, ring-buffered delayed
 inputs, ``x[k+1] = sum_j W[j] z[j]``), the same measurement-noise stream
-(:func:`gpcpid.sim.kernel.normal_samples` of the run's seed) and the same reference model. Only
+(:func:`gpcpid.sim.rng.normal_samples` of the run's seed) and the same reference model. Only
 the summation order of the plant update differs from the kernel's (rounding, ~1e-15
 relative). Metrics come from :func:`gpcpid.sim.metrics.metrics_from_trace` (the same definitions
 as the kernel's streaming metrics). Continuous thruster valve only.
@@ -21,10 +21,13 @@ from typing import Any
 
 import numpy as np
 
-import gpcpid.sim.kernel as kern
 from gpcpid.errors import InputError
 from gpcpid.plant.roll import RollPlant
+from gpcpid.sim.discretize import discretize_plants
+from gpcpid.sim.layout import NSIG, NX, NZ, SIGNALS
 from gpcpid.sim.metrics import MetricOptions, metrics_from_trace
+from gpcpid.sim.pack import check_seed
+from gpcpid.sim.rng import normal_samples, seed_to_state
 from gpcpid.sim.signals import Disturbances, parse_reference
 
 __all__ = ["CallbackResult", "simulate_callback"]
@@ -33,7 +36,7 @@ __all__ = ["CallbackResult", "simulate_callback"]
 @dataclass(frozen=True, eq=False)
 class CallbackResult:
     """One run of :func:`simulate_callback`: sample times, traces ``(time, signal)`` with the
-    kernel's :data:`gpcpid.sim.kernel.SIGNALS`, the metrics dict, the controller's wall time
+    kernel's :data:`gpcpid.sim.layout.SIGNALS`, the metrics dict, the controller's wall time
     per sample [s] (``step_s``) and the disturbance inputs ``(time, 3)``."""
 
     t: np.ndarray
@@ -44,7 +47,7 @@ class CallbackResult:
     inputs: np.ndarray | None = None
 
     def signal(self, name: str) -> np.ndarray:
-        return self.traces[:, kern.SIGNALS.index(name)]
+        return self.traces[:, SIGNALS.index(name)]
 
 
 def simulate_callback(plant: RollPlant, controller: Callable[[int, float, float],
@@ -59,8 +62,6 @@ def simulate_callback(plant: RollPlant, controller: Callable[[int, float, float]
     The commands are clipped to the actuators' limits when ``limits`` (a controller that
     honours them, like the MPC, is unaffected; :func:`simulate_callback` never applies more).
     """
-    from gpcpid.sim.simulate import _check_seed, discretize_plants
-
     if not isinstance(plant, RollPlant):
         raise InputError("plant", "must be a RollPlant", type(plant).__name__)
     nk = math.floor(float(duration) / Ts + 1e-9) + 1
@@ -73,15 +74,15 @@ def simulate_callback(plant: RollPlant, controller: Callable[[int, float, float]
     Wt = W[0].T.copy()  # (NX, NZ)
     d1, d2 = int(dint[0, 0]), int(dint[0, 1])
     sig = math.sqrt(float(noise_var))
-    noise = (kern.normal_samples(kern.seed_to_state(_check_seed(seed)), nk) * sig
+    noise = (normal_samples(seed_to_state(check_seed(seed)), nk) * sig
              if sig > 0 else np.zeros(nk))
     lo = np.array([-plant.fin.limit, -plant.thruster.limit]) if limits else np.full(2, -np.inf)
     hi = -lo
-    x = np.zeros(kern.NX)
-    z = np.zeros(kern.NZ)
+    x = np.zeros(NX)
+    z = np.zeros(NZ)
     L = max(d1, d2) + 2
     buf = np.zeros((L, 2))
-    tr = np.full((nk, kern.NSIG), np.nan)
+    tr = np.full((nk, NSIG), np.nan)
     steps = np.zeros(nk)
     diverged = False
     for k in range(nk):
@@ -96,12 +97,12 @@ def simulate_callback(plant: RollPlant, controller: Callable[[int, float, float]
         u2 = min(max(u2, lo[1]), hi[1])
         tr[k] = (ref[k], x[0], x[1], ym, u1, u2, x[2], x[4])
         buf[k % L] = (u1 + inp[k, 0], u2 + inp[k, 1])
-        z[:kern.NX] = x
-        z[kern.NX + 0] = buf[(k - d1) % L, 0] if k - d1 >= 0 else 0.0
-        z[kern.NX + 1] = buf[(k - d1 - 1) % L, 0] if k - d1 - 1 >= 0 else 0.0
-        z[kern.NX + 2] = buf[(k - d2) % L, 1] if k - d2 >= 0 else 0.0
-        z[kern.NX + 3] = buf[(k - d2 - 1) % L, 1] if k - d2 - 1 >= 0 else 0.0
-        z[kern.NX + 4] = inp[k, 2]
+        z[:NX] = x
+        z[NX + 0] = buf[(k - d1) % L, 0] if k - d1 >= 0 else 0.0
+        z[NX + 1] = buf[(k - d1 - 1) % L, 0] if k - d1 - 1 >= 0 else 0.0
+        z[NX + 2] = buf[(k - d2) % L, 1] if k - d2 >= 0 else 0.0
+        z[NX + 3] = buf[(k - d2 - 1) % L, 1] if k - d2 - 1 >= 0 else 0.0
+        z[NX + 4] = inp[k, 2]
         x = Wt @ z
     if diverged:
         met: dict[str, Any] = {"diverged": True}

@@ -23,17 +23,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-import gpcpid.sim.kernel as kern
 from gpcpid.errors import check_int_range, check_positive
 from gpcpid.lti.zoh import split_delay
+from gpcpid.sim.expm import expm_stack
+from gpcpid.sim.layout import NX
 
 __all__ = ["thruster_subgrid"]
 
 _IN_THR = 1  # thruster input column of RollPlant.state_space's B
-
-
-def _expm(M: np.ndarray) -> np.ndarray:
-    return kern.expm_serial(M) if M.shape[0] < 16 else kern.expm_batch(M)
 
 
 def thruster_subgrid(plants: Sequence, Ts: float, substeps: int
@@ -51,7 +48,7 @@ def thruster_subgrid(plants: Sequence, Ts: float, substeps: int
     for i, p in enumerate(plants):
         inv[i] = uniq.setdefault(p, len(uniq))
     up = list(uniq)
-    nu, nx = len(up), kern.NX
+    nu, nx = len(up), NX
     h = Ts / N
     A = np.empty((nu, nx, nx))
     b = np.empty((nu, nx))
@@ -67,17 +64,17 @@ def thruster_subgrid(plants: Sequence, Ts: float, substeps: int
         M = np.zeros((nu, nx + 1, nx + 1))
         M[:, :nx, :nx] = A * t[:, None, None]
         M[:, :nx, nx] = b * t[:, None]
-        return _expm(M)[:, :nx, nx]
+        return expm_stack(M)[:, :nx, nx]
 
     g0 = gamma(h - eps)  # Gamma0_h
     g1 = np.zeros((nu, nx))
     frac = eps > 0
     if np.any(frac):
         ge = gamma(np.where(frac, eps, 0.0))
-        Ptm = _expm(A * (h - eps)[:, None, None])
+        Ptm = expm_stack(A * (h - eps)[:, None, None])
         g1[frac] = np.einsum("iqr,ir->iq", Ptm[frac], ge[frac])
     # e^{A p h}, p = 0 .. N-1
-    P = _expm((A[:, None] * (h * np.arange(N))[None, :, None, None]).reshape(nu * N, nx, nx)
+    P = expm_stack((A[:, None] * (h * np.arange(N))[None, :, None, None]).reshape(nu * N, nx, nx)
               ).reshape(nu, N, nx, nx)
     G = np.zeros((nu, N + 1, nx))
     for m in range(N + 1):
