@@ -87,7 +87,8 @@ def test_scenario_schema_and_build():
         parse_scenario({"simulation": {"seed": -1}})
 
 
-@pytest.mark.parametrize("name", ["gpcpid.sim.signals", "gpcpid.sim.simulate"])
+@pytest.mark.parametrize("name", ["gpcpid.sim.signals", "gpcpid.sim.simulate",
+                                  "gpcpid.plant.perturb"])
 def test_docstring_examples(name):
     import doctest
     import importlib

@@ -29,6 +29,7 @@ array([ 5.,  5., -5., -5.])
 
 from __future__ import annotations
 
+import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -156,8 +157,6 @@ class Table:
     @classmethod
     def from_csv(cls, path: str | Path) -> Table:
         """Read a CSV with a header row naming the columns ``t`` and ``reference``."""
-        import csv
-
         p = Path(path)
         if not p.is_file():
             raise InputError("reference", "csv file not found", str(path))
