@@ -140,7 +140,7 @@ def reference_models(spec: Any, ctl_list: list[Any]) -> list[Any]:
 
 
 def controller_reference(rms: list[Any], ref: np.ndarray, Ts: float, xinit: np.ndarray
-                          ) -> np.ndarray:
+                         ) -> np.ndarray:
     """``(1, nk)`` or ``(n, nk)``: what the controllers see (the reference model's trajectory
     from rest at the initial sensor reading, or the reference itself)."""
     if all(rm is None for rm in rms):
