@@ -1,8 +1,10 @@
 """Compiled (numba) kernels of the closed-loop simulator.
 
-This module holds the *only* implementation of the sampled-data loop's equations. A single
-run is a batch of one: :func:`run_batch` is what :func:`gpcpid.sim.simulate.simulate` calls in
-every case, and each run inside it executes :func:`run_one`.
+This module holds the scalar implementation of the sampled-data loop (its plant update and
+metric accumulators are :mod:`gpcpid.sim.step`'s, which the lane kernel runs too). A single
+run is a batch of one: :func:`run` (:func:`run_batch`, or :func:`run_serial` for one run) is
+what :func:`gpcpid.sim.simulate.simulate` calls for traces, on/off valves and state-space
+controllers, and each run inside it executes :func:`run_one`.
 
 Per run and per sample ``k`` (``t = k Ts``), in this order:
 
