@@ -2,7 +2,7 @@
 
 The reference is the project's own controller step (:func:`gpcpid.control.pid.pid_step` and
 :func:`gpcpid.control.pid.pair_step`, compiled without floating-point contraction, i.e. strict IEEE
-double), called per sample as the simulator kernel calls it (:func:`gpcpid.sim.kernel._run_one`):
+double), called per sample as the simulator kernel calls it (:mod:`gpcpid.sim.kernel`):
 measurement -> controllers -> commands; an actuator not in use has command 0; pair mode when
 both channels are in use and one has ``overflow > 0``; initial state: integral 0, derivative
 filter 0, previous sample = the initial sensor reading ``y0`` (no derivative kick).
