@@ -27,8 +27,9 @@ import pytest
 
 import gpcpid
 
-PKG = Path(gpcpid.__file__).resolve().parent
-ROOT = PKG.parent.parent
+# the source tree (CI installs the package non-editable; its files are these)
+ROOT = Path(__file__).resolve().parent.parent
+PKG = ROOT / "src" / "gpcpid"
 
 # third-party modules heavy enough (import time, memory) to be imported where they are used
 HEAVY = {"numba", "pandas", "control", "scipy", "dask", "distributed", "matplotlib", "osqp",
@@ -231,3 +232,35 @@ def test_public_api_one_name_per_concept():
         assert name in gpcpid.__all__, name
     # no module-class swap: the package is a plain module
     assert type(sys.modules["gpcpid"]) is type(ast)
+
+
+def _resolves(ref: str) -> bool:
+    import importlib
+
+    parts = ref.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        try:
+            for a in parts[i:]:
+                obj = getattr(obj, a)
+        except AttributeError:
+            return False
+        return True
+    return False
+
+
+def test_every_dotted_name_in_the_docs_exists():
+    """Every ``gpcpid.x.y`` the README, docs/ and the docstrings name is importable (a move
+    that leaves a stale name behind fails here)."""
+    import re
+
+    pat = re.compile(r"\bgpcpid(?:\.[A-Za-z_]\w*)+")
+    files = [ROOT / "README.md", *(ROOT / "docs").glob("*.md"), *PKG.rglob("*.py")]
+    stale = sorted({(m.group(0), f.name) for f in files if f.exists()
+                    for m in pat.finditer(f.read_text(encoding="utf-8"))
+                    if not m.group(0).endswith((".py", ".md", ".toml", ".csv", ".json"))
+                    and not _resolves(m.group(0))})
+    assert stale == [], stale
