@@ -19,6 +19,7 @@ Each name lives in the module of its concept (``docs/architecture.md``); this na
 re-exports, lazily, so that ``import gpcpid`` costs nothing until a name is used.
 """
 
+import importlib
 from typing import TYPE_CHECKING, Any
 
 from gpcpid.version import VERSION
@@ -83,8 +84,6 @@ def __getattr__(name: str) -> Any:
     mod = _EXPORTS.get(name)
     if mod is None:
         raise AttributeError(f"module 'gpcpid' has no attribute {name!r}")
-    import importlib
-
     value = getattr(importlib.import_module(f".{mod}", __name__), name)
     globals()[name] = value  # later accesses skip this function
     return value

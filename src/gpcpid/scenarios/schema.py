@@ -393,7 +393,7 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
             "channels": {ch: {"gains": getattr(c.gains, ch).model_dump()} for ch in chans}}
     else:
         from gpcpid.control.reference_model import parse_reference_authority  # numba: deferred
-        from gpcpid.gpc.autopilot import design_autopilot
+        from gpcpid.gpc.autopilot import design_autopilot  # numba (the PID): deferred
 
         dkw: dict[str, Any] = {}
         if sc.design.reduction is not None:
