@@ -54,10 +54,11 @@ ABLATION = (("e^{-0.3s}/(s(1+s))", [1.0], [1.0, 1.0, 0.0], 0.3, 0.02),
 def rate_ablation() -> str:
     """ki of the automatic GPC weights with the rate weight (the default 3-D search) and
     without it (the same search over (rho, q_integral) only), Ms <= 1.6."""
+    from gpcpid.analysis.loop_model import LoopModel
     from gpcpid.control.pid import PidGains
     from gpcpid.defaults import DEFAULT_HORIZONS
     from gpcpid.gpc.channel import design_siso
-    from gpcpid.gpc.search import LoopModel, maximize
+    from gpcpid.gpc.search import maximize
     from gpcpid.gpc.weights import SEARCH_BOX, SEARCH_STEP, GpcProblem, pid_cy
 
     lines = ["| plant | Ts | ki with q_rate | ki without | ratio |", "|---|---|---|---|---|"]

@@ -11,13 +11,13 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.time_optimal import bang_bang_time, time_optimal
 from gpcpid.control.reference_model import parse_reference_authority, shape_reference
 from gpcpid.errors import InputError
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.gpc.channel import design_siso
 from gpcpid.gpc.law import gpc_gain_multi, gpc_multi_matrices
-from gpcpid.gpc.search import LoopModel
 from gpcpid.gpc.weights import GpcProblem, design_gains
 from gpcpid.plant import condition
 from gpcpid.plant.perturb import perturb

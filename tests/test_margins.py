@@ -11,16 +11,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gpcpid.analysis.margins import (
-    Margins,
+from gpcpid.analysis.freqresp import (
     controller_response,
     loop_frequency_response,
+    plant_frequency_response,
+)
+from gpcpid.analysis.margins import (
+    Margins,
     loop_margins,
     loop_margins_at_input,
     loop_margins_multi,
     margins_from_function,
     margins_from_response,
-    plant_frequency_response,
 )
 from gpcpid.control.pid import PidGains, pid_tf
 from gpcpid.errors import InputError

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from gpcpid.gpc.search import LoopModel
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.tuning.migo import migo_gains
 
 TS, TF, MS = 0.05, 0.01, 1.6

@@ -2,7 +2,7 @@
 ``scipy.signal``, ``scipy.stats``, ``matplotlib``; about a second of start-up; the campaign
 not ``scipy.optimize`` either, ~0.5 s, which only the exact margins need), and the numpy
 replacements they use (:mod:`gpcpid.lti.convert`, :meth:`RollPlant.channel_coeffs`, the coefficient
-paths of :mod:`gpcpid.analysis.margins` and :class:`gpcpid.gpc.search.LoopModel`) give
+paths of :mod:`gpcpid.analysis.margins` and :class:`gpcpid.analysis.loop_model.LoopModel`) give
 python-control's
 numbers (python-control is the independent reference here)."""
 
@@ -18,16 +18,15 @@ import numpy as np
 import pytest
 
 import gpcpid.lti.convert as lti
+from gpcpid.analysis.freqresp import LoopResponse, PlantResponse
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.margins import (
-    _LoopFR,
-    _margins_at_input,
-    _margins_multi,
-    _PlantFR,
     loop_margins_at_input,
     loop_margins_multi,
+    margins_at_input,
+    margins_multi,
 )
 from gpcpid.gpc.channel import discretize_reduced
-from gpcpid.gpc.search import LoopModel
 from gpcpid.lti.reduction import reduce
 from gpcpid.lti.zoh import delayed_ss, delayed_ss_matrices
 from gpcpid.plant import CONDITIONS, condition
@@ -181,7 +180,7 @@ def test_plant_response_from_coeffs_matches_python_control(cond: str, ch: str) -
     G = control.tf(num, den)
     w = np.geomspace(1e-3, np.pi / Ts, 60)[:-1]
     ref = delayed_ss(*control.ssdata(control.ss(G)), Ts, L)(np.exp(1j * w * Ts))
-    got = _PlantFR.from_coeffs(num, den, L, Ts)(w)
+    got = PlantResponse.from_coeffs(num, den, L, Ts)(w)
     np.testing.assert_allclose(got, np.ravel(ref), rtol=1e-9)
 
 
@@ -209,12 +208,12 @@ def test_autopilot_margins_match_python_control_branches() -> None:
         _, (ny, dy) = cd.controller_coefficients()
         G, L = d.plant.channel(ch)
         brs_ref.append((control.tf(ny, dy, d.Ts), G, L))
-    brs = [_LoopFR.from_coeffs(cd.controller_coefficients()[1], d.plant.channel_coeffs(ch)[:2],
+    brs = [LoopResponse.from_coeffs(cd.controller_coefficients()[1], d.plant.channel_coeffs(ch)[:2],
                                d.plant.channel_coeffs(ch)[2], d.Ts)
            for ch, cd in d.channels.items()]
     kw = {"n": 2000, "stable": True}
-    pairs = [(loop_margins_multi(brs_ref, d.Ts, **kw), _margins_multi(brs, d.Ts, **kw))]
-    pairs += [(loop_margins_at_input(brs_ref, i, d.Ts, **kw), _margins_at_input(brs, i, d.Ts, **kw))
+    pairs = [(loop_margins_multi(brs_ref, d.Ts, **kw), margins_multi(brs, d.Ts, **kw))]
+    pairs += [(loop_margins_at_input(brs_ref, i, d.Ts, **kw), margins_at_input(brs, i, d.Ts, **kw))
               for i in range(len(brs))]
     for ref, got in pairs:
         for k in ("gain_db", "phase_deg", "delay_s", "wc", "w180"):

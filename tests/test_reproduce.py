@@ -201,7 +201,7 @@ def test_zn_ms_agrees_with_an_independent_frequency_response():
     import control
     import numpy as np
 
-    from gpcpid.analysis.margins import controller_response, plant_frequency_response
+    from gpcpid.analysis.freqresp import controller_response, plant_frequency_response
     from gpcpid.plant import condition
     from gpcpid.report.experiments import zn_controller
 

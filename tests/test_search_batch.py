@@ -17,10 +17,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import gpcpid.gpc.weights as gpc_auto
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.control.pid import PidGains, loop_controller, pid_tf_coefficients
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.gpc.channel import reduce_and_discretize
-from gpcpid.gpc.search import LoopModel, maximize
+from gpcpid.gpc.search import maximize
 from gpcpid.gpc.weights import GpcProblem
 from gpcpid.plant import condition
 

@@ -1,18 +1,9 @@
 """Gain, phase and delay margins of a sampled-data loop with the exact plant delay.
 
-The loop is the discrete controller ``Cy(z)`` (``u = Cr r - Cy y``, so negative
-feedback) in series with the exact zero-order-hold discretisation ``Gd(z)`` of a
-continuous plant with an input delay of any length, integer multiple of ``Ts`` or not.
-``Gd`` comes from :mod:`gpcpid.lti.zoh` (the same ``Phi, Gamma0, Gamma1, d`` that
-:func:`~gpcpid.lti.zoh.delayed_ss` assembles into a shift-register state space); its
-frequency response is evaluated in closed form::
-
-    Gd(z) = C (z I - Phi)^{-1} (Gamma0 + Gamma1 z^{-1}) z^{-d} + D z^{-d'}
-
-(``d' = d`` or ``d + 1`` for a fractional delay), which is exactly the frequency response
-of the ``delayed_ss`` realisation but costs ``O(n^3)`` per frequency with ``n`` the
-plant order instead of the order of the delay buffer. The loop is evaluated at
-``z = e^{j w Ts}``.
+The loop ``L(e^{j w Ts})`` is the discrete controller ``Cy(z)`` (``u = Cr r - Cy y``, so
+negative feedback) in series with the exact zero-order-hold discretisation ``Gd(z)`` of a
+continuous plant with an input delay of any length; its frequency response is
+:mod:`gpcpid.analysis.freqresp`'s (the one core of the package).
 
 Definitions (``w`` in ``(0, pi/Ts]``):
 
@@ -62,20 +53,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpcpid.errors import InputError, check_nonneg, check_positive
-from gpcpid.lti.zoh import split_delay, zoh_input_delays
+from gpcpid.analysis.freqresp import (
+    LoopResponse,
+    branch_responses,
+    check_continuous_plant,
+    frequency_grid,
+    input_loop,
+    sensor_loop,
+)
+from gpcpid.analysis.loop_model import LoopModel
+from gpcpid.errors import InputError, check_positive
 
 __all__ = [
     "Branch",
     "Margins",
-    "controller_response",
-    "loop_frequency_response",
     "loop_margins",
     "loop_margins_at_input",
     "loop_margins_multi",
+    "margins_at_input",
     "margins_from_function",
     "margins_from_response",
-    "plant_frequency_response",
+    "margins_multi",
 ]
 
 _N_GRID = 20000
@@ -135,230 +133,12 @@ class Margins:
                                    gain_upper_db=nan, gain_lower_db=nan)
 
 
-# ----------------------------------------------------------------------------- inputs
-def _check_discrete(Cy, Ts: float, field: str = "Cy"):
-    import control
-
-    if isinstance(Cy, control.StateSpace):
-        Cy = control.ss2tf(Cy)
-    if not isinstance(Cy, control.TransferFunction):
-        raise InputError(field, "must be a discrete python-control TransferFunction",
-                         type(Cy).__name__)
-    if Cy.ninputs != 1 or Cy.noutputs != 1:
-        raise InputError(field, "must be SISO", f"{Cy.noutputs}x{Cy.ninputs}")
-    dt = Cy.dt
-    if dt is None or dt is False or dt == 0:
-        raise InputError(field, f"must be a discrete transfer function with dt = Ts = {Ts}",
-                         dt)
-    if dt is not True and not math.isclose(float(dt), Ts, rel_tol=1e-9, abs_tol=0.0):
-        raise InputError(field, f"must have dt equal to Ts = {Ts}", dt)
-    return Cy
-
-
-def _check_plant(plant, field: str = "plant_tf"):
-    import control
-
-    if isinstance(plant, control.TransferFunction):
-        if plant.ninputs != 1 or plant.noutputs != 1:
-            raise InputError(field, "must be SISO", f"{plant.noutputs}x{plant.ninputs}")
-        if plant.dt not in (0, None):
-            raise InputError(field, "must be a continuous transfer function (dt = 0)",
-                             plant.dt)
-        num = np.trim_zeros(np.atleast_1d(np.asarray(plant.num[0][0], float)), "f")
-        den = np.trim_zeros(np.atleast_1d(np.asarray(plant.den[0][0], float)), "f")
-        if num.size > den.size:
-            raise InputError(field, "must be proper (numerator degree <= denominator "
-                             "degree)")
-        return control.ss(plant)
-    if isinstance(plant, control.StateSpace):
-        if plant.ninputs != 1 or plant.noutputs != 1:
-            raise InputError(field, "must be SISO", f"{plant.noutputs}x{plant.ninputs}")
-        if plant.dt not in (0, None):
-            raise InputError(field, "must be continuous (dt = 0)", plant.dt)
-        return plant
-    raise InputError(field, "must be a continuous python-control TransferFunction",
-                     type(plant).__name__)
-
-
 def _brentq() -> Callable[..., float]:
     """:func:`scipy.optimize.brentq`, imported on first use (scipy.optimize costs ~0.5 s of
     start-up that the design and the campaign do not need)."""
-    from scipy.optimize import brentq
+    from scipy.optimize import brentq  # heavy: scipy.optimize, only to refine a crossing
 
     return brentq
-
-
-def _grid(Ts: float, w_min: float, n: int) -> np.ndarray:
-    w_nyq = math.pi / Ts
-    if not 0 < w_min < w_nyq:
-        raise InputError("w_min", f"must be in (0, pi/Ts = {w_nyq:.6g})", w_min)
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 10:
-        raise InputError("n", "must be an integer >= 10", n)
-    return np.geomspace(w_min, w_nyq, int(n))
-
-
-def _z(w: np.ndarray, Ts: float) -> np.ndarray:
-    z = np.exp(1j * np.asarray(w, dtype=float) * Ts)
-    # exactly -1 at the Nyquist frequency, so L(-1) is real there
-    nyq = np.isclose(np.asarray(w, dtype=float) * Ts, math.pi, rtol=1e-14, atol=0.0)
-    return np.where(nyq, -1.0 + 0.0j, z)
-
-
-# ---------------------------------------------------------------- frequency responses
-class _ControllerFR:
-    """Precomputed ``Cy(e^{j w Ts})`` evaluator."""
-
-    def __init__(self, Cy, Ts: float, field: str = "Cy") -> None:
-        Cy = _check_discrete(Cy, Ts, field)
-        self.Ts = Ts
-        self.num = np.asarray(Cy.num[0][0], dtype=float)
-        self.den = np.asarray(Cy.den[0][0], dtype=float)
-
-    @classmethod
-    def from_coeffs(cls, num: np.ndarray, den: np.ndarray, Ts: float) -> _ControllerFR:
-        """From ``(num, den)`` in descending powers of z (trusted: not checked)."""
-        self = cls.__new__(cls)
-        self.Ts = Ts
-        self.num = np.asarray(num, dtype=float)
-        self.den = np.asarray(den, dtype=float)
-        return self
-
-    def __call__(self, w: np.ndarray) -> np.ndarray:
-        z = _z(np.atleast_1d(w), self.Ts)
-        return np.polyval(self.num, z) / np.polyval(self.den, z)
-
-
-class _PlantFR:
-    """Precomputed ``Gd(e^{j w Ts})`` evaluator (exact ZOH with the delay)."""
-
-    def __init__(self, plant, delay: float, Ts: float, field: str = "plant_tf") -> None:
-        sys = _check_plant(plant, field)
-        self._setup(sys.A, sys.B, sys.C, sys.D, delay, Ts)
-
-    @classmethod
-    def from_coeffs(cls, num: np.ndarray, den: np.ndarray, delay: float, Ts: float
-                    ) -> _PlantFR:
-        """From a proper continuous ``num/den`` (descending powers of s) and its delay,
-        realised by :func:`gpcpid.lti.convert.tf2ss` (the realisation ``control.ss`` gives)."""
-        from gpcpid.lti.convert import tf2ss
-
-        return cls.from_ss(*tf2ss(num, den), delay, Ts)
-
-    @classmethod
-    def from_ss(cls, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, delay: float,
-                Ts: float) -> _PlantFR:
-        """From a continuous SISO ``(A, B, C, D)`` and its input delay (trusted: not
-        checked)."""
-        self = cls.__new__(cls)
-        self._setup(A, B, C, D, delay, Ts)
-        return self
-
-    def _setup(self, A, B, C, D, delay: float, Ts: float) -> None:
-        self.Ts = Ts
-        A = np.asarray(A, dtype=float)
-        self.n = A.shape[0] if A.ndim == 2 else 0
-        self.D = (float(np.asarray(D, dtype=float).reshape(-1)[0])
-                  if np.size(D) else 0.0)
-        self.d, eps = split_delay(delay, Ts)
-        self.frac = eps > 0
-        if self.n > 0:
-            B = np.asarray(B, dtype=float)
-            self.C = np.asarray(C, dtype=float)[0].astype(complex)
-            self.Phi, G0, G1, _ = zoh_input_delays(A, B, Ts, [delay])
-            self.G0, self.G1 = G0[:, 0], G1[:, 0]
-
-    def __call__(self, w: np.ndarray) -> np.ndarray:
-        z = _z(np.atleast_1d(w), self.Ts)
-        zd = z ** (-self.d)
-        out = np.zeros(z.shape, dtype=complex)
-        if self.n > 0:
-            g = self.G0[None, :] + self.G1[None, :] / z[:, None]  # (nw, n)
-            M = z[:, None, None] * np.eye(self.n)[None] - self.Phi[None]
-            x = np.linalg.solve(M, g[:, :, None])[:, :, 0]
-            out = (x @ self.C) * zd
-        if self.D != 0.0:
-            # y(kT) = D u(kT - L) = D u[k - d - (eps > 0)]  (as in delayed_ss)
-            out = out + self.D * zd * (1.0 / z if self.frac else 1.0)
-        return out
-
-
-def controller_response(Cy, Ts: float, w: np.ndarray) -> np.ndarray:
-    """``Cy(e^{j w Ts})`` of a discrete SISO controller with ``dt = Ts``."""
-    Ts = check_positive("Ts", Ts)
-    return _ControllerFR(Cy, Ts)(w)
-
-
-def plant_frequency_response(plant_tf, delay: float, Ts: float, w: np.ndarray
-                             ) -> np.ndarray:
-    """``Gd(e^{j w Ts})``: exact ZOH discretisation of ``plant_tf e^{-delay s}``.
-
-    Parameters
-    ----------
-    plant_tf : control.TransferFunction or control.StateSpace
-        Continuous SISO plant.
-    delay : float
-        Input delay ``>= 0`` [s], any value (not only multiples of ``Ts``).
-    Ts : float
-        Sample time [s].
-    w : array_like
-        Frequencies [rad/s].
-
-    Returns
-    -------
-    numpy.ndarray
-        Complex response, shape of ``np.atleast_1d(w)``. Equal to the frequency response
-        of :func:`gpcpid.lti.zoh.delayed_ss` of the same plant and delay.
-    """
-    Ts = check_positive("Ts", Ts)
-    delay = check_nonneg("delay", delay)
-    return _PlantFR(plant_tf, delay, Ts)(w)
-
-
-class _LoopFR:
-    def __init__(self, Cy, plant, delay: float, Ts: float, prefix: str = "") -> None:
-        delay = check_nonneg(f"{prefix}delay", delay)
-        self.c = _ControllerFR(Cy, Ts, f"{prefix}Cy")
-        self.g = _PlantFR(plant, delay, Ts, f"{prefix}plant_tf")
-
-    @classmethod
-    def from_coeffs(cls, Cy: tuple[np.ndarray, np.ndarray], plant: tuple[np.ndarray, np.ndarray],
-                    delay: float, Ts: float) -> _LoopFR:
-        """From ``Cy = (num, den)`` (discrete, powers of z) and ``plant = (num, den)``
-        (continuous, powers of s) with the plant's input delay: the design's own arrays,
-        trusted (not checked), no python-control objects."""
-        self = cls.__new__(cls)
-        self.c = _ControllerFR.from_coeffs(Cy[0], Cy[1], Ts)
-        self.g = _PlantFR.from_coeffs(plant[0], plant[1], delay, Ts)
-        return self
-
-    def __call__(self, w: np.ndarray) -> np.ndarray:
-        return self.c(w) * self.g(w)
-
-
-def loop_frequency_response(Cy, plant_tf, delay: float, Ts: float, w: np.ndarray
-                            ) -> np.ndarray:
-    """``L(e^{j w Ts}) = Cy(e^{j w Ts}) Gd(e^{j w Ts})`` of the sampled loop.
-
-    Parameters
-    ----------
-    Cy : control.TransferFunction
-        Discrete feedback controller with ``dt = Ts`` (``u = Cr r - Cy y``).
-    plant_tf : control.TransferFunction
-        Continuous SISO plant (without the delay).
-    delay : float
-        Plant input delay ``>= 0`` [s].
-    Ts : float
-        Sample time [s].
-    w : array_like
-        Frequencies [rad/s], normally in ``(0, pi/Ts]``.
-
-    Returns
-    -------
-    numpy.ndarray
-        Complex loop response.
-    """
-    Ts = check_positive("Ts", Ts)
-    return _LoopFR(Cy, plant_tf, delay, Ts)(w)
 
 
 # ----------------------------------------------------------------------------- margins
@@ -504,7 +284,7 @@ def margins_from_function(func: Callable[[np.ndarray], np.ndarray], Ts: float, *
     ``L(-1)`` counts as a phase crossover at ``pi/Ts``.
     """
     Ts = check_positive("Ts", Ts)
-    w = _grid(Ts, w_min, n)
+    w = frequency_grid(Ts, w_min, n)
     L = np.asarray(func(w), dtype=complex)
 
     def exact(x: float) -> complex:
@@ -543,19 +323,17 @@ def loop_margins(Cy, plant_tf, delay: float, Ts: float, *, w_min: float = _W_MIN
     Margins
     """
     Ts = check_positive("Ts", Ts)
-    lf = _LoopFR(Cy, plant_tf, delay, Ts)
+    lf = LoopResponse(Cy, plant_tf, delay, Ts)
     if stable is None and check_stability:
         stable = _siso_stable(lf, plant_tf, delay, Ts)
     return margins_from_function(lf, Ts, w_min=w_min, n=n, stable=stable)
 
 
-def _siso_stable(lf: _LoopFR, plant_tf, delay: float, Ts: float) -> bool:
+def _siso_stable(lf: LoopResponse, plant_tf, delay: float, Ts: float) -> bool:
     """Closed-loop eigenvalues of ``u = -Cy y`` on the exact-delay ZOH plant."""
-    import control
+    import control  # heavy: python-control, only for python-control inputs
 
-    from gpcpid.gpc.search import LoopModel
-
-    sys = control.ss(_check_plant(plant_tf))
+    sys = control.ss(check_continuous_plant(plant_tf))
     tf = control.ss2tf(sys)
     num = np.atleast_1d(np.asarray(tf.num[0][0], dtype=float))
     den = np.atleast_1d(np.asarray(tf.den[0][0], dtype=float))
@@ -564,22 +342,18 @@ def _siso_stable(lf: _LoopFR, plant_tf, delay: float, Ts: float) -> bool:
     return bool(np.max(np.abs(poles), initial=0.0) < 1.0)
 
 
-def _check_branches(branches: Sequence[Branch], Ts: float) -> list[_LoopFR]:
+def _check_branches(branches: Sequence[Branch], Ts: float) -> list[LoopResponse]:
     if isinstance(branches, (str, bytes)) or not isinstance(branches, Sequence):
         raise InputError("branches", "must be a list of (Cy, plant_tf, delay) tuples")
     if len(branches) == 0:
         raise InputError("branches", "must contain at least one (Cy, plant_tf, delay)")
-    out: list[_LoopFR] = []
+    out: list[LoopResponse] = []
     for k, br in enumerate(branches):
         if not isinstance(br, (tuple, list)) or len(br) != 3:
             raise InputError(f"branches[{k}]", "must be a (Cy, plant_tf, delay) tuple")
         Cy, plant, delay = br
-        out.append(_LoopFR(Cy, plant, delay, Ts, f"branches[{k}]."))
+        out.append(LoopResponse(Cy, plant, delay, Ts, f"branches[{k}]."))
     return out
-
-
-def _branch_responses(branches: list[_LoopFR], w: np.ndarray) -> np.ndarray:
-    return np.array([f(w) for f in branches])
 
 
 def loop_margins_multi(branches: Sequence[Branch], Ts: float, *, w_min: float = _W_MIN,
@@ -603,13 +377,15 @@ def loop_margins_multi(branches: Sequence[Branch], Ts: float, *, w_min: float = 
         loop broken at the measurement).
     """
     Ts = check_positive("Ts", Ts)
-    return _margins_multi(_check_branches(branches, Ts), Ts, w_min=w_min, n=n, stable=stable)
+    return margins_multi(_check_branches(branches, Ts), Ts, w_min=w_min, n=n, stable=stable)
 
 
-def _margins_multi(brs: list[_LoopFR], Ts: float, *, w_min: float = _W_MIN, n: int = _N_GRID,
-                   stable: bool | None = None) -> Margins:
-    """:func:`loop_margins_multi` of branches already built (:meth:`_LoopFR.from_coeffs`)."""
-    return margins_from_function(lambda w: _branch_responses(brs, w).sum(axis=0), Ts,
+def margins_multi(brs: Sequence[LoopResponse], Ts: float, *, w_min: float = _W_MIN,
+                  n: int = _N_GRID, stable: bool | None = None) -> Margins:
+    """:func:`loop_margins_multi` of branches already built
+    (:meth:`LoopResponse.from_coeffs <gpcpid.analysis.freqresp.LoopResponse.from_coeffs>`:
+    the design's own arrays, no python-control objects)."""
+    return margins_from_function(lambda w: sensor_loop(branch_responses(brs, w)), Ts,
                                  w_min=w_min, n=n, stable=stable)
 
 
@@ -641,18 +417,13 @@ def loop_margins_at_input(branches: Sequence[Branch], i: int, Ts: float, *,
     brs = _check_branches(branches, Ts)
     if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < len(brs):
         raise InputError("i", f"must be a branch index in [0, {len(brs) - 1}]", i)
-    return _margins_at_input(brs, int(i), Ts, w_min=w_min, n=n, stable=stable)
+    return margins_at_input(brs, int(i), Ts, w_min=w_min, n=n, stable=stable)
 
 
-def _margins_at_input(brs: list[_LoopFR], i: int, Ts: float, *, w_min: float = _W_MIN,
-                      n: int = _N_GRID, stable: bool | None = None) -> Margins:
+def margins_at_input(brs: Sequence[LoopResponse], i: int, Ts: float, *,
+                     w_min: float = _W_MIN, n: int = _N_GRID,
+                     stable: bool | None = None) -> Margins:
     """:func:`loop_margins_at_input` of branches already built
-    (:meth:`_LoopFR.from_coeffs`)."""
-
-    def func(w: np.ndarray) -> np.ndarray:
-        R = _branch_responses(brs, w)
-        others = (np.sum(np.delete(R, i, axis=0), axis=0) if len(brs) > 1
-                  else np.zeros_like(R[i]))
-        return R[i] / (1.0 + others)
-
-    return margins_from_function(func, Ts, w_min=w_min, n=n, stable=stable)
+    (:meth:`LoopResponse.from_coeffs <gpcpid.analysis.freqresp.LoopResponse.from_coeffs>`)."""
+    return margins_from_function(lambda w: input_loop(branch_responses(brs, w), i), Ts,
+                                 w_min=w_min, n=n, stable=stable)

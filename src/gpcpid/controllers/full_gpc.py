@@ -33,19 +33,25 @@ stable loop with ``Ms <= ms`` on the full-order plant and a bounded noise RMS of
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.loop_model import LoopModel
+from gpcpid.analysis.time_optimal import time_optimal
 from gpcpid.control.statespace import StateSpaceController, embed_channels
+from gpcpid.controllers.linear import low_frequency_gain
 from gpcpid.defaults import DEFAULT_FULL_HORIZONS, DEFAULT_MS, DEFAULT_TS
 from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
+from gpcpid.gpc.search import maximize
+from gpcpid.lti.zoh import delayed_ss_mimo, zoh
 from gpcpid.plant.roll import ACTUATOR_SETS, CHANNELS, RollPlant
 
 __all__ = ["DEFAULT_FULL_HORIZONS", "FullGpc", "PredictionModel", "design_full_gpc",
-           "prediction_model"]
+           "prediction_model", "resolve_reference_model"]
 
 _SEARCH_BOX = ((-10.0, 8.0), (-10.0, 0.0))
 _NOISE_FLOOR = 1e-4
@@ -80,8 +86,6 @@ class PredictionModel:
 def prediction_model(plant: RollPlant, channels: tuple[str, ...], Ts: float
                      ) -> PredictionModel:
     """Exact augmented model of the full-order plant (module docstring)."""
-    from gpcpid.lti.zoh import delayed_ss_mimo, zoh
-
     A, B, C, _ = plant.state_space()
     Ap, Bp, Cp = delayed_ss_mimo(A, B[:, :2], C[:1], Ts, plant.input_delays[:2])
     _, gd = zoh(A, B[:, 2:3], Ts)  # the moment has no delay
@@ -291,8 +295,6 @@ def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = DE
         ``"auto"``: the one the GPC-PID autopilot would use on this plant (half the
         actuators' authority); the controller then sees its trajectory.
     """
-    from gpcpid.gpc.search import LoopModel, maximize
-
     if actuators not in ACTUATOR_SETS:
         raise InputError("actuators", f"must be one of {list(ACTUATOR_SETS)}", actuators)
     chans = tuple(ACTUATOR_SETS[actuators])
@@ -324,22 +326,13 @@ def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = DE
         caps = check_positive("noise_authority", noise_authority) * np.array(lims)
 
         def objective(x: np.ndarray) -> tuple[bool, float, float]:
-            from gpcpid.controllers.linear import low_frequency_gain
-
             g = _build(plant, model, p, m, 10.0 ** x[0], 10.0 ** x[1], hold, nv, lims, mw,
                        pre)
             ss = g.state_space_controller()
-            C = ss.feedback_response(lm.w)
-            with np.errstate(all="ignore"):
-                Sc = 1.0 / (1.0 + np.sum(C * lm.G, axis=0))
-                S = np.abs(Sc)
-            msv = float(np.max(S)) if np.all(np.isfinite(S)) else math.inf
-            if not msv <= ms:
-                return False, -math.inf, msv
-            if np.any(lm._noise(C, Sc, max(nv, _NOISE_FLOOR)) > caps):
-                return False, -math.inf, msv
-            poles = lm.closed_loop_poles(ss=ss.feedback_ss())
-            if not float(np.max(np.abs(poles))) < 1.0:
+            ok, msv = lm.feasible_response(ss.feedback_response(lm.w), ms,
+                                           ss=ss.feedback_ss(),
+                                           noise=(max(nv, _NOISE_FLOOR), caps))
+            if not ok:
                 return False, -math.inf, msv
             return True, low_frequency_gain(ss, lm), msv
 
@@ -352,23 +345,22 @@ def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = DE
                    pre)
         info = {"weights": "auto", "evaluations": res.evaluations,
                 "low_frequency_gain": res.value}
-    rm = _reference_model(plant, chans, reference_model)
-    import dataclasses
-
+    rm = resolve_reference_model(plant, chans, reference_model)
     return dataclasses.replace(g, ms_target=ms if weights == "auto" else None, info=info,
                                reference_model=rm)
 
 
-def _reference_model(plant: RollPlant, chans: tuple[str, ...], spec: Any) -> Any:
-    """The reference model of the autopilot (half the actuators' authority), or ``spec``."""
+def resolve_reference_model(plant: RollPlant, chans: tuple[str, ...], spec: Any) -> Any:
+    """``spec`` (a :class:`~gpcpid.control.reference_model.ReferenceModel` or None) or, for
+    ``"auto"``, the reference model of the autopilot (half the actuators' authority; None when
+    the plant has no time-optimal bound)."""
+    # heavy: numba (the reference model's compiled trajectory), only with a reference model
     from gpcpid.control.reference_model import ReferenceModel
 
     if spec is None or isinstance(spec, ReferenceModel):
         return spec
     if spec != "auto":
         raise InputError("reference_model", "must be 'auto', a ReferenceModel or None", spec)
-    from gpcpid.analysis.time_optimal import time_optimal
-
     try:
         m_max = time_optimal(plant, 20.0, chans).m_max
     except InputError:

@@ -58,11 +58,15 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.control.statespace import StateSpaceController, embed_channels
+from gpcpid.controllers.full_gpc import resolve_reference_model
+from gpcpid.controllers.linear import low_frequency_gain
 from gpcpid.defaults import DEFAULT_MS, DEFAULT_TS
 from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
-from gpcpid.gpc.channel import DiscreteModel
+from gpcpid.gpc.channel import DiscreteModel, reduce_and_discretize
+from gpcpid.gpc.search import maximize
 from gpcpid.plant.roll import ACTUATOR_SETS, RollPlant
 
 __all__ = ["IncrementalGpc", "design_incremental", "incremental_gpc"]
@@ -327,11 +331,6 @@ def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float =
                        reference_model: Any = "auto") -> IncrementalGpc:
     """Design the incremental GPC of the actuators in use (module docstring); ``lam`` and
     ``q_rate`` with ``weights="manual"`` (defaults 1 and 0)."""
-    from gpcpid.controllers.full_gpc import _reference_model
-    from gpcpid.controllers.linear import low_frequency_gain
-    from gpcpid.gpc.channel import reduce_and_discretize
-    from gpcpid.gpc.search import LoopModel, maximize
-
     if actuators not in ACTUATOR_SETS:
         raise InputError("actuators", f"must be one of {list(ACTUATOR_SETS)}", actuators)
     chans = tuple(ACTUATOR_SETS[actuators])
@@ -376,16 +375,9 @@ def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float =
                                     q_rate=10.0 ** x[1], hold=hold, numerator=numerator,
                                     limits=lims, move_weights=mw)
                 ss = g.state_space_controller()
-                C = ss.feedback_response(lm.w)
-                with np.errstate(all="ignore"):
-                    Sc = 1.0 / (1.0 + np.sum(C * lm.G, axis=0))
-                    S = np.abs(Sc)
-                msv = float(np.max(S)) if np.all(np.isfinite(S)) else math.inf
-                if not msv <= ms:
-                    return False, -math.inf, msv
-                if nv > 0 and np.any(lm._noise(C, Sc, nv) > caps):
-                    return False, -math.inf, msv
-                if not float(np.max(np.abs(lm.closed_loop_poles(ss=ss.feedback_ss())))) < 1:
+                ok, msv = lm.feasible_response(ss.feedback_response(lm.w), ms,
+                                               ss=ss.feedback_ss(), noise=(nv, caps))
+                if not ok:
                     return False, -math.inf, msv
                 return True, low_frequency_gain(ss, lm), msv
 
@@ -403,5 +395,5 @@ def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float =
                             hold=hold, numerator=numerator, limits=lims, move_weights=mw)
         info = {"weights": "auto", "ms_target": ms, "evaluations": n_eval,
                 "low_frequency_gain": best[0], "noise_var": nv}
-    rm = _reference_model(plant, chans, reference_model)
+    rm = resolve_reference_model(plant, chans, reference_model)
     return dataclasses.replace(g, info={**g.info, **info}, reference_model=rm)

@@ -1,6 +1,7 @@
 """Loop analysis of any linear state-space controller on the full-order roll plant.
 
-The same tools as the GPC-PID's (:mod:`gpcpid.gpc.search`, :mod:`gpcpid.analysis.margins`): the
+The same tools as the GPC-PID's (:class:`gpcpid.analysis.loop_model.LoopModel`,
+:mod:`gpcpid.analysis.freqresp`, :mod:`gpcpid.analysis.margins`): the
 exact zero-order-hold frequency response of each actuator branch (full-order plant, exact
 delay), closed-loop eigenvalues of the discrete loop (delays as shift registers), ``Ms`` and
 ``Mt`` with the loop broken at the sensor, and gain / phase / delay margins at each actuator
@@ -14,6 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.freqresp import input_loop, sensor_loop
+from gpcpid.analysis.loop_model import LoopModel
+from gpcpid.analysis.margins import margins_from_function
 from gpcpid.control.statespace import StateSpaceController
 from gpcpid.plant.roll import RollPlant
 
@@ -26,8 +30,6 @@ class LinearAnalysis:
 
     def __init__(self, ctl: StateSpaceController, plant: RollPlant,
                  margins: bool = True) -> None:
-        from gpcpid.gpc.search import LoopModel
-
         self.model = LoopModel.from_roll(plant, list(ctl.channels), ctl.Ts)
         self.ctl = ctl
         self.poles = self.model.closed_loop_poles(ss=ctl.feedback_ss())
@@ -43,8 +45,6 @@ class LinearAnalysis:
         self.margins: dict[str, Any] = self._margins() if margins else {}
 
     def _margins(self) -> dict[str, Any]:
-        from gpcpid.analysis.margins import margins_from_function
-
         ctl, model = self.ctl, self.model
         Ts = ctl.Ts
 
@@ -56,12 +56,10 @@ class LinearAnalysis:
         out: dict[str, Any] = {}
         for i, ch in enumerate(ctl.channels):
             def at_input(w: np.ndarray, i: int = i) -> np.ndarray:
-                P = parts(w)
-                rest = np.sum(np.delete(P, i, axis=0), axis=0)
-                return P[i] / (1.0 + rest)
+                return input_loop(parts(w), i)
 
             out[ch] = margins_from_function(at_input, Ts, stable=self.stable).to_dict()
-        out["loop"] = margins_from_function(lambda w: np.sum(parts(w), axis=0), Ts,
+        out["loop"] = margins_from_function(lambda w: sensor_loop(parts(w)), Ts,
                                             stable=self.stable).to_dict()
         return out
 
@@ -79,7 +77,7 @@ def analyse(ctl: StateSpaceController, plant: RollPlant, margins: bool = True
 def low_frequency_gain(ctl: StateSpaceController, model: Any, w0: float | None = None
                        ) -> float:
     """``w0^2 |L(e^{j w0 Ts})|`` at the lowest grid frequency of ``model`` (a
-    :class:`gpcpid.gpc.search.LoopModel`): the loop's low-frequency double-integrator
+    :class:`gpcpid.analysis.loop_model.LoopModel`): the loop's low-frequency double-integrator
     coefficient. For a PID on the roll channel it is ``ki`` times the channel's static
     rigid-body gain; the incremental and full-order GPC's weight searches maximise it (the
     analogue of the GPC-PID's largest integral gain)."""

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from gpcpid.analysis.closed_loop import closed_loop_poles, spectral_radius
+from gpcpid.analysis.loop_model import LoopEvaluation, LoopModel
 from gpcpid.analysis.time_optimal import TimeOptimal, time_optimal
 from gpcpid.control.pid import DiscretePid, loop_controller
 from gpcpid.control.reference_model import ReferenceModel
@@ -42,7 +43,6 @@ from gpcpid.gpc.channel import (
 )
 from gpcpid.gpc.integral import loop_ki, runtime_integral
 from gpcpid.gpc.law import GpcPid
-from gpcpid.gpc.search import LoopEvaluation, LoopModel
 from gpcpid.gpc.spec import AutopilotOptions, check_ms, resolve_autopilot_options
 from gpcpid.gpc.weights import TuningInfo, design_gains, joint_gpc, manual_q, search_weights
 from gpcpid.lti.reduction import ReducedModel
@@ -135,13 +135,13 @@ class AutopilotDesign:
         """Each channel's loop response ``Cy_i Gd_i`` (:class:`gpcpid.analysis.margins._LoopFR`,
         built
         from coefficients: no python-control objects)."""
-        from gpcpid.analysis.margins import _LoopFR
+        from gpcpid.analysis.freqresp import LoopResponse
 
         out = []
         for ch, cd in self.channels.items():
             _, cy = cd.controller_coefficients()
             num, den, L = self.plant.channel_coeffs(ch)
-            out.append(_LoopFR.from_coeffs(cy, (num, den), L, self.Ts))
+            out.append(LoopResponse.from_coeffs(cy, (num, den), L, self.Ts))
         return out
 
     def margins(self) -> dict[str, dict[str, Any]]:
@@ -149,14 +149,14 @@ class AutopilotDesign:
         other channel closed, and of the whole loop broken at the sensor (key ``"loop"``); each
         carries ``"stable"`` (closed-loop eigenvalues) and margins are ``null`` when the loop
         is unstable."""
-        from gpcpid.analysis.margins import _margins_at_input, _margins_multi
+        from gpcpid.analysis.margins import margins_at_input, margins_multi
 
         br = self._branches()
         st = self.stable
         out = {}
         for i, ch in enumerate(self.channels):
-            out[ch] = _margins_at_input(br, i, self.Ts, stable=st).to_dict()
-        out["loop"] = _margins_multi(br, self.Ts, stable=st).to_dict()
+            out[ch] = margins_at_input(br, i, self.Ts, stable=st).to_dict()
+        out["loop"] = margins_multi(br, self.Ts, stable=st).to_dict()
         return out
 
     def _channel_dict(self, ch: str, margins: dict[str, Any]) -> dict[str, Any]:

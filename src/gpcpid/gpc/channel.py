@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.control.pid import (
     DiscretePid,
     PidGains,
@@ -57,7 +58,6 @@ from gpcpid.defaults import (
 )
 from gpcpid.errors import InputError, check_positive
 from gpcpid.gpc.law import MAX_HORIZON, GpcPid, check_gpc_settings, gpc_pid
-from gpcpid.gpc.search import LoopModel
 from gpcpid.gpc.spec import DELAY_RULES, check_ms, design_horizons, weight_mode
 from gpcpid.gpc.weights import TuningInfo, design_gains, manual_q, search_weights
 from gpcpid.lti.convert import c2d_zoh

@@ -35,10 +35,11 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.control.pid import PidGains
 from gpcpid.defaults import DEFAULT_MS, DEFAULT_TAU_F, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_nonneg
-from gpcpid.gpc.search import LoopModel, maximize
+from gpcpid.gpc.search import maximize
 
 __all__ = ["MigoDesign", "migo", "migo_gains"]
 

@@ -20,12 +20,12 @@ import functools
 import warnings
 from typing import Any
 
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.margins import loop_margins
 from gpcpid.control.pid import PidGains, pid_tf_coefficients
 from gpcpid.defaults import DEFAULT_MS, DEFAULT_TAU_F, DEFAULT_TS
 from gpcpid.errors import InputError, check_nonneg, check_positive
 from gpcpid.gpc.channel import design_siso, discretize_reduced
-from gpcpid.gpc.search import LoopModel
 from gpcpid.gpc.spec import check_ms
 from gpcpid.lti.expr import parse_tf
 from gpcpid.lti.reduction import REDUCTION_METHODS, reduce

@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.margins import margins_from_function
 from gpcpid.control.pid import DiscretePid, PidGains, pid_tf_coefficients
 from gpcpid.defaults import DEFAULT_R
 from gpcpid.gpc.autopilot import AutopilotDesign, design_autopilot
-from gpcpid.gpc.search import LoopModel
 from gpcpid.plant.roll import RollPlant
 from gpcpid.report.options import ReproduceOptions
 from gpcpid.tuning.ziegler_nichols import zn_gains
