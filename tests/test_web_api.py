@@ -21,9 +21,10 @@ with warnings.catch_warnings():  # starlette >= 1.x nudges towards httpx2; httpx
     from starlette.testclient import TestClient
 
 from gpcpid import condition, design_autopilot, from_physical, simulate, zn_gains
+from gpcpid.analysis.freqresp import RollPlantResponse
 from gpcpid.cli import main
 from gpcpid.files.jsonio import jsonable
-from gpcpid.web import compute
+from gpcpid.web import arrays, inputs, loop, simulation, update
 from gpcpid.web.app import MAX_BODY, BusyError, Jobs, create_app
 
 warnings.filterwarnings("ignore", message=".*httpx.*", category=DeprecationWarning)
@@ -134,9 +135,9 @@ def test_update_matches_library(client):
         assert _close(g["runs"][0]["metrics"][k], v, rel=1e-12) if v is not None and not \
             isinstance(v, bool) else g["runs"][0]["metrics"][k] == v, k
     # traces: decimated envelope keeps the extremes of the real roll trace
-    roll = compute.decode_array(g["runs"][0]["trace"]["roll"]["y"])
+    roll = arrays.decode_array(g["runs"][0]["trace"]["roll"]["y"])
     assert math.isclose(roll.max(), res.signal("roll")[0].max(), rel_tol=1e-6)
-    t = compute.decode_array(g["runs"][0]["trace"]["roll"]["t"])
+    t = arrays.decode_array(g["runs"][0]["trace"]["roll"]["t"])
     assert t[0] == 0 and math.isclose(t[-1], 200.0, rel_tol=1e-6) and np.all(np.diff(t) > 0)
     # the baseline: textbook ZN on each actuator channel
     b = out["controllers"]["baseline"]
@@ -144,19 +145,19 @@ def test_update_matches_library(client):
         z = zn_gains(*condition("high").channel(ch), "pid", tf=0.01)
         assert _close(b["gains"][ch]["kp"], z.gains.kp) and _close(b["gains"][ch]["ki"],
                                                                     z.gains.ki)
-    fr = {k: compute.decode_array(v) for k, v in g["freq"].items()}
-    assert fr["w"].size == compute.N_GRID // compute.PLOT_STRIDE
+    fr = {k: arrays.decode_array(v) for k, v in g["freq"].items()}
+    assert fr["w"].size == loop.N_GRID // loop.PLOT_STRIDE
     assert np.allclose(fr["mag_db"], 20 * np.log10(np.hypot(fr["re"], fr["im"])), atol=1e-3)
 
 
 def test_plant_response_and_poles_match_library():
     from gpcpid.analysis.closed_loop import closed_loop_poles
-    from gpcpid.analysis.margins import plant_frequency_response
+    from gpcpid.analysis.freqresp import plant_frequency_response
 
     plant = condition("middle").replace(
         fin=condition("middle").fin.__class__(w=60.0, eta=0.6, delay=0.013, limit=10.0,
                                               name="fin"))
-    pr = compute.PlantResponse(plant, 0.01)
+    pr = RollPlantResponse(plant, 0.01)
     w = np.array([1e-3, 0.1, 1.0, 7.3, 100.0, math.pi / 0.01])
     got = pr(w)
     for i, ch in enumerate(("fin", "thruster")):
@@ -177,7 +178,7 @@ def test_custom_physical_and_uncertainty(client):
     r = _post(client, "/api/update", body)
     assert r.status_code == 200, r.text
     out = r.json()
-    phys = dict(compute.PHYSICAL_DEFAULTS, qbar=20000.0, V=400.0)
+    phys = dict(inputs.PHYSICAL_DEFAULTS, qbar=20000.0, V=400.0)
     q = from_physical(**phys)
     assert _close(out["plant"]["A1"], q.A1) and _close(out["plant"]["A2"], q.A2)
     assert "baseline" not in out["controllers"]
@@ -299,7 +300,7 @@ def test_automatic_weights_when_the_library_has_them(client):
     body = {"design": {"weights": "auto", "ms": 1.6}, "scenario": {"duration": 20},
             "baseline": {"method": "none"}}
     r = _post(client, "/api/update", body)
-    if not compute.capabilities()["auto_weights"]:
+    if not inputs.capabilities()["auto_weights"]:
         assert r.status_code == 422 and r.json()["error"]["field"] == "design.weights"
         return
     assert r.status_code == 200, r.text
@@ -368,7 +369,7 @@ def test_jobs_supersede_running_work_and_bound_the_queue():
             release.wait(5)
             try:
                 check()
-            except compute.SupersededError:
+            except update.SupersededError:
                 seen.append("superseded")
                 raise
             return "old"
@@ -380,7 +381,7 @@ def test_jobs_supersede_running_work_and_bound_the_queue():
         with pytest.raises(BusyError):  # pool full: refused, not queued
             await jobs.run("update", "d", 1, lambda check: "third")
         release.set()
-        with pytest.raises(compute.SupersededError):
+        with pytest.raises(update.SupersededError):
             await t1
         assert await t2 == "new" and seen == ["superseded"]
         jobs.close()
@@ -442,14 +443,14 @@ def test_envelope_keeps_every_peak():
     y = rng.normal(size=t.size)
     y[12345] = 50.0
     y[777] = -40.0
-    te, ye = compute.envelope(t, y, buckets=500)
+    te, ye = simulation.envelope(t, y, buckets=500)
     assert ye.size <= 1000 and np.all(np.diff(te) > 0)
     assert ye.max() == 50.0 and ye.min() == -40.0
     y[5000:] = np.nan  # a diverged run: NaN after the divergence
-    te, ye = compute.envelope(t, y, buckets=500)
+    te, ye = simulation.envelope(t, y, buckets=500)
     assert np.all(np.isfinite(ye[te < 49.9]))
-    s = compute._arr(np.array([1.5, np.nan, -np.inf]))
-    back = compute.decode_array(s)
+    s = arrays.encode_array(np.array([1.5, np.nan, -np.inf]))
+    back = arrays.decode_array(s)
     assert back[0] == 1.5 and np.isnan(back[1]) and back[2] == -np.inf
 
 
@@ -523,7 +524,7 @@ def test_update_variants(client, body):
     g = out["controllers"]["gpc"]
     assert sorted(g["gains"]) == sorted(chans)
     for ch in ("fin", "thruster"):
-        u = compute.decode_array(g["runs"][0]["trace"][f"u_{ch}"]["y"])
+        u = arrays.decode_array(g["runs"][0]["trace"][f"u_{ch}"]["y"])
         assert (np.all(u == 0)) == (ch not in chans), ch  # an unused actuator is never driven
     if "baseline" in body and body["baseline"]["method"] == "zn-fin":
         assert sorted(out["controllers"]["baseline"]["gains"]) == ["fin"]

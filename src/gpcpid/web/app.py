@@ -8,7 +8,7 @@ Routes (JSON in and out; every POST body is a JSON object of at most :data:`MAX_
                            ship with the package; no path from the request reaches the disk)
 ``GET /api/defaults``      defaults, presets, baselines and what this library's design accepts
 ``POST /api/update``       design + simulations of both controllers + frequency responses
-                           (:func:`gpcpid.web.compute.update`)
+                           (:func:`gpcpid.web.update.update`)
 ``POST /api/report``       the design's JSON (``gpcpid design --json`` shape)
 ``POST /api/export/design``    the same, as a download
 ``POST /api/export/scenario``  a scenario TOML for ``gpcpid simulate`` (``?which=baseline`` for
@@ -33,6 +33,7 @@ import json
 import sys
 import threading
 import time
+import webbrowser
 from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -44,8 +45,10 @@ from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
+from gpcpid.defaults import DEFAULT_R
+from gpcpid.plant import CONDITIONS
 from gpcpid.version import VERSION
-from gpcpid.web import compute
+from gpcpid.web import exports, inputs, update
 
 __all__ = ["MAX_BODY", "MAX_PENDING", "BusyError", "Jobs", "create_app", "serve", "warm_up"]
 
@@ -68,8 +71,8 @@ class Jobs:
     """Bounded worker pool with supersession.
 
     ``run(kind, client, seq, fn)`` computes ``fn(check)`` on a worker thread; ``check()``
-    raises :class:`~gpcpid.web.compute.SupersededError` once a request of the same ``kind`` from the
-    same ``client`` with a larger ``seq`` has arrived (the computation checks it between its
+    raises :class:`~gpcpid.web.update.SupersededError` once a request of the same ``kind`` from
+    the same ``client`` with a larger ``seq`` has arrived (the computation checks it between its
     stages and before it starts)."""
 
     def __init__(self, workers: int = 2, max_pending: int = MAX_PENDING) -> None:
@@ -101,14 +104,14 @@ class Jobs:
                   fn: Callable[[Callable[[], None]], Any], *, slow: bool = False) -> Any:
         key = (kind, client) if client is not None and seq is not None else None
         if key is not None and not self._note(key, seq):  # type: ignore[arg-type]
-            raise compute.SupersededError()
+            raise update.SupersededError()
         if self.pending >= self.max_pending:
             raise BusyError()
         self.pending += 1
 
         def check() -> None:
             if key is not None and not self.current(key, seq):  # type: ignore[arg-type]
-                raise compute.SupersededError()
+                raise update.SupersededError()
 
         def job() -> Any:
             check()
@@ -169,7 +172,7 @@ def _client(data: dict[str, Any]) -> tuple[str | None, int | None]:
         return None, None
     if not isinstance(c, str) or not 0 < len(c) <= 64 or isinstance(s, bool) \
             or not isinstance(s, int) or s < 0:
-        raise compute.FieldError("client", "client/seq: client must be a string of 1-64 "
+        raise inputs.FieldError("client", "client/seq: client must be a string of 1-64 "
                                  "characters and seq an integer >= 0")
     return c, s
 
@@ -210,34 +213,31 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING) -> Starlette
                         headers={"Cache-Control": "no-store"})
 
     async def defaults(request: Request) -> Response:
-        from gpcpid.defaults import DEFAULT_R
-        from gpcpid.plant import CONDITIONS
-
         return JSONResponse({
-            "defaults": compute.DEFAULTS, "capabilities": compute.capabilities(),
+            "defaults": inputs.DEFAULTS, "capabilities": inputs.capabilities(),
             "conditions": {k: {"A1": v[0], "A2": v[1], "KA3": v[2], "R": DEFAULT_R[k]}
                            for k, v in CONDITIONS.items()},
-            "baselines": compute.BASELINES, "anti_windup": list(compute.ANTI_WINDUP),
-            "limits": {"max_duration": compute.MAX_DURATION, "max_samples":
-                       compute.MAX_SAMPLES, "max_body": MAX_BODY},
+            "baselines": inputs.BASELINES, "anti_windup": list(inputs.ANTI_WINDUP),
+            "limits": {"max_duration": inputs.MAX_DURATION, "max_samples":
+                       inputs.MAX_SAMPLES, "max_body": MAX_BODY},
             "version": _version()})
 
-    def endpoint(kind: str, work: Callable[[compute.Inputs, Callable[[], None],
+    def endpoint(kind: str, work: Callable[[inputs.Inputs, Callable[[], None],
                                             Request], Response]):
         async def handler(request: Request) -> Response:
             t0 = time.perf_counter()
             try:
                 data = await _read_json(request)
                 client, seq = _client(data)
-                inp = compute.parse_inputs(data)
+                inp = inputs.parse_inputs(data)
                 resp = await jobs.run(kind, client, seq,
                                       lambda check: work(inp, check, request),
                                       slow=kind != "update")
             except _BodyError as err:
                 return _error("body", err.message, err.status)
-            except compute.FieldError as err:
+            except inputs.FieldError as err:
                 return _error(err.field, err.message)
-            except compute.SupersededError:
+            except update.SupersededError:
                 return JSONResponse({"superseded": True}, status_code=409)
             except BusyError:
                 return _error("server", "server: busy, too many requests in flight", 503)
@@ -245,25 +245,25 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING) -> Starlette
             return resp
         return handler
 
-    def do_update(inp: compute.Inputs, check: Callable[[], None], request: Request
+    def do_update(inp: inputs.Inputs, check: Callable[[], None], request: Request
                   ) -> Response:
-        out = compute.update(inp, check)
+        out = update.update(inp, check)
         return JSONResponse(out)
 
-    def do_report(inp: compute.Inputs, check: Callable[[], None], request: Request
+    def do_report(inp: inputs.Inputs, check: Callable[[], None], request: Request
                   ) -> Response:
-        return JSONResponse(compute.design_report(inp))
+        return JSONResponse(exports.design_report(inp))
 
-    def do_export_design(inp: compute.Inputs, check: Callable[[], None], request: Request
+    def do_export_design(inp: inputs.Inputs, check: Callable[[], None], request: Request
                          ) -> Response:
-        body = json.dumps(compute.export_design(inp), indent=2, allow_nan=False) + "\n"
+        body = json.dumps(exports.export_design(inp), indent=2, allow_nan=False) + "\n"
         return Response(body, media_type="application/json", headers={
             "Content-Disposition": 'attachment; filename="design.json"'})
 
-    def do_export_scenario(inp: compute.Inputs, check: Callable[[], None], request: Request
+    def do_export_scenario(inp: inputs.Inputs, check: Callable[[], None], request: Request
                            ) -> Response:
         which = request.query_params.get("which", "gpc")
-        text = compute.export_scenario(inp, which)
+        text = exports.export_scenario(inp, which)
         name = "scenario.toml" if which == "gpc" else "baseline.toml"
         return Response(text, media_type="application/toml; charset=utf-8", headers={
             "Content-Disposition": f'attachment; filename="{name}"'})
@@ -295,9 +295,9 @@ def _version() -> str:
 def warm_up() -> None:
     """Compile and exercise the numerical code once (numba's first call), so the first page
     update is as fast as the others."""
-    inp = compute.parse_inputs({"scenario": {"duration": 2.0}})
-    compute.update(inp)
-    compute.update(compute.parse_inputs({"scenario": {"duration": 2.0, "uncertainty": True}}))
+    inp = inputs.parse_inputs({"scenario": {"duration": 2.0}})
+    update.update(inp)
+    update.update(inputs.parse_inputs({"scenario": {"duration": 2.0, "uncertainty": True}}))
 
 
 def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = False,
@@ -335,7 +335,5 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
     server = uvicorn.Server(config)
     say(f"gpcpid serve: {url}  (Ctrl+C to stop)")
     if open_browser:
-        import webbrowser
-
         threading.Timer(0.5, lambda: webbrowser.open(url)).start()
     server.run()

@@ -1,0 +1,390 @@
+"""The ``gpcpid serve`` page's request, checked with the library's own checks.
+
+The request (what the page sends, every key optional, unknown keys refused)::
+
+    {"plant": {"mode": "preset" | "custom" | "physical", "condition": "high",
+               "A1": .., "A2": .., "KA3": ..,                  # mode "custom"
+               "physical": {"qbar": .., "S": .., "d": .., "V": .., "Ixx": .., "Cl_omega": ..,
+                            "Cl_delta_a": .., "arm": .., "force_gain": ..},   # mode "physical"
+               "fin": {"limit": 10, "delay": 0.01}, "thruster": {"limit": 3, "delay": 0.01}},
+     "design": {"actuators": "both", "p": 30, "m": 6, "Ts": 0.01,
+                "weights": "auto" | "manual", "ms": 1.6,
+                "R_fin": 125, "R_thruster": 250, "q_integral": 1e-5, "kappa": 1e-5,
+                "allocation": null, "options": {}},
+     "controller": {"anti_windup": "design"},
+     "baseline": {"method": "zn"},
+     "scenario": {"step": 20, "duration": 200, "limits": true, "disturbance": false,
+                  "noise_var": 0, "seed": 0, "uncertainty": false}}
+
+Numbers may be sent as JSON numbers or as the text typed in a field; every value is checked
+by the library's own checks (:mod:`gpcpid.errors`, the plant's and the design's validation),
+and a bad one raises :class:`FieldError`: the page field it belongs to and the library's
+one-line message. ``design.weights = "auto"``, ``design.allocation`` and the keys of
+``design.options`` are passed to :func:`gpcpid.gpc.autopilot.design_autopilot` only when its
+signature (or that of :func:`gpcpid.gpc.channel.design_siso`, which receives its extra keywords)
+accepts them; the design's extra report keys (``tuning``, ``allocation``, ``time_optimal_s``,
+``loop.ms``) are shown whenever the library provides them.
+
+No request can name a file: the reference is always a step built from numbers, and nothing
+here reads or writes files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+import re
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from functools import lru_cache
+from typing import Any
+
+from gpcpid.defaults import DEFAULT_MS, DEFAULT_R, DEFAULT_TS
+from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
+from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.gpc.channel import design_siso
+from gpcpid.plant import ACTUATOR_SETS, CONDITIONS, RollPlant, condition, from_physical
+
+__all__ = [
+    "ANTI_WINDUP",
+    "BASELINES",
+    "DEFAULTS",
+    "MAX_DURATION",
+    "MAX_SAMPLES",
+    "PHYSICAL_DEFAULTS",
+    "FieldError",
+    "Inputs",
+    "capabilities",
+    "design_params",
+    "field_errors",
+    "parse_inputs",
+]
+
+MAX_DURATION = 1000.0
+"""Longest simulated time [s] the page accepts (bounds the work of one request)."""
+MAX_SAMPLES = 200_000
+"""Most samples ``duration / Ts`` of one run the page accepts."""
+
+BASELINES: dict[str, str] = {
+    "zn": "ZN PID, each actuator",
+    "zn-pi": "ZN PI, each actuator",
+    "zn-split": "ZN PID, each actuator, halved",
+    "zn-fin": "ZN PID, fin alone",
+    "gpc-paper": "GPC-PID, paper's weights",
+    "none": "none",
+}
+"""Baselines (Ziegler–Nichols: the ultimate-gain rules on each actuator's full-order channel
+with its exact delay, :func:`gpcpid.tuning.ziegler_nichols.zn_gains`; ``gpc-paper``: the
+GPC-PID with the paper's Tables 3-4 weights, p = 30, m = 6)."""
+
+PHYSICAL_DEFAULTS = {"qbar": 1000.0, "S": 0.05, "d": 0.25, "V": 300.0, "Ixx": 10.0,
+                     "Cl_omega": -2.0, "Cl_delta_a": 0.004, "arm": 0.35, "force_gain": 10.0}
+
+DEFAULTS: dict[str, Any] = {
+    "plant": {"mode": "preset", "condition": "high", "A1": None, "A2": None, "KA3": None,
+              "physical": dict(PHYSICAL_DEFAULTS),
+              "fin": {"limit": 10.0, "delay": 0.01}, "thruster": {"limit": 3.0, "delay": 0.01}},
+    "design": {"actuators": "both", "p": 30, "m": 6, "Ts": DEFAULT_TS, "weights": None,
+               "ms": DEFAULT_MS,
+               "R_fin": None, "R_thruster": None, "q_integral": None, "kappa": None,
+               "allocation": None, "options": {}},
+    "controller": {"anti_windup": "design"},
+    "baseline": {"method": "zn"},
+    "scenario": {"step": 20.0, "duration": 200.0, "limits": True, "disturbance": False,
+                 "noise_var": 0.0, "seed": 0, "uncertainty": False},
+}
+
+ANTI_WINDUP = ("design", "back-calculation", "conditional", "none")
+"""Anti-windup choices of the page; ``"design"``: the library's own (the design's: conditional
+integration with automatic weights, back-calculation with manual weights and for the
+Ziegler–Nichols baselines, as ``gpcpid simulate`` without ``controller.anti_windup``)."""
+# design keywords the page sets itself (never through design.options)
+_OWN = {"plant", "actuators", "p", "m", "Ts", "R_fin", "R_thruster", "q_integral", "kappa",
+        "ms", "weights", "allocation", "num", "den", "delay", "name", "R", "Q", "kw"}
+
+
+class FieldError(Exception):
+    """A bad value: ``field`` is the page field (request key path, e.g. ``"design.m"``),
+    ``message`` the library's one-line message."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.message = message
+
+
+@contextmanager
+def field_errors(field: str, names: Mapping[str, str] | None = None) -> Iterator[None]:
+    """Turn an :class:`InputError` raised inside into a :class:`FieldError` at ``field`` (or at
+    ``names[err.field]`` when the library names one of a section's fields)."""
+    try:
+        yield
+    except InputError as err:
+        where = field
+        if names:
+            where = names.get(err.field, names.get(err.field.split(".")[-1], field))
+        raise FieldError(where, str(err)) from None
+
+
+# ------------------------------------------------------------------ library capabilities
+@lru_cache(maxsize=1)
+def design_params() -> dict[str, inspect.Parameter]:
+    out: dict[str, inspect.Parameter] = {}
+    for fn in (design_siso, design_autopilot):
+        for name, par in inspect.signature(fn).parameters.items():
+            if par.kind in (par.VAR_KEYWORD, par.VAR_POSITIONAL):
+                continue
+            out[name] = par
+    return out
+
+
+def capabilities() -> dict[str, Any]:
+    """What this library's design accepts: ``auto_weights`` (an ``ms`` keyword),
+    ``allocation``, the scalar ``options`` the page may pass through (with their defaults) and
+    the defaults of the manual weights ``q_integral`` and ``kappa``."""
+    params = design_params()
+    opts = {}
+    for name, par in params.items():
+        if name in _OWN:
+            continue
+        d = par.default
+        if d is inspect.Parameter.empty or isinstance(d, (str, bool, int, float)) or d is None:
+            opts[name] = None if d is inspect.Parameter.empty else d
+    manual = {k: params[k].default for k in ("q_integral", "kappa")
+              if k in params and isinstance(params[k].default, (int, float))}
+    return {"auto_weights": "ms" in params, "weights_keyword": "weights" in params,
+            "allocation": "allocation" in params, "options": opts,
+            "ms_default": _default("ms", DEFAULT_MS), "manual_defaults": manual}
+
+
+def _default(name: str, fallback: Any) -> Any:
+    par = design_params().get(name)
+    if par is None or par.default is inspect.Parameter.empty or par.default is None:
+        return fallback
+    return par.default
+
+
+# ------------------------------------------------------------------ inputs
+def _merge(defaults: dict[str, Any], given: Any, path: str) -> dict[str, Any]:
+    if given is None:
+        given = {}
+    if not isinstance(given, dict):
+        raise FieldError(path or "request", f"{path or 'request'}: must be a JSON object")
+    out = {}
+    for key, dv in defaults.items():
+        v = given.get(key, dv)
+        sub = f"{path}.{key}" if path else key
+        if isinstance(dv, dict) and key != "options":
+            out[key] = _merge(dv, v, sub)
+        else:
+            out[key] = v
+    extra = sorted(set(given) - set(defaults) - ({"client", "seq"} if not path else set()))
+    if extra:
+        f = f"{path}.{extra[0]}" if path else extra[0]
+        raise FieldError(f, f"{f}: unknown key; allowed: {sorted(defaults)}")
+    return out
+
+
+_INT = re.compile(r"^\s*[+-]?\d+\s*$")
+
+
+def _num(field: str, v: Any, check: Callable[[str, Any], float] = check_finite) -> float:
+    """``v`` checked by the library's ``check``; text typed in a field is read as a decimal
+    number first (``float``, never evaluated), and a refusal names what was typed."""
+    name = field.split(".")[-1]
+    if isinstance(v, str):
+        text = v
+        try:
+            x = float(text.strip())
+        except ValueError:
+            with field_errors(field):
+                raise InputError(name, "must be a finite number", text) from None
+        try:
+            return check(name, x)
+        except InputError as err:
+            raise FieldError(field, str(InputError(err.field, err.allowed, text))) from None
+    with field_errors(field):
+        return check(name, v)
+
+
+def _int(field: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, str) and _INT.match(v):
+        v = int(v)
+    with field_errors(field):
+        return check_int_range(field.split(".")[-1], v, lo, hi)
+
+
+def _choice(field: str, v: Any, allowed: Any) -> str:
+    if v not in allowed:
+        raise FieldError(field, str(InputError(field.split(".")[-1],
+                                               f"must be one of {list(allowed)}", v)))
+    return str(v)
+
+
+def _bool(field: str, v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise FieldError(field, str(InputError(field.split(".")[-1], "must be true or false",
+                                               v)))
+    return v
+
+
+@dataclasses.dataclass(frozen=True)
+class Inputs:
+    """A checked request: the plant, the design keywords, the scenario."""
+
+    plant: RollPlant
+    base: str
+    plant_mode: str
+    actuators: str
+    design_kw: tuple[tuple[str, Any], ...]
+    weights: str
+    ms_target: float
+    anti_windup: str
+    baseline: str
+    step: float
+    duration: float
+    limits: bool
+    disturbance: bool
+    noise_var: float
+    seed: int
+    uncertainty: bool
+
+    @property
+    def Ts(self) -> float:
+        return float(dict(self.design_kw)["Ts"])
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        return ACTUATOR_SETS[self.actuators]
+
+
+def _plant(pl: dict[str, Any]) -> tuple[RollPlant, str, str]:
+    base = _choice("plant.condition", pl["condition"], CONDITIONS)
+    mode = _choice("plant.mode", pl["mode"], ("preset", "custom", "physical"))
+    p0 = condition(base)
+    top: dict[str, Any] = {}
+    if mode == "custom":
+        for k in ("A1", "A2", "KA3"):
+            v = pl[k] if pl[k] is not None else getattr(p0, k)
+            top[k] = _num(f"plant.{k}", v)
+    elif mode == "physical":
+        ph = pl["physical"]
+        vals = {k: _num(f"plant.physical.{k}", ph[k]) for k in PHYSICAL_DEFAULTS}
+        with field_errors("plant.physical", {k: f"plant.physical.{k}" for k in PHYSICAL_DEFAULTS}):
+            q = from_physical(**vals)
+        top.update(A1=q.A1, A2=q.A2, KA3=q.KA3)
+    for part in ("fin", "thruster"):
+        spec = pl[part]
+        lim = _num(f"plant.{part}.limit", spec["limit"], check_positive) \
+            if not (isinstance(spec["limit"], str) and spec["limit"].strip().lower() == "inf") \
+            else math.inf
+        dl = _num(f"plant.{part}.delay", spec["delay"], check_nonneg)
+        with field_errors(f"plant.{part}", {f"{part}.limit": f"plant.{part}.limit",
+                                    f"{part}.delay": f"plant.{part}.delay"}):
+            top[part] = dataclasses.replace(getattr(p0, part), limit=lim, delay=dl)
+    with field_errors("plant.A1", {"A1": "plant.A1", "A2": "plant.A2", "KA3": "plant.KA3",
+                          "A1/KA3": "plant.A1"}):
+        return p0.replace(**top), base, mode
+
+
+def parse_inputs(req: Any) -> Inputs:
+    """Check a request with the library's checks.
+
+    Parameters
+    ----------
+    req : dict
+        The page's form (module docstring); missing keys take :data:`DEFAULTS`, ``client``
+        and ``seq`` are ignored here.
+
+    Returns
+    -------
+    Inputs
+
+    Raises
+    ------
+    FieldError
+        The first bad value: its page field and the library's one-line message.
+    """
+    r = _merge(DEFAULTS, req, "")
+    plant, base, mode = _plant(r["plant"])
+    d = r["design"]
+    caps = capabilities()
+    actuators = _choice("design.actuators", d["actuators"], ACTUATOR_SETS)
+    p = _int("design.p", d["p"], 1, 2000)
+    m = _int("design.m", d["m"], 1, 2000)
+    if m > p:
+        raise FieldError("design.m", str(InputError(
+            "m", f"control horizon must be <= prediction horizon p={p}", m)))
+    Ts = _num("design.Ts", d["Ts"], check_positive)
+    kw: dict[str, Any] = {"p": p, "m": m, "Ts": Ts}
+    if d["weights"] is not None:
+        weights = _choice("design.weights", d["weights"], ("auto", "manual"))
+    else:  # as the library: giving a weight implies manual weights
+        given = any(d[k] is not None for k in ("R_fin", "R_thruster", "q_integral", "kappa"))
+        weights = "manual" if given or not caps["auto_weights"] else "auto"
+    # the Ms target: the Nyquist plot's circle, and the design's target in auto mode (where the
+    # library checks it)
+    ms = _num("design.ms", d["ms"] if d["ms"] is not None else caps["ms_default"],
+              check_positive)
+    names = design_params()
+    if weights == "manual":
+        Rd = DEFAULT_R.get(plant.name, DEFAULT_R["custom"])
+        for ch in ("fin", "thruster"):
+            v = d[f"R_{ch}"] if d[f"R_{ch}"] is not None else Rd[ch]
+            kw[f"R_{ch}"] = _num(f"design.R_{ch}", v, check_positive)
+        for k in ("q_integral", "kappa"):  # optional: empty means the library's default
+            v = d[k]
+            if isinstance(v, str) and not v.strip():
+                v = None
+            if v is not None and k in names:
+                kw[k] = _num(f"design.{k}", v, check_nonneg if k == "q_integral"
+                             else check_positive)
+        if caps["weights_keyword"]:
+            kw["weights"] = "manual"
+    else:
+        if not caps["auto_weights"]:
+            raise FieldError("design.weights", "weights: automatic weights (Ms target) need a "
+                             "gpcpid whose design takes ms; this one does not: use manual")
+        kw["ms"] = ms
+        if caps["weights_keyword"]:
+            kw["weights"] = "auto"
+    if d["allocation"] is not None:
+        if not caps["allocation"]:
+            raise FieldError("design.allocation", "allocation: this gpcpid's design has no "
+                             "allocation option")
+        if not isinstance(d["allocation"], str):
+            raise FieldError("design.allocation", "allocation: must be a string")
+        kw["allocation"] = d["allocation"]
+    opts = d["options"]
+    if not isinstance(opts, dict):
+        raise FieldError("design.options", "options: must be a JSON object")
+    for k, v in opts.items():
+        f = f"design.options.{k}"
+        if k not in caps["options"]:
+            raise FieldError(f, f"{k}: unknown design option; allowed: "
+                             f"{sorted(caps['options'])}")
+        if not isinstance(v, (str, int, float, bool)) or (isinstance(v, str) and len(v) > 64):
+            raise FieldError(f, f"{k}: must be a number, a short string or true/false")
+        kw[k] = v
+    aw = _choice("controller.anti_windup", r["controller"]["anti_windup"], ANTI_WINDUP)
+    bl = _choice("baseline.method", r["baseline"]["method"], BASELINES)
+    s = r["scenario"]
+    step = _num("scenario.step", s["step"])
+    duration = _num("scenario.duration", s["duration"], check_positive)
+    if duration > MAX_DURATION:
+        raise FieldError("scenario.duration", str(InputError(
+            "duration", f"must be at most {MAX_DURATION:g} s in the web app", duration)))
+    if duration / Ts > MAX_SAMPLES:
+        raise FieldError("scenario.duration", str(InputError(
+            "duration", f"duration / Ts must be at most {MAX_SAMPLES} samples in the web app",
+            duration)))
+    noise = _num("scenario.noise_var", s["noise_var"], check_nonneg)
+    seed = _int("scenario.seed", s["seed"], 0, 2**63 - 1)
+    return Inputs(plant=plant, base=base, plant_mode=mode, actuators=actuators,
+                  design_kw=tuple(sorted(kw.items())), weights=weights, ms_target=ms,
+                  anti_windup=aw, baseline=bl, step=step, duration=duration,
+                  limits=_bool("scenario.limits", s["limits"]),
+                  disturbance=_bool("scenario.disturbance", s["disturbance"]),
+                  noise_var=noise, seed=seed,
+                  uncertainty=_bool("scenario.uncertainty", s["uncertainty"]))
