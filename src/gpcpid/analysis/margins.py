@@ -296,7 +296,8 @@ def margins_from_function(func: Callable[[np.ndarray], np.ndarray], Ts: float, *
 def loop_margins(Cy, plant_tf, delay: float, Ts: float, *, w_min: float = _W_MIN,
                  n: int = _N_GRID, stable: bool | None = None,
                  check_stability: bool = True) -> Margins:
-    """Margins of the single loop ``Cy(z) Gd(z)`` (see :func:`loop_frequency_response`).
+    """Margins of the single loop ``Cy(z) Gd(z)`` (see
+    :func:`gpcpid.analysis.freqresp.loop_frequency_response`).
 
     Parameters
     ----------

@@ -42,6 +42,7 @@ import numpy as np
 
 from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.time_optimal import time_optimal
+from gpcpid.control.reference_model import ReferenceModel
 from gpcpid.control.statespace import StateSpaceController, embed_channels
 from gpcpid.controllers.linear import low_frequency_gain
 from gpcpid.defaults import DEFAULT_FULL_HORIZONS, DEFAULT_MS, DEFAULT_TS
@@ -103,7 +104,7 @@ def prediction_model(plant: RollPlant, channels: tuple[str, ...], Ts: float
 
 
 def _kalman(model: PredictionModel, noise_var: float, q_dist: float) -> np.ndarray:
-    from scipy.linalg import solve_discrete_are
+    from scipy.linalg import solve_discrete_are  # heavy: scipy.linalg, only for the filter
 
     n = model.n
     Qw = _Q_INPUT * (model.Ba @ model.Ba.T)
@@ -354,9 +355,6 @@ def resolve_reference_model(plant: RollPlant, chans: tuple[str, ...], spec: Any)
     """``spec`` (a :class:`~gpcpid.control.reference_model.ReferenceModel` or None) or, for
     ``"auto"``, the reference model of the autopilot (half the actuators' authority; None when
     the plant has no time-optimal bound)."""
-    # heavy: numba (the reference model's compiled trajectory), only with a reference model
-    from gpcpid.control.reference_model import ReferenceModel
-
     if spec is None or isinstance(spec, ReferenceModel):
         return spec
     if spec != "auto":

@@ -316,8 +316,8 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
         Where the URL and the warning go (default: stderr).
     """
     import scipy.linalg  # noqa: F401 - load scipy's BLAS so the limit below reaches it too
-    import uvicorn
-    from threadpoolctl import threadpool_limits
+    import uvicorn  # heavy: the server, only to serve
+    from threadpoolctl import threadpool_limits  # only to serve (the BLAS limit below)
 
     say = echo or (lambda s: print(s, file=sys.stderr, flush=True))
     # the page's matrices are tiny (8-16 states): multi-threaded BLAS only adds contention
