@@ -22,7 +22,9 @@ from typing import Any
 import numpy as np
 
 from gpcpid.analysis.closed_loop import closed_loop_poles, spectral_radius
+from gpcpid.analysis.freqresp import LoopResponse
 from gpcpid.analysis.loop_model import LoopEvaluation, LoopModel
+from gpcpid.analysis.margins import margins_at_input, margins_multi
 from gpcpid.analysis.time_optimal import TimeOptimal, time_optimal
 from gpcpid.control.pid import DiscretePid, loop_controller
 from gpcpid.control.reference_model import ReferenceModel
@@ -132,11 +134,9 @@ class AutopilotDesign:
                                 for ch, cd in self.channels.items()}, self.Ts)
 
     def _branches(self) -> list[Any]:
-        """Each channel's loop response ``Cy_i Gd_i`` (:class:`gpcpid.analysis.margins._LoopFR`,
-        built
-        from coefficients: no python-control objects)."""
-        from gpcpid.analysis.freqresp import LoopResponse
-
+        """Each channel's loop response ``Cy_i Gd_i``
+        (:class:`gpcpid.analysis.freqresp.LoopResponse`, built from coefficients: no
+        python-control objects)."""
         out = []
         for ch, cd in self.channels.items():
             _, cy = cd.controller_coefficients()
@@ -149,8 +149,6 @@ class AutopilotDesign:
         other channel closed, and of the whole loop broken at the sensor (key ``"loop"``); each
         carries ``"stable"`` (closed-loop eigenvalues) and margins are ``null`` when the loop
         is unstable."""
-        from gpcpid.analysis.margins import margins_at_input, margins_multi
-
         br = self._branches()
         st = self.stable
         out = {}
