@@ -147,13 +147,13 @@ class StateSpaceController:
     def feedback_ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B_y, C, D_y)`` from the measurement to the commands of the actuators in use,
         ``u = C x + D_y y`` (the feedback sign included), for
-        :meth:`gpcpid.gpc.search.LoopModel.closed_loop_poles`."""
+        :meth:`gpcpid.analysis.loop_model.LoopModel.closed_loop_poles`."""
         rows = [CHANNELS.index(ch) for ch in self.channels]
         return self.A, self.B[:, 1:2], self.C[rows], self.D[rows][:, 1:2]
 
     def feedback_response(self, w: np.ndarray) -> np.ndarray:
         """``Cy_i(e^{j w Ts})`` per actuator in use, with ``u_i = -Cy_i y`` (the convention of
-        :class:`gpcpid.gpc.search.LoopModel`): shape ``(n_used, len(w))``."""
+        :class:`gpcpid.analysis.loop_model.LoopModel`): shape ``(n_used, len(w))``."""
         A, By, C, Dy = self.feedback_ss()
         z = np.exp(1j * np.asarray(w, dtype=float) * self.Ts)
         n = A.shape[0]

@@ -95,7 +95,7 @@ class AutopilotDesign:
         return self.spectral_radius < 1.0
 
     def loop_model(self) -> LoopModel:
-        """The full-order loop's :class:`gpcpid.gpc.search.LoopModel` (the plant driven by
+        """The full-order loop's :class:`gpcpid.analysis.loop_model.LoopModel` (the plant driven by
         the actuators in use)."""
         return LoopModel.from_roll(self.plant, list(self.channels), self.Ts)
 
@@ -302,8 +302,8 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
 class _Gains:
     """The GPCs of the channels in use (``gpcs``, their weights ``Q``, ``R``) at the horizons
     ``p, m``; ``x`` the searched normalised weights (None: manual), ``evaluations`` the
-    search's, ``model`` its full-order :class:`gpcpid.gpc.search.LoopModel` (None: built when
-    needed) and ``ms_target`` the Ms target as checked."""
+    search's, ``model`` its full-order :class:`gpcpid.analysis.loop_model.LoopModel` (None:
+    built when needed) and ``ms_target`` the Ms target as checked."""
 
     p: int
     m: int
@@ -412,7 +412,8 @@ def _tuning_info(opts: AutopilotOptions, g: _Gains, chans: dict[str, ChannelDesi
 def _complete(plant: RollPlant, opts: AutopilotOptions, chans: dict[str, ChannelDesign],
               g: _Gains) -> AutopilotDesign:
     """Pair mode onto the channels, the tuning report and the reference model; ``g.model``
-    the search's :class:`gpcpid.gpc.search.LoopModel` of the same loop (None: built here)."""
+    the search's :class:`gpcpid.analysis.loop_model.LoopModel` of the same loop (None: built
+    here)."""
     names = list(chans)
     gpcs: list[GpcPid] = [chans[ch].gpc for ch in names]
     kr, ovf = runtime_integral(gpcs, [chans[ch].discrete for ch in names], opts.integral,

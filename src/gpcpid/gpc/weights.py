@@ -20,7 +20,7 @@ i.e. the cost weighs the error ``e(k)``, its sum ``theta(k)`` (the integral) and
 For a candidate ``x`` the gains are computed by the GPC (:func:`gpcpid.gpc.law.gpc_pid` or
 :func:`gpcpid.gpc.law.gpc_gain_multi`), turned into the controllers that run (pair mode:
 the integral moved onto the primary actuator), and the loop is checked on the full-order plant
-(:class:`gpcpid.gpc.search.LoopModel`). :func:`search_gpc` returns the ``x`` with the
+(:class:`gpcpid.analysis.loop_model.LoopModel`). :func:`search_gpc` returns the ``x`` with the
 largest integral gain subject to ``stable`` and ``Ms <= ms_target``.
 """
 
@@ -313,7 +313,7 @@ def search_weights(model: Any, models: list[Any], horizons: list[tuple[int, int]
                  ) -> tuple[np.ndarray, int, int, int]:
     """The automatic weights: :func:`gpcpid.gpc.weights.search_gpc` over the normalised
     weights, each candidate turned into the controllers that run (pair mode included) and
-    checked on ``model`` (the full-order loop, a :class:`gpcpid.gpc.search.LoopModel`);
+    checked on ``model`` (the full-order loop, a :class:`gpcpid.analysis.loop_model.LoopModel`);
     returns ``(x, p, m, evaluations)``. ``noise`` is ``(noise_var, [RMS bound per
     channel])``."""
     if numerator != "lump":

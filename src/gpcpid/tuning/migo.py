@@ -8,7 +8,7 @@ load-disturbance criterion: for a unit step load at the plant input, ``IE = 1/ki
 every tuner of this package is judged on: the controller of
 :func:`gpcpid.control.pid.pid_tf_coefficients`
 (``Cy(z) = kp + ki Ts/(z - 1) + kd (z - 1)/((tf + Ts) z - tf)``, derivative filter ``tf``) on
-the FULL-order plant with its exact delay under ZOH (:class:`gpcpid.gpc.search.LoopModel`).
+the FULL-order plant with its exact delay under ZOH (:class:`gpcpid.analysis.loop_model.LoopModel`).
 
 How (deterministic):
 

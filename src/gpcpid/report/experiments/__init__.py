@@ -9,7 +9,7 @@ delay), runs its cases through the simulator in one batch, measures, and returns
 :class:`~gpcpid.report.claims.ExperimentResult`: the claim (paper numbers beside ours under the
 same keys, whether it holds and why), figures and tables. Every controller compared is shown
 with its ``Ms``, ``Mt`` and margins on the same full-order sampled-data loop
-(:class:`gpcpid.gpc.search.LoopModel`, :func:`gpcpid.analysis.margins.loop_margins_multi`).
+(:class:`gpcpid.analysis.loop_model.LoopModel`, :func:`gpcpid.analysis.margins.loop_margins_multi`).
 
 * :mod:`~gpcpid.report.experiments.controllers`: the GPC-PID and ZN-PID controllers, robustness;
 * :mod:`~gpcpid.report.experiments.cases`: the simulated cases and metric windows;

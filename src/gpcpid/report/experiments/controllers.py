@@ -1,6 +1,6 @@
 """The controllers the experiments compare: the library's GPC-PID design (cached) and the
 Ziegler–Nichols PID, each a :class:`Controller` with its robustness on the full-order
-sampled-data loop (:class:`gpcpid.gpc.search.LoopModel`,
+sampled-data loop (:class:`gpcpid.analysis.loop_model.LoopModel`,
 :func:`gpcpid.analysis.margins.margins_from_function`)."""
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def robustness(plant: RollPlant, tfs: tuple[tuple[str, tuple[tuple[float, ...],
                                                              tuple[float, ...]]], ...],
                Ts: float) -> dict[str, Any]:
     """Robustness of the linear loop ``u_i = -Cy_i y`` on the FULL-order ``plant`` with its
-    exact delays, broken at the sensor (:class:`gpcpid.gpc.search.LoopModel`, the model
+    exact delays, broken at the sensor (:class:`gpcpid.analysis.loop_model.LoopModel`, the model
     the automatic weights are searched on): ``ms``, ``mt`` (refined peaks of ``|S|``,
     ``|T|``), ``stable`` and ``spectral_radius`` (closed-loop eigenvalues),
     ``gain_margin_db``, ``phase_margin_deg``, ``delay_margin_s``
