@@ -31,11 +31,21 @@ from typing import Any
 
 import numpy as np
 
-from gpcpid.control.pid import DiscretePid, loop_controller
+from gpcpid.control.pid import DiscretePid, PidGains, loop_controller
 from gpcpid.control.statespace import StateSpaceController
+from gpcpid.controllers.full_gpc import design_full_gpc
+from gpcpid.controllers.incremental import design_incremental
+from gpcpid.controllers.linear import analyse
+from gpcpid.controllers.mpc import Mpc
 from gpcpid.defaults import DEFAULT_TS
 from gpcpid.errors import InputError
+from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.lti.reduction import reduce
+from gpcpid.plant import ACTUATOR_SETS
 from gpcpid.plant.roll import RollPlant
+from gpcpid.tuning.amigo import amigo_gains
+from gpcpid.tuning.simc import simc_reduced
+from gpcpid.tuning.ziegler_nichols import zn_gains
 
 __all__ = ["CONTROLLERS", "LABELS", "Built", "build", "parse_controllers"]
 
@@ -92,28 +102,23 @@ def _pid_linear(pids: dict[str, DiscretePid], Ts: float) -> StateSpaceController
 
 def _baseline(plant: RollPlant, method: str, Ts: float, channels: tuple[str, ...]
               ) -> tuple[dict[str, DiscretePid], dict[str, Any]]:
-    from gpcpid.control.pid import PidGains
 
     pids: dict[str, DiscretePid] = {}
     info: dict[str, Any] = {}
     for ch in channels:
         G, L = plant.channel(ch)
         if method == "zn":
-            from gpcpid.tuning.ziegler_nichols import zn_gains
 
             z = zn_gains(G, L, "pid", tf=0.01, field=f"{ch} channel")
             g = z.gains
             info[ch] = {"ku": z.ultimate.ku, "tu": z.ultimate.tu, **g.to_dict()}
         elif method == "simc":
-            from gpcpid.lti.reduction import reduce
-            from gpcpid.tuning.simc import simc_reduced
 
             red = reduce(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L)
             s = simc_reduced(red, tf=0.01)
             g = s.gains
             info[ch] = g.to_dict()
         else:
-            from gpcpid.tuning.amigo import amigo_gains
 
             a = amigo_gains(np.asarray(G.num[0][0]), np.asarray(G.den[0][0]), L, kind="pid",
                             tf=0.01)
@@ -131,7 +136,6 @@ def build(name: str, plant: RollPlant, *, Ts: float = DEFAULT_TS, actuators: str
     horizons (``gpcpid simulate``'s defaults); ``noise_var``: the sensor-noise variance the
     full-order GPC's Kalman filter and weight search assume; ``cache``: a dict shared by
     calls for one plant (the MPC reuses the full-order GPC's design)."""
-    from gpcpid.plant import ACTUATOR_SETS
 
     if name not in CONTROLLERS:
         raise InputError("controller", f"must be one of {list(CONTROLLERS)}", name)
@@ -150,7 +154,6 @@ def build(name: str, plant: RollPlant, *, Ts: float = DEFAULT_TS, actuators: str
         lin = StateSpaceController(Ts, A, B, C, D, channels=tuple(d.channels), name="pid")
         return Built(name, runnable, lin, d.to_dict(), pids=pids, sim_kwargs=extra)
     if name in ("gpc-pid-joint", "gpc-pid-independent"):
-        from gpcpid.gpc.autopilot import design_autopilot
 
         kw: dict[str, Any] = {}
         if name == "gpc-pid-independent" and len(chans) == 2:
@@ -171,12 +174,10 @@ def build(name: str, plant: RollPlant, *, Ts: float = DEFAULT_TS, actuators: str
         return Built(name, pids, lin, {"controller": name, "channels": info,
                                        "loop": {"controller": _ss_json(lin)}}, pids=pids)
     if name == "incremental":
-        from gpcpid.controllers.incremental import design_incremental
 
         g = design_incremental(plant, actuators, Ts=Ts, reference_model=None)
         ss = g.state_space_controller()
         return Built(name, ss, ss, _design_json(name, plant, ss, g.to_info()))
-    from gpcpid.controllers.full_gpc import design_full_gpc
 
     key = f"full-gpc:{actuators}:{Ts}:{noise_var}"
     g = None if cache is None else cache.get(key)
@@ -188,7 +189,6 @@ def build(name: str, plant: RollPlant, *, Ts: float = DEFAULT_TS, actuators: str
     ss = g.state_space_controller()
     if name == "full-gpc":
         return Built(name, ss, ss, _design_json(name, plant, ss, g.to_info()))
-    from gpcpid.controllers.mpc import Mpc
 
     mpc = Mpc(g)
     js = _design_json(name, plant, ss, g.to_info())
@@ -206,7 +206,6 @@ def _design_json(name: str, plant: RollPlant, ss: StateSpaceController,
     """The ``gpcpid design --controller`` JSON of a state-space controller: its matrices
     under ``"controller"`` (``r_to_u``/``y_to_u`` the columns of ``B``/``D``), weights, and
     the loop analysis with ``"loop": {"controller": ...}``."""
-    from gpcpid.controllers.linear import analyse
 
     a = analyse(ss, plant)
     ctl = ss.to_dict()

@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from importlib.metadata import version
 from typing import Any
 
 import numpy as np
@@ -66,8 +67,6 @@ class MpcRun:
 
 
 def _osqp_major() -> int:
-    from importlib.metadata import version
-
     try:
         return int(version("osqp").split(".")[0])
     except Exception:  # pragma: no cover - unknown version string
