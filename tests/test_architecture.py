@@ -264,3 +264,20 @@ def test_every_dotted_name_in_the_docs_exists():
                     if not m.group(0).endswith((".py", ".md", ".toml", ".csv", ".json"))
                     and not _resolves(m.group(0))})
     assert stale == [], stale
+
+
+# the numba kernels' loop bodies: one sample of the loop each, kept in one piece so LLVM sees
+# (and vectorises) the whole step
+LONG_FUNCTIONS_OK = {("gpcpid.sim.kernel", "run_one"), ("gpcpid.sim.lanes", "lane_steps")}
+MAX_FUNCTION_LINES = 130  # "~120", docstring included
+
+
+def test_functions_within_the_size_bound():
+    long = []
+    for mod, p in _modules():
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
+                    (mod, node.name) not in LONG_FUNCTIONS_OK and \
+                    node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES:
+                long.append(f"{mod}.{node.name} ({node.end_lineno - node.lineno + 1} lines)")
+    assert long == [], long
