@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from gpcpid.tuning.batch import BATCH, METHODS, criterion, markdown_table, run_batch
+from gpcpid.tuning.batch import BATCH, METHODS, compare_tuners, criterion, markdown_table
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "tuning.md"
 BEGIN, END = "<!-- tuning_batch:begin -->", "<!-- tuning_batch:end -->"
@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="print the section instead of writing docs/tuning.md")
     args = ap.parse_args(argv)
     t0 = time.process_time()
-    rows = run_batch(BATCH)
+    rows = compare_tuners(BATCH)
     abl = rate_ablation()
     sec = section(rows, time.process_time() - t0, abl)
     if args.only_print:

@@ -8,7 +8,7 @@ import pytest
 from gpcpid.errors import InputError
 from gpcpid.plant.perturb import perturb
 from gpcpid.scenarios import Scenario, build_simulation, parse_scenario
-from gpcpid.sim.signals import Disturbances, Ramp, Square, Step, Table, parse_reference
+from gpcpid.sim.signals import Disturbances, Ramp, Square, Step, TableReference, parse_reference
 
 T = np.arange(0, 1001) * 0.01
 
@@ -30,7 +30,7 @@ def test_csv_reference_is_interpolated(tmp_path):
     p = tmp_path / "r.csv"
     p.write_text("t,reference\n0,0\n2,10\n4,10\n")
     ref = parse_reference(f"csv:{p}")
-    assert isinstance(ref, Table)
+    assert isinstance(ref, TableReference)
     v = ref.sample(np.array([0.0, 1.0, 3.0, 9.0]))
     assert np.allclose(v, [0.0, 5.0, 10.0, 10.0])
     for text, needle in (("a,b\n1,2\n", "header"), ("t,reference\n0,x\n", "line 2"),

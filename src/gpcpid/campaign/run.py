@@ -34,7 +34,7 @@ from gpcpid.defaults import DEFAULT_CHUNK
 from gpcpid.errors import InputError, check_finite, check_int_range, check_positive
 from gpcpid.plant.roll import Actuator, RollPlant, Sensor
 from gpcpid.sim.metrics import METRIC_NAMES, MetricOptions
-from gpcpid.sim.signals import Disturbances, Reference, Step, Table, parse_reference
+from gpcpid.sim.signals import Disturbances, Reference, Step, TableReference, parse_reference
 
 __all__ = [
     "CampaignResult",
@@ -122,7 +122,7 @@ class CampaignSpec:
 
         ref = self.reference
         ref_d: Any = ({"t": list(ref.t), "values": list(ref.values), "source": ref.source}
-                      if isinstance(ref, Table) else ref.spec)
+                      if isinstance(ref, TableReference) else ref.spec)
         ctl = {}
         for ch, pid in self.controllers.items():
             d = dataclasses.asdict(pid)
@@ -172,7 +172,7 @@ class CampaignSpec:
             c["rate_limit"] = math.inf if c["rate_limit"] is None else c["rate_limit"]
             ctl[ch] = DiscretePid(gains=g, **c)
         ref = d["reference"]
-        ref_o = (Table(tuple(ref["t"]), tuple(ref["values"]), ref.get("source", "table"))
+        ref_o = (TableReference(tuple(ref["t"]), tuple(ref["values"]), ref.get("source", "table"))
                  if isinstance(ref, dict) else parse_reference(ref))
         m = d["metrics"]
         opts = MetricOptions(rise_low=m["rise_low"], rise_high=m["rise_high"],

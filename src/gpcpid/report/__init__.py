@@ -6,7 +6,7 @@ honest claims report.
 (200.0, 20.0)
 """
 
-from gpcpid.report.claims import CLAIM_KEYS, Claim, ExperimentResult, Table
+from gpcpid.report.claims import CLAIM_KEYS, Claim, ExperimentResult, ResultTable
 from gpcpid.report.experiments import EXPERIMENTS, FIGURES, figure_names
 from gpcpid.report.options import ReproduceOptions
 from gpcpid.report.runner import expected_files, parse_only, reproduce
@@ -18,7 +18,7 @@ __all__ = [
     "Claim",
     "ExperimentResult",
     "ReproduceOptions",
-    "Table",
+    "ResultTable",
     "expected_files",
     "figure_names",
     "parse_only",

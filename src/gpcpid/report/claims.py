@@ -18,7 +18,7 @@ from typing import Any
 
 from gpcpid.files.jsonio import jsonable
 
-__all__ = ["CLAIM_KEYS", "Claim", "ExperimentResult", "NotApplicable", "Table", "clean",
+__all__ = ["CLAIM_KEYS", "Claim", "ExperimentResult", "NotApplicable", "ResultTable", "clean",
            "write_claims"]
 
 CLAIM_KEYS = ("id", "claim", "paper", "measured", "holds", "note")
@@ -53,7 +53,7 @@ class Claim:
 
 
 @dataclass(frozen=True)
-class Table:
+class ResultTable:
     """A small table for the report: caption, header and rows (already formatted or numbers)."""
 
     caption: str
@@ -69,7 +69,7 @@ class ExperimentResult:
     title: str
     claim: Claim
     figures: list[Any] = field(default_factory=list)
-    tables: list[Table] = field(default_factory=list)
+    tables: list[ResultTable] = field(default_factory=list)
     text: str = ""
 
 

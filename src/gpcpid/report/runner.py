@@ -14,7 +14,7 @@ from typing import Any
 from gpcpid.control.pid import ANTI_WINDUP_MODES
 from gpcpid.errors import InputError
 from gpcpid.files.outputs import check_out, staged_dir
-from gpcpid.report.claims import Claim, ExperimentResult, NotApplicable, Table, write_claims
+from gpcpid.report.claims import Claim, ExperimentResult, NotApplicable, ResultTable, write_claims
 from gpcpid.report.experiments import EXPERIMENTS, figure_names
 from gpcpid.report.figures import render
 from gpcpid.report.options import ZN_MODES, ReproduceOptions
@@ -154,7 +154,7 @@ def _sensitivity(res: ExperimentResult, fn: Any, opt: ReproduceOptions) -> None:
             rows.append((f"{name}={_key(v)}", _h(alt.claim.holds),
                          *_ms_cells(alt.claim.measured), f"({meaning}) {alt.claim.note}"))
         res.claim.measured[f"holds_by_{name}"] = by
-    res.tables.append(Table(f"{res.id}: does the claim hold under the other readings of the "
+    res.tables.append(ResultTable(f"{res.id}: does the claim hold under the other readings of the "
                             "open points (one changed at a time)? Each row with the Ms of the "
                             "loops it compared.",
                             ("option", "claim", "Ms GPC-PID", "Ms ZN-PID", "note"),

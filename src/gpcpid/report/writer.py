@@ -11,7 +11,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from gpcpid.report.claims import Claim, ExperimentResult, Table, clean
+from gpcpid.report.claims import Claim, ExperimentResult, ResultTable, clean
 from gpcpid.report.options import ReproduceOptions
 
 __all__ = ["ASSUMPTIONS_SUMMARY", "claims_table", "fmt", "summary", "write_reports"]
@@ -63,7 +63,7 @@ def _holds_text(h: bool | None) -> str:
     return {True: "holds", False: "does not hold", None: "not checkable"}[h]
 
 
-def claims_table(claims: list[Claim]) -> Table:
+def claims_table(claims: list[Claim]) -> ResultTable:
     """One row per claim: id, claim, paper, measured (the paper's keys first), holds, note."""
     rows = []
     for c in claims:
@@ -71,7 +71,7 @@ def claims_table(claims: list[Claim]) -> Table:
         meas = {k: c.measured.get(k) for k in keys}
         rows.append((c.id, c.claim, fmt(c.paper) or "-", fmt(meas) or fmt(c.measured),
                      _holds_text(c.holds), c.note))
-    return Table("Claims: the paper's numbers beside ours (same keys), and whether the claim "
+    return ResultTable("Claims: the paper's numbers beside ours (same keys), and whether the claim "
                  "holds", ("id", "claim", "paper", "measured", "holds", "note"), tuple(rows))
 
 
@@ -99,12 +99,12 @@ def summary(claims: list[Claim]) -> list[str]:
     return out
 
 
-def _options_table(opt: ReproduceOptions) -> Table:
+def _options_table(opt: ReproduceOptions) -> ResultTable:
     doc = ReproduceOptions.__doc__ or ""
     rows = []
     for f in dataclasses.fields(opt):
         rows.append((f.name, fmt(getattr(opt, f.name)), _field_doc(doc, f.name)))
-    return Table("Options used (`ReproduceOptions`; every open point of the paper)",
+    return ResultTable("Options used (`ReproduceOptions`; every open point of the paper)",
                  ("option", "value", "meaning"), tuple(rows))
 
 
@@ -131,7 +131,7 @@ def _md_cell(x: Any) -> str:
     return (x if isinstance(x, str) else fmt(x)).replace("|", "\\|").replace("\n", " ")
 
 
-def _md_table(t: Table) -> str:
+def _md_table(t: ResultTable) -> str:
     out = [f"*{t.caption}*", "", "| " + " | ".join(t.header) + " |",
            "|" + "---|" * len(t.header)]
     for r in t.rows:
@@ -139,7 +139,7 @@ def _md_table(t: Table) -> str:
     return "\n".join(out) + "\n"
 
 
-def _html_table(t: Table) -> str:
+def _html_table(t: ResultTable) -> str:
     head = "".join(f"<th>{html.escape(h)}</th>" for h in t.header)
     body = "".join("<tr>" + "".join(
         f"<td>{html.escape(x if isinstance(x, str) else fmt(x))}</td>" for x in r) + "</tr>"

@@ -45,7 +45,7 @@ __all__ = [
     "Reference",
     "Square",
     "Step",
-    "Table",
+    "TableReference",
     "parse_reference",
 ]
 
@@ -127,7 +127,7 @@ class Square:
 
 
 @dataclass(frozen=True, eq=False)
-class Table:
+class TableReference:
     """Tabulated reference: linear interpolation of ``(t, values)`` at the samples, constant
     before the first and after the last row."""
 
@@ -155,7 +155,7 @@ class Table:
         return f"csv:{self.source}"
 
     @classmethod
-    def from_csv(cls, path: str | Path) -> Table:
+    def from_csv(cls, path: str | Path) -> TableReference:
         """Read a CSV with a header row naming the columns ``t`` and ``reference``."""
         p = Path(path)
         if not p.is_file():
@@ -186,7 +186,7 @@ class Table:
         return cls(tuple(ts), tuple(vs), source=str(path))
 
 
-Reference = Step | Ramp | Square | Table
+Reference = Step | Ramp | Square | TableReference
 
 
 def _num(field: str, s: str) -> float:
@@ -205,7 +205,7 @@ _REF_HELP = "must be step:AMP[:T0], ramp:SLOPE[:T0], square:AMP:PERIOD[:T0] or c
 def parse_reference(spec: str | float | Reference) -> Reference:
     """A reference from its CLI/TOML spelling (see the module docstring); a number ``A`` means
     ``step:A``; reference objects pass through."""
-    if isinstance(spec, (Step, Ramp, Square, Table)):
+    if isinstance(spec, (Step, Ramp, Square, TableReference)):
         return spec
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         return Step(float(spec))
@@ -216,7 +216,7 @@ def parse_reference(spec: str | float | Reference) -> Reference:
     if kind == "csv":
         if not rest:
             raise InputError("reference", _REF_HELP, spec)
-        return Table.from_csv(rest)
+        return TableReference.from_csv(rest)
     parts = rest.split(":") if rest else []
     if kind == "step" and 1 <= len(parts) <= 2:
         vals = [_num("reference", p) for p in parts]

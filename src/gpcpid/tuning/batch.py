@@ -42,8 +42,16 @@ from gpcpid.lti.expr import parse_tf
 from gpcpid.lti.zoh import delayed_ss
 from gpcpid.tuning.tune import tune
 
-__all__ = ["BATCH", "MAX_SAMPLES", "BatchPlant", "LoopResponse", "criterion", "loop_response",
-           "markdown_table", "run_batch"]
+__all__ = [
+    "BATCH",
+    "MAX_SAMPLES",
+    "BatchPlant",
+    "LoopResponse",
+    "compare_tuners",
+    "criterion",
+    "loop_response",
+    "markdown_table",
+]
 
 MAX_SAMPLES = 40000
 
@@ -174,7 +182,7 @@ def loop_response(num: Sequence[float], den: Sequence[float], delay: float, Ts: 
                         float(y[-1, 0]), float(N * Ts))
 
 
-def run_batch(plants: Sequence[BatchPlant] = BATCH, *, ms: float = DEFAULT_MS,
+def compare_tuners(plants: Sequence[BatchPlant] = BATCH, *, ms: float = DEFAULT_MS,
               methods: Sequence[str] = METHODS) -> list[dict[str, Any]]:
     """Tune every plant with every method (defaults, ``ms`` the gpc/MIGO target) and measure
     the loops. One row per (plant, method): ``plant``, ``family``, ``method``, ``stable``,

@@ -9,7 +9,7 @@ from typing import Any
 
 from gpcpid.defaults import DEFAULT_R
 from gpcpid.plant.roll import RollPlant, condition
-from gpcpid.report.claims import Claim, ExperimentResult, NotApplicable, Table
+from gpcpid.report.claims import Claim, ExperimentResult, NotApplicable, ResultTable
 from gpcpid.report.experiments.cases import make_case, simulate_cases
 from gpcpid.report.experiments.controllers import (
     controller_from_design,
@@ -103,7 +103,7 @@ def _sweep_figure(opt: ReproduceOptions, eid: str, cond: str, table: str, manual
 
 def _sweep_tables(eid: str, cond: str, table: str, manual: bool,
                   data: dict[str, dict[str, list[Any]]], at_paper: dict[str, float],
-                  paper_R: dict[str, float], paper_E: dict[str, float]) -> list[Table]:
+                  paper_R: dict[str, float], paper_E: dict[str, float]) -> list[ResultTable]:
     lab = "R_{ch}={x:g}" if manual else "R_{ch} x {x:g}"
     rows = []
     for ch in _CHANNELS:
@@ -112,10 +112,11 @@ def _sweep_tables(eid: str, cond: str, table: str, manual: bool,
                                           d_["ms"], d_["stable"], strict=True):
             rows.append((lab.format(ch=ch, x=x), fmt(fe), fmt(te), fmt(iae), fmt(ms),
                          "yes" if st else "no"))
-    tab = Table(f"{eid}: energy against R ({cond} altitude), with each loop's Ms",
+    tab = ResultTable(f"{eid}: energy against R ({cond} altitude), with each loop's Ms",
                 ("sweep", "fin energy", "thruster energy", "IAE [deg·s]", "Ms", "stable"),
                 tuple(rows))
-    tab2 = Table(f"{eid}: at the paper's R (paper's literal loop, manual weights), beside the "
+    tab2 = ResultTable(f"{eid}: at the paper's R (paper's literal loop, manual weights), "
+                       "beside the "
                  f"paper ({table})", ("case", "paper", "measured"),
                  ((f"thruster energy at R_thruster={paper_R['thruster']:g}",
                    str(paper_E["thruster"]), fmt(at_paper["thruster"])),

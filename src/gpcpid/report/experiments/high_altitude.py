@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 from gpcpid.plant.roll import condition
-from gpcpid.report.claims import Claim, ExperimentResult, Table
+from gpcpid.report.claims import Claim, ExperimentResult, ResultTable
 from gpcpid.report.experiments.cases import make_case, simulate_cases, time_optimal_bound
 from gpcpid.report.experiments.controllers import gpc_controller
 from gpcpid.report.experiments.presentation import (
@@ -168,7 +168,7 @@ def experiment_e2(opt: ReproduceOptions) -> ExperimentResult:
                            [("GPC-PID", run, "tab:purple")])],
                paper="Fig. 6", caption="Saturated commands with the actuator limits."),
     ]
-    tab = Table("E2 control energy beside the paper's (every definition)",
+    tab = ResultTable("E2 control energy beside the paper's (every definition)",
                 ("quantity", "paper", "∫u² dt [deg²·s]", "∫u² dt / T [deg²]", "Σ u² [deg²]",
                  "∫u² dt [rad²·s]"),
                 tuple((ch, pv, *(fmt(en[f"energy_{ch}_{d}"]) for d in

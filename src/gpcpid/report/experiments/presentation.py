@@ -10,7 +10,7 @@ import numpy as np
 
 from gpcpid.gpc.autopilot import AutopilotDesign
 from gpcpid.plant.roll import RollPlant
-from gpcpid.report.claims import Table
+from gpcpid.report.claims import ResultTable
 from gpcpid.report.experiments.controllers import Controller, actuator_limit
 from gpcpid.report.figures import HLine, Panel, Series
 from gpcpid.report.options import ReproduceOptions
@@ -155,7 +155,7 @@ def design_words(d: AutopilotDesign | None) -> str:
 
 
 def gains_table(ctls: list[Controller], caption: str, plant: RollPlant | None = None
-                ) -> Table:
+                ) -> ResultTable:
     """The gains and setting of every channel of ``ctls``, with each loop's Ms on ``plant``."""
     rows = []
     for c in ctls:
@@ -164,7 +164,7 @@ def gains_table(ctls: list[Controller], caption: str, plant: RollPlant | None = 
             g = p.gains
             rows.append((c.name, ch, fmt(g.kp), fmt(g.ki), fmt(g.kd), _setting(c, ch),
                          "" if rob is None else fmt(rob["ms"])))
-    return Table(caption, ("controller", "channel", "kp", "ki [1/s]", "kd [s]", "setting",
+    return ResultTable(caption, ("controller", "channel", "kp", "ki [1/s]", "kd [s]", "setting",
                            "loop Ms"), tuple(rows))
 
 
@@ -175,9 +175,9 @@ def robustness_words(rob: dict[str, Any]) -> str:
 
 
 def robustness_table(caption: str, ctls: list[Controller], robs: list[dict[str, Any]]
-                     ) -> Table:
+                     ) -> ResultTable:
     """The robustness ``robs`` of ``ctls`` side by side."""
-    return Table(caption, ("quantity", *(c.name for c in ctls)),
+    return ResultTable(caption, ("quantity", *(c.name for c in ctls)),
                  tuple(tuple(fmt(x) if isinstance(x, float) else x for x in r)
                        for r in robustness_rows(robs, ctls)))
 

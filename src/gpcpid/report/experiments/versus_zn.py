@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from gpcpid.plant.roll import RollPlant, condition
-from gpcpid.report.claims import Claim, ExperimentResult, Table
+from gpcpid.report.claims import Claim, ExperimentResult, ResultTable
 from gpcpid.report.experiments.cases import make_case, simulate_cases, time_optimal_bound
 from gpcpid.report.experiments.controllers import Controller, gpc_controller, zn_controller
 from gpcpid.report.experiments.presentation import (
@@ -64,13 +64,13 @@ def _compare_words(gpc: Controller, zn: Controller, rg: dict[str, Any], rz: dict
 
 def _compare_table(caption: str, rows: list[tuple[str, float, float]],
                    ctls: tuple[Controller, Controller], robs: tuple[dict[str, Any],
-                                                                    dict[str, Any]]) -> Table:
+                                                                    dict[str, Any]]) -> ResultTable:
     """The results of both controllers, and beneath them the robustness (Ms, Mt, margins on
     the same full-order loop) and reference model each was compared at."""
     out = [(name, fmt(g), fmt(z)) for name, g, z in rows]
     out += [tuple(fmt(x) if isinstance(x, float) else x for x in r)
             for r in robustness_rows(list(robs), list(ctls))]
-    return Table(caption, ("metric", ctls[0].name, ctls[1].name), tuple(out))
+    return ResultTable(caption, ("metric", ctls[0].name, ctls[1].name), tuple(out))
 
 
 def _pair_robustness(measured: dict[str, Any], plant: RollPlant, gpc: Controller,
