@@ -51,3 +51,15 @@ DEFAULT_CHUNK = 2048
 """Runs per kernel call of an in-process :func:`gpcpid.campaign.run.run_campaign`."""
 DEFAULT_CHUNK_SIZE = 1000
 """Runs per stored, resumable chunk of a campaign directory (``--chunk-size``)."""
+
+# --- the scenario every command runs (gpcpid.sim, scenarios, campaign, compare, sweeps) ---------
+DEFAULT_DURATION = 200.0
+"""Length of a run [s] (the paper's figures)."""
+DEFAULT_STEP = 20.0
+"""The roll set-point step [deg] (the paper's 20 deg)."""
+DEFAULT_REFERENCE = f"step:{DEFAULT_STEP:g}"
+"""The reference of a run, as ``gpcpid simulate --reference`` reads it."""
+DEFAULT_UNCERTAINTY = 0.3
+"""Relative dispersion of A1 and A2 (the paper's +-30 %)."""
+DEFAULT_COMPARE_RUNS = 1000
+"""Monte Carlo runs of ``gpcpid compare``."""

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from gpcpid.defaults import DEFAULT_STEP
 from gpcpid.errors import InputError, check_finite
 
 __all__ = ["TimeOptimal", "bang_bang_time", "time_optimal"]
@@ -67,8 +68,8 @@ def bang_bang_time(step: float, a: float, m_max: float) -> tuple[float, float]:
     return (T + extra, T) if a > 0 else (T, T + extra)
 
 
-def time_optimal(plant: Any, step: float = 20.0, actuators: tuple[str, ...] = ("fin", "thruster")
-                 ) -> TimeOptimal:
+def time_optimal(plant: Any, step: float = DEFAULT_STEP,
+                 actuators: tuple[str, ...] = ("fin", "thruster")) -> TimeOptimal:
     """Lower bound on the time to move the roll by ``step`` [deg] and stop (module docstring)
     with the actuators ``actuators`` at their limits."""
     m = 0.0

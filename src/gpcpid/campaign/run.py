@@ -30,7 +30,7 @@ import numpy as np
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
 from gpcpid.control.reference_model import ReferenceModel
-from gpcpid.defaults import DEFAULT_CHUNK
+from gpcpid.defaults import DEFAULT_CHUNK, DEFAULT_DURATION, DEFAULT_UNCERTAINTY
 from gpcpid.errors import InputError, check_finite, check_int_range, check_positive
 from gpcpid.plant.roll import Actuator, RollPlant, Sensor
 from gpcpid.sim.metrics import METRIC_NAMES, MetricOptions
@@ -66,8 +66,8 @@ class CampaignSpec:
     controllers: dict[str, DiscretePid]
     runs: int
     seed: int = 0
-    uncertainty: float = 0.3
-    duration: float = 200.0
+    uncertainty: float = DEFAULT_UNCERTAINTY
+    duration: float = DEFAULT_DURATION
     reference: Reference = field(default_factory=lambda: Step(20.0))
     noise_var: float = 0.0
     disturbances: Disturbances = field(default_factory=Disturbances)

@@ -15,7 +15,13 @@ from gpcpid.cli.validate import (
     flag_names,
     plant_condition,
 )
-from gpcpid.defaults import DEFAULT_CHUNK, PAPER_HORIZONS
+from gpcpid.defaults import (
+    DEFAULT_CHUNK,
+    DEFAULT_DURATION,
+    DEFAULT_REFERENCE,
+    DEFAULT_UNCERTAINTY,
+    PAPER_HORIZONS,
+)
 from gpcpid.files.outputs import OutputLock
 
 # (the design, the simulator (numba) and the campaign runner (pyarrow, Dask) are imported
@@ -34,11 +40,11 @@ __all__ = ["campaign_cmd"]
               help="Prediction horizon.")
 @click.option("--m", "m", type=int, default=PAPER_HORIZONS[1], show_default=True,
               help="Control horizon.")
-@click.option("--duration", type=float, default=200.0, show_default=True,
+@click.option("--duration", type=float, default=DEFAULT_DURATION, show_default=True,
               help="Simulated time per run [s].")
-@click.option("--reference", type=str, default="step:20", show_default=True,
+@click.option("--reference", type=str, default=DEFAULT_REFERENCE, show_default=True,
               help="Reference signal (as for simulate).")
-@click.option("--uncertainty", type=float, default=0.3, show_default=True,
+@click.option("--uncertainty", type=float, default=DEFAULT_UNCERTAINTY, show_default=True,
               help="A1 and A2 dispersed uniformly by +-this fraction around the condition.")
 @click.option("--noise", "noise", type=float, default=0.0, show_default=True,
               help="Measurement-noise variance [deg^2].")

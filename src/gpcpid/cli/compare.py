@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from gpcpid.cli.root import guarded
+from gpcpid.defaults import DEFAULT_COMPARE_RUNS, DEFAULT_DURATION
 
 # (the comparison (numba, osqp, matplotlib) is imported inside the command, so that
 # gpcpid --help stays fast)
@@ -22,9 +23,9 @@ __all__ = ["compare_cmd"]
               help="continuous or pwpf (on/off valve with the PWPF modulator).")
 @click.option("--condition", type=str, default="high", show_default=True,
               help="Flight condition: high, middle or low.")
-@click.option("--runs", type=int, default=1000, show_default=True,
+@click.option("--runs", type=int, default=DEFAULT_COMPARE_RUNS, show_default=True,
               help="Monte Carlo runs (A1, A2 dispersed by +-30 %).")
-@click.option("--duration", type=float, default=200.0, show_default=True,
+@click.option("--duration", type=float, default=DEFAULT_DURATION, show_default=True,
               help="Length of every run [s].")
 @click.option("--quiet", is_flag=True, help="No progress on stderr.")
 @guarded

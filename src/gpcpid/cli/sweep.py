@@ -19,6 +19,7 @@ from gpcpid.cli.thruster_flags import (
     thruster_options,
 )
 from gpcpid.cli.validate import DESIGN_FLAGS, check_sweep, flag_errors
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_R, DEFAULT_STEP
 from gpcpid.errors import InputError
 
 # (the sweeps (numba, pandas, matplotlib) are imported inside the functions, so that
@@ -43,13 +44,14 @@ __all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
 @P
 @M
 @TS
-@click.option("--r-fin", "r_fin", type=float, default=125.0, show_default=True,
+@click.option("--r-fin", "r_fin", type=float, default=DEFAULT_R["high"]["fin"], show_default=True,
               help="Move weight R of the fin channel.")
-@click.option("--r-thruster", "r_thruster", type=float, default=250.0, show_default=True,
+@click.option("--r-thruster", "r_thruster", type=float, default=DEFAULT_R["high"]["thruster"],
+              show_default=True,
               help="Move weight R of the thruster channel.")
-@click.option("--duration", type=float, default=200.0, show_default=True,
+@click.option("--duration", type=float, default=DEFAULT_DURATION, show_default=True,
               help="Simulated time per point [s].")
-@click.option("--step", "step", type=float, default=20.0, show_default=True,
+@click.option("--step", "step", type=float, default=DEFAULT_STEP, show_default=True,
               help="Reference step [deg].")
 @click.option("--workers", type=int, default=1, show_default=True,
               help="Processes designing the grid points in parallel (1: in this process).")

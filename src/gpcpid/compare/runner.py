@@ -55,6 +55,7 @@ from gpcpid.campaign.run import CampaignSpec, sample_runs
 from gpcpid.compare.registry import CONTROLLERS, LABELS, build, parse_controllers
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.controllers.linear import analyse
+from gpcpid.defaults import DEFAULT_COMPARE_RUNS, DEFAULT_DURATION, DEFAULT_STEP
 from gpcpid.errors import InputError, check_int_range
 from gpcpid.files.outputs import check_out, staged_dir
 from gpcpid.plant import condition as make_condition
@@ -84,9 +85,9 @@ class CompareOptions:
     controllers: tuple[str, ...] | None = None
     thruster: str = "continuous"
     condition: str = "high"
-    runs: int = 1000
-    duration: float = 200.0
-    step: float = 20.0
+    runs: int = DEFAULT_COMPARE_RUNS
+    duration: float = DEFAULT_DURATION
+    step: float = DEFAULT_STEP
     seed: int = 0
     noise_var: float = 0.09
 

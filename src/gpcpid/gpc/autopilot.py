@@ -34,6 +34,7 @@ from gpcpid.defaults import (
     DEFAULT_NOISE_AUTHORITY,
     DEFAULT_Q_INTEGRAL,
     DEFAULT_R,
+    DEFAULT_STEP,
     DEFAULT_TS,
 )
 from gpcpid.errors import InputError
@@ -122,7 +123,7 @@ class AutopilotDesign:
         f = lm[i] / (lm[i] - lm[i + 1])
         return float(np.exp(lw[i] + f * (lw[i + 1] - lw[i])))
 
-    def time_optimal(self, step: float = 20.0) -> TimeOptimal:
+    def time_optimal(self, step: float = DEFAULT_STEP) -> TimeOptimal:
         """Lower bound on the time to move the roll by ``step`` and stop with the actuators in
         use at their limits (:func:`gpcpid.analysis.time_optimal.time_optimal`)."""
         return time_optimal(self.plant, step, tuple(self.channels))

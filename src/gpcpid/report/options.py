@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from gpcpid.control.pid import ANTI_WINDUP_MODES
-from gpcpid.defaults import DEFAULT_MS, DEFAULT_TS
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_TS, DEFAULT_UNCERTAINTY
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 
 __all__ = ["ALLOCATION_CHOICES", "CONDITION_CHOICES", "ENERGY_DEFINITIONS", "NOISE_ENTRIES",
@@ -128,7 +128,7 @@ class ReproduceOptions:
         Move weights swept in E3-E4.
     """
 
-    duration: float = 200.0
+    duration: float = DEFAULT_DURATION
     Ts: float = DEFAULT_TS
     reference_deg: float = 20.0
     reference_time: float = 0.0
@@ -151,7 +151,7 @@ class ReproduceOptions:
     disturbance_fin: float = 1.0
     disturbance_thruster: float = 0.3
     disturbance_window: float = 100.0
-    uncertainty: float = 0.3
+    uncertainty: float = DEFAULT_UNCERTAINTY
     condition: str = "high"
     zn_mode: str = "both"
     zn_kind: str = "pid"

@@ -85,7 +85,13 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from gpcpid.defaults import DEFAULT_MS, DEFAULT_TS, PAPER_HORIZONS
+from gpcpid.defaults import (
+    DEFAULT_DURATION,
+    DEFAULT_MS,
+    DEFAULT_REFERENCE,
+    DEFAULT_TS,
+    PAPER_HORIZONS,
+)
 from gpcpid.errors import InputError
 from gpcpid.plant import condition as make_condition
 from gpcpid.plant.perturb import perturb
@@ -197,8 +203,8 @@ class ControllerSpec(_Base):
 
 
 class SimulationSpec(_Base):
-    duration: float = Field(200.0, gt=0, allow_inf_nan=False)
-    reference: str | float = "step:20"
+    duration: float = Field(DEFAULT_DURATION, gt=0, allow_inf_nan=False)
+    reference: str | float = DEFAULT_REFERENCE
     limits: bool = True
     noise_var: float = Field(0.0, ge=0, allow_inf_nan=False)
     seed: int = Field(0, ge=0, le=2**64 - 1)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_REFERENCE
 from gpcpid.errors import InputError
 from gpcpid.plant.roll import RollPlant
 from gpcpid.sim.discretize import discretize_plants
@@ -52,7 +53,8 @@ class CallbackResult:
 
 def simulate_callback(plant: RollPlant, controller: Callable[[int, float, float],
                                                                   tuple[float, float]],
-                      Ts: float, *, duration: float = 200.0, reference: Any = "step:20",
+                      Ts: float, *, duration: float = DEFAULT_DURATION,
+                      reference: Any = DEFAULT_REFERENCE,
                       disturbances: Disturbances | None = None, noise_var: float = 0.0,
                       seed: int = 0, limits: bool = True, reference_model: Any = None,
                       metric_options: MetricOptions | None = None,

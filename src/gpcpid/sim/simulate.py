@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.pid import DiscretePid
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_REFERENCE
 from gpcpid.errors import InputError, check_nonneg, check_positive
 from gpcpid.plant.roll import RollPlant
 from gpcpid.sim import kernel, lanes
@@ -64,7 +65,7 @@ _MAX_TRACE_BYTES = 4 * 2**30
 
 
 def simulate(plant: RollPlant | Sequence[RollPlant], controllers: Any, *,
-             duration: float = 200.0, reference: Any = "step:20",
+             duration: float = DEFAULT_DURATION, reference: Any = DEFAULT_REFERENCE,
              disturbances: Disturbances | None = None,
              noise_var: float | Sequence[float] = 0.0, seed: int | Sequence[int] = 0,
              limits: bool = True, record: bool = True,

@@ -68,7 +68,7 @@ import pandas as pd
 
 from gpcpid.analysis.margins import loop_margins_multi
 from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
-from gpcpid.defaults import DEFAULT_TS
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_R, DEFAULT_STEP, DEFAULT_TS, PAPER_HORIZONS
 from gpcpid.errors import InputError, check_finite, check_positive
 from gpcpid.files.jsonio import write_json
 from gpcpid.files.outputs import staged_dir
@@ -141,13 +141,13 @@ class SweepConfig:
     x: Axis  # A1 or qbar
     y: Axis  # A2 or speed
     KA3: float = 0.35
-    p: int = 30
-    m: int = 6
+    p: int = PAPER_HORIZONS[0]
+    m: int = PAPER_HORIZONS[1]
     Ts: float = DEFAULT_TS
-    R_fin: float = 125.0
-    R_thruster: float = 250.0
-    duration: float = 200.0
-    step: float = 20.0
+    R_fin: float = DEFAULT_R["high"]["fin"]
+    R_thruster: float = DEFAULT_R["high"]["thruster"]
+    duration: float = DEFAULT_DURATION
+    step: float = DEFAULT_STEP
     physical: tuple[tuple[str, float], ...] = tuple(sorted(PHYSICAL_DEFAULTS.items()))
     thruster: str = "continuous"
     pwpf: Any = None

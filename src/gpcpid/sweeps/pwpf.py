@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from gpcpid.control.pwpf import PwpfSettings
-from gpcpid.defaults import DEFAULT_TS
+from gpcpid.defaults import DEFAULT_STEP, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 from gpcpid.files.jsonio import write_json
 from gpcpid.files.outputs import staged_dir
@@ -89,7 +89,7 @@ class PwpfSweepConfig:
     m: int = 6
     Ts: float = DEFAULT_TS
     duration: float = 100.0
-    step: float = 20.0
+    step: float = DEFAULT_STEP
     noise_var: float = 0.0
     seed: int = 0
 

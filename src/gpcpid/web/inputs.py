@@ -40,7 +40,7 @@ from contextlib import contextmanager
 from functools import lru_cache
 from typing import Any
 
-from gpcpid.defaults import DEFAULT_MS, DEFAULT_R, DEFAULT_TS
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_R, DEFAULT_STEP, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.gpc.channel import design_siso
@@ -91,8 +91,8 @@ DEFAULTS: dict[str, Any] = {
                "allocation": None, "options": {}},
     "controller": {"anti_windup": "design"},
     "baseline": {"method": "zn"},
-    "scenario": {"step": 20.0, "duration": 200.0, "limits": True, "disturbance": False,
-                 "noise_var": 0.0, "seed": 0, "uncertainty": False},
+    "scenario": {"step": DEFAULT_STEP, "duration": DEFAULT_DURATION, "limits": True,
+                 "disturbance": False, "noise_var": 0.0, "seed": 0, "uncertainty": False},
 }
 
 ANTI_WINDUP = ("design", "back-calculation", "conditional", "none")
