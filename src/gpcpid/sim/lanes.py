@@ -52,7 +52,6 @@ from gpcpid.sim.step import (
     acc_read,
     acc_store,
     acc_write,
-    accumulate,
     flush,
     plant_coeffs,
     plant_rows,
@@ -76,6 +75,10 @@ _T = _F + 5  # thruster PID state (5)
                                                                               _T + 16)
 _M = _T + 16  # the metric accumulators (NM slots, gpcpid.sim.step.ACC_STATE)
 _NSLOT = _M + NM
+# (each accumulator's slot, for the in-place metrics of lane_steps)
+(_SABS, _SSQ, _SKABS, _MAXS, _KLO, _SPLO, _SLO, _LODONE, _KHI, _SPHI, _SHI, _HIDONE, _SPREV,
+ _KOUT, _LCMAX, _LCMIN, _SSS, _SSUT, _VSH, _VS, _VSS, _U2F, _U2T, _UAT, _UMF, _UMT, _SATF,
+ _SATT, _IMF, _IMT, _NDONE) = range(_M, _M + NM)
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
@@ -178,12 +181,82 @@ def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, m
             Z[(_T + 3) * G + ln] = h3
             Z[(_T + 4) * G + ln] = h4
 
-            # --- streaming metrics (as run_one; every update gated by al)
-            macc = accumulate(acc_read(Z, _M * G + ln, G), al, tk, in_ss, in_v, v_first, r,
-                              phi, u1, u2, g0, h0, act1, act2, p1[6], p1[7], p2[6], p2[7],
-                              Z[_PHI0 * G + ln], Z[_SGNI * G + ln], Z[_BAND * G + ln], rf,
-                              rlo, rhi)
-            acc_write(Z, _M * G + ln, G, macc)
+            # --- streaming metrics (as run_one; every update gated by al). The equations of
+            # gpcpid.sim.step.accumulate restated in place, each accumulator read from Z just
+            # before its update and written back at once: calling accumulate on
+            # acc_read(Z, ...) loads all NM accumulators at the top of this (already
+            # register-starved) vector loop, LLVM keeps the 31 vectors live across the
+            # metrics and spills them to the stack (~40 % more time per run-step). Same
+            # expressions, same results bit for bit (tests/test_kernel_lanes.py).
+            e = r - phi
+            ae = abs(e)
+            sabs = Z[_SABS * G + ln]
+            Z[_SABS * G + ln] = sabs + ae if al else sabs
+            ssq = Z[_SSQ * G + ln]
+            Z[_SSQ * G + ln] = ssq + e * e if al else ssq
+            skabs = Z[_SKABS * G + ln]
+            Z[_SKABS * G + ln] = skabs + tk * ae if al else skabs
+            s = (phi - Z[_PHI0 * G + ln]) * Z[_SGNI * G + ln]
+            max_s = Z[_MAXS * G + ln]
+            Z[_MAXS * G + ln] = s if (s > max_s) & al else max_s
+            hi_done = Z[_HIDONE * G + ln] > 0.5
+            lo_done = Z[_LODONE * G + ln] > 0.5
+            s_prev = Z[_SPREV * G + ln]
+            nh = al & (not hi_done)
+            c_lo = nh & (not lo_done) & (s >= rlo)
+            c_hi = nh & (s >= rhi)
+            Z[_KLO * G + ln] = tk if c_lo else Z[_KLO * G + ln]
+            Z[_SPLO * G + ln] = s_prev if c_lo else Z[_SPLO * G + ln]
+            Z[_SLO * G + ln] = s if c_lo else Z[_SLO * G + ln]
+            Z[_LODONE * G + ln] = 1.0 if (lo_done | c_lo) else 0.0
+            Z[_KHI * G + ln] = tk if c_hi else Z[_KHI * G + ln]
+            Z[_SPHI * G + ln] = s_prev if c_hi else Z[_SPHI * G + ln]
+            Z[_SHI * G + ln] = s if c_hi else Z[_SHI * G + ln]
+            Z[_HIDONE * G + ln] = 1.0 if (hi_done | c_hi) else 0.0
+            Z[_SPREV * G + ln] = s if nh else s_prev
+            out = abs(phi - rf) > Z[_BAND * G + ln]
+            Z[_KOUT * G + ln] = tk if out & al else Z[_KOUT * G + ln]
+            c_ss = in_ss & al
+            lcmax = Z[_LCMAX * G + ln]
+            Z[_LCMAX * G + ln] = phi if c_ss & (phi > lcmax) else lcmax
+            lcmin = Z[_LCMIN * G + ln]
+            Z[_LCMIN * G + ln] = phi if c_ss & (phi < lcmin) else lcmin
+            sss = Z[_SSS * G + ln]
+            Z[_SSS * G + ln] = sss + e if c_ss else sss
+            ssut = Z[_SSUT * G + ln]
+            Z[_SSUT * G + ln] = ssut + u2 if c_ss else ssut
+            c_v = in_v & al
+            vsh = e if v_first else Z[_VSH * G + ln]
+            Z[_VSH * G + ln] = vsh if c_v else Z[_VSH * G + ln]
+            de = e - vsh
+            vs = Z[_VS * G + ln]
+            Z[_VS * G + ln] = vs + de if c_v else vs
+            vss = Z[_VSS * G + ln]
+            Z[_VSS * G + ln] = vss + de * de if c_v else vss
+            u2f = Z[_U2F * G + ln]
+            Z[_U2F * G + ln] = u2f + u1 * u1 if al else u2f
+            u2t = Z[_U2T * G + ln]
+            Z[_U2T * G + ln] = u2t + u2 * u2 if al else u2t
+            au1 = abs(u1)
+            au2 = abs(u2)
+            uat = Z[_UAT * G + ln]
+            Z[_UAT * G + ln] = uat + au2 if al else uat
+            umf = Z[_UMF * G + ln]
+            Z[_UMF * G + ln] = au1 if (au1 > umf) & al else umf
+            umt = Z[_UMT * G + ln]
+            Z[_UMT * G + ln] = au2 if (au2 > umt) & al else umt
+            # (an unused actuator has u = 0 and limits 0: masked by act)
+            Z[_SATF * G + ln] += ((1.0 if u1 >= p1[7] else 0.0) + (1.0 if u1 <= p1[6] else 0.0)
+                                  if act1 & al else 0.0)
+            Z[_SATT * G + ln] += ((1.0 if u2 >= p2[7] else 0.0) + (1.0 if u2 <= p2[6] else 0.0)
+                                  if act2 & al else 0.0)
+            ai1 = abs(g0)
+            ai2 = abs(h0)
+            imf = Z[_IMF * G + ln]
+            Z[_IMF * G + ln] = ai1 if (ai1 > imf) & al else imf
+            imt = Z[_IMT * G + ln]
+            Z[_IMT * G + ln] = ai2 if (ai2 > imt) & al else imt
+            Z[_NDONE * G + ln] += 1.0 if al else 0.0
             Z[_ALIVE * G + ln] = 1.0 if al else 0.0
 
             # --- actuators (input disturbance after saturation)
