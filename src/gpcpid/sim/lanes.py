@@ -12,8 +12,10 @@ instructions (one vector of runs per instruction).
 Equations and exactness:
 
 * the per-lane arithmetic is the very code of :func:`gpcpid.control.pid.pid_update` /
-  :func:`gpcpid.control.pid.pair_update` and the plant update and metric accumulators of
-  :mod:`gpcpid.sim.step` (the same inlined functions ``run_one`` calls), under the same flags
+  :func:`gpcpid.control.pid.pair_update` and the plant update of :mod:`gpcpid.sim.step` (the
+  same inlined functions ``run_one`` calls); the metric accumulators are the expressions of
+  :func:`gpcpid.sim.step.accumulate` restated in place in the lane loop (see the comment
+  there: the tuple form spills in packed code); all under the same flags
   (``fastmath={"contract"}``, ``error_model="numpy"``);
 * a run's numbers never depend on its batch, group or lane (bit for bit): lanes do not
   interact, and runs are grouped by *structure* only (pair mode, integer delays), each group

@@ -1,8 +1,10 @@
 """The loop's equations that both kernels run (:mod:`gpcpid.sim.kernel`, one run at a time,
 and :mod:`gpcpid.sim.lanes`, across lane groups): the plant update and the per-sample metric
-accumulators. All are ``inline="always"``: numba inlines them into the calling kernel, which
-compiles them under its own flags, so the arithmetic (operation order, FMA contraction) is
-the kernel's as if written in place.
+accumulators (whose equations the lane kernel restates in place, see :func:`accumulate`; it
+uses :func:`acc_init`, :func:`acc_read`, :func:`acc_store` around its loop). All are
+``inline="always"``: numba inlines them into the calling kernel, which compiles them under its
+own flags, so the arithmetic (operation order, FMA contraction) is the kernel's as if written
+in place.
 """
 
 from __future__ import annotations
@@ -176,7 +178,8 @@ def accumulate(m, al, tk, in_ss, in_v, v_first, r, phi, u1, u2, i1, i2, act1, ac
     ``in_ss``: the steady-state window, ``in_v``: the variance window, ``v_first``: its
     first sample. Branch-free (selects): under noise the conditions toggle at random. The
     rise-time crossings are recorded as (sample, response before, at); :func:`acc_store`
-    interpolates them."""
+    interpolates them. The lane kernel restates these expressions in place
+    (:func:`gpcpid.sim.lanes.lane_steps`, for speed): change both together."""
     (sabs, ssq, skabs, max_s, klo, splo, slo, lodone, khi, sphi, shi, hidone, s_prev, kout, lcmax,
      lcmin, sss, ssut, vsh, vs, vss, u2f, u2t, uat, umf, umt, satf, satt, imf, imt, ndone) = m
     e = r - phi
