@@ -12,14 +12,16 @@ the designs (JSON) at the three conditions for every actuator set and controller
 with every method on six plants, a ``simulate`` trace with noise and disturbances, a 200-run
 campaign's Parquet content (column by column, exact bytes of the values), a sweep's schedule,
 ``reproduce --duration 20`` claims, a ``compare`` table and an exported C file. Fields that are
-not ours to fix (wall-clock times, absolute paths, versions) are removed before hashing; each
-is named in ``VOLATILE``.
+not ours to fix (wall-clock times, absolute paths, versions, compare's measured cost per
+sample) are removed before hashing; each is named in ``VOLATILE`` / ``VOLATILE_COLUMNS``.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import hashlib
+import io
 import json
 import os
 import subprocess
@@ -44,6 +46,8 @@ VOLATILE = {
     "out", "path", "version", "python", "platform", "hostname", "runtime_s", "timing",
     "duration_wall_s", "code_fingerprint", "fingerprint",
 }
+# CSV columns that are measured timings (compare.csv: cost per sample), not results
+VOLATILE_COLUMNS = ("cost_",)
 
 
 def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -70,6 +74,12 @@ def _json_digest(text: str) -> str:
 def _file_digest(path: Path) -> str:
     if path.suffix == ".json":
         return _json_digest(path.read_text())
+    if path.suffix == ".csv":
+        rows = list(csv.reader(io.StringIO(path.read_text())))
+        if rows and any(c.startswith(VOLATILE_COLUMNS) for c in rows[0]):
+            keep = [i for i, c in enumerate(rows[0]) if not c.startswith(VOLATILE_COLUMNS)]
+            text = "\n".join(",".join(r[i] for i in keep if i < len(r)) for r in rows)
+            return hashlib.sha256(text.encode()).hexdigest()
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
