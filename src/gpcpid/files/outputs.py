@@ -53,11 +53,13 @@ from gpcpid.resources import MAX_COMPONENT_BYTES, MAX_PATH_BYTES
 __all__ = [
     "COMMAND_FILES",
     "EXIT_CODES",
+    "OUTPUT_DIRS",
     "Interrupted",
     "OutputLock",
     "check_out",
     "cli_guard",
     "fault_line",
+    "is_own_output",
     "remove_stale_temps",
     "staged_dir",
 ]
@@ -72,6 +74,11 @@ COMMAND_FILES: dict[str, frozenset[str]] = {
     "export": frozenset({"gpcpid_autopilot.h", "gpcpid_autopilot.c", "gpcpid_replay.c",
                          "gpcpid_selftest.c"}),
 }
+
+# the outputs among COMMAND_FILES that are directories (of regular files); every other output
+# is a regular file. An entry of an output's name but of another kind (a directory named
+# trace.csv, a link) is not ours: it is foreign, and the directory is refused.
+OUTPUT_DIRS = frozenset({"runs.parquet", "figures"})
 
 #: exit codes: input error 2; a fault while working (full disk, I/O or permission error,
 #: a failed worker, an internal error) 1; a signal 128 + its number (SIGINT 130, SIGTERM 143)
@@ -91,6 +98,21 @@ class Interrupted(BaseException):
 
 # ---------------------------------------------------------------------------------------
 # the output rule
+
+
+def is_own_output(entry: os.DirEntry[str], allowed: frozenset[str]) -> bool:
+    """Whether a directory entry is what a command writes: one of its output names, of the
+    output's kind (:data:`OUTPUT_DIRS` are directories of regular files, the rest regular
+    files), never a link. The kind is checked, not only the name: the output rule must never
+    replace (delete) a user's entry that merely has an output's name."""
+    if entry.name not in allowed or entry.is_symlink():
+        return False
+    if entry.name not in OUTPUT_DIRS:
+        return entry.is_file(follow_symlinks=False)
+    if not entry.is_dir(follow_symlinks=False):
+        return False
+    return all(not e.is_symlink() and e.is_file(follow_symlinks=False)
+               for e in os.scandir(entry.path))
 
 
 def check_out(out: Any, command: str, field: str = "--out") -> Path:
@@ -133,7 +155,7 @@ def check_out(out: Any, command: str, field: str = "--out") -> Path:
             raise InputError(field, "existing directory must be readable and writable", text)
         allowed = COMMAND_FILES.get(command, frozenset())
         try:
-            foreign = sorted(e.name for e in os.scandir(p) if e.name not in allowed)
+            foreign = sorted(e.name for e in os.scandir(p) if not is_own_output(e, allowed))
         except OSError as e:
             raise InputError(field, f"cannot list the directory ({e.strerror})", text) from None
         if foreign:
