@@ -33,7 +33,6 @@ import hashlib
 import json
 import os
 import re
-import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +42,7 @@ import numpy as np
 
 from gpcpid.campaign.arrow import table_from_columns
 from gpcpid.errors import InputError
-from gpcpid.files.jsonio import write_json
+from gpcpid.files.jsonio import replaced_atomically, write_json
 
 if TYPE_CHECKING:  # pragma: no cover (types only)
     import pandas as pd
@@ -193,18 +192,10 @@ class CampaignStore:
             raise RuntimeError(f"chunk [{start}, {stop}) returned runs "
                                f"{runs[:3].tolist()}...; expected {stop - start} rows in order")
         path = self.parts_dir / part_name(start, stop)
-        tmp = self.parts_dir / f".{path.name}.tmp-{uuid.uuid4().hex}"
         meta = dict(table.schema.metadata or {})
         meta[PART_TAG] = self.digest.encode()
-        try:
+        with replaced_atomically(path) as tmp:
             pq.write_table(table.replace_schema_metadata(meta), tmp)
-            with open(tmp, "rb+") as f:
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-            raise
         return path
 
     def repair(self, report: Callable[[str], None] | None = None) -> list[str]:

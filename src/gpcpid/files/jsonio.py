@@ -12,12 +12,13 @@ import json
 import math
 import os
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["dumps", "jsonable", "write_json"]
+__all__ = ["dumps", "jsonable", "replaced_atomically", "write_json"]
 
 
 def jsonable(obj: Any, digits: int | None = None) -> Any:
@@ -46,22 +47,29 @@ def dumps(obj: Any, indent: int | None = 2) -> str:
     return json.dumps(jsonable(obj), indent=indent, allow_nan=False)
 
 
-def write_json(path: str | os.PathLike[str], obj: Any) -> None:
-    """Write :func:`dumps` of ``obj`` (indented strict JSON, non-finite numbers as ``null``)
-    and a newline to ``path`` atomically: a hidden temporary file beside it
-    (``.NAME.tmp-<uuid>``), flushed, fsync'ed, then renamed over ``path``, so ``path`` holds
-    the old or the new content whatever kills the process. The one JSON writer of the
-    package's outputs (campaign manifests and summaries, sweeps)."""
+@contextlib.contextmanager
+def replaced_atomically(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a hidden temporary path beside ``path`` (``.NAME.tmp-<uuid>``) for the caller to
+    write; on success the file is fsync'ed and renamed over ``path`` (:func:`os.replace`), so
+    ``path`` holds the old or the new content whatever kills the process; on any failure the
+    temporary file is removed. Shared by :func:`write_json` and the campaign's Parquet parts."""
     path = Path(path)
-    data = (dumps(obj) + "\n").encode()
     tmp = path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex}")
     try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
+        yield tmp
+        with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def write_json(path: str | os.PathLike[str], obj: Any) -> None:
+    """Write :func:`dumps` of ``obj`` (indented strict JSON, non-finite numbers as ``null``)
+    and a newline to ``path`` atomically (:func:`replaced_atomically`). The one JSON writer
+    of the package's outputs (campaign manifests and summaries, sweeps)."""
+    data = (dumps(obj) + "\n").encode()
+    with replaced_atomically(path) as tmp, open(tmp, "wb") as f:
+        f.write(data)
