@@ -47,6 +47,11 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from gpcpid.control.measurement_filter import (
+    check_filter_tf,
+    measurement_filter_ss,
+    measurement_filter_tf,
+)
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 
 __all__ = [
@@ -66,6 +71,7 @@ __all__ = [
     "pid_core",
     "pid_init_state",
     "pid_integrate",
+    "pid_loop_controller",
     "pid_step",
     "pid_step_inplace",
     "pid_tf",
@@ -91,21 +97,26 @@ S_LEN = 5
 @dataclass(frozen=True)
 class PidGains:
     """Continuous parallel PID gains: ``u = kp e + ki ∫e dt + kd de/dt``, derivative filtered by
-    ``1/(tf s + 1)``."""
+    ``1/(tf s + 1)``; ``filter_tf`` [s] the measurement filter's time constant
+    (:mod:`gpcpid.control.measurement_filter`: the PID acts on ``F y`` with
+    ``F(s) = 1/(1 + s Tf + (s Tf)^2/2)``; 0, the default, is no filter). The channels of one
+    loop share one sensor and so one filter: their ``filter_tf`` must be equal."""
 
     kp: float
     ki: float
     kd: float
     tf: float = 0.01
+    filter_tf: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd"):
             check_finite(name, getattr(self, name))
         check_nonneg("tf", self.tf)
+        check_filter_tf(self.filter_tf)
 
     def to_dict(self) -> dict[str, float]:
         return {"kp": float(self.kp), "ki": float(self.ki), "kd": float(self.kd),
-                "tf": float(self.tf)}
+                "tf": float(self.tf), "filter_tf": float(self.filter_tf)}
 
 
 def continuous_to_discrete(g: PidGains, Ts: float) -> tuple[float, float, float]:
@@ -347,7 +358,10 @@ def pid_step(params: np.ndarray, state: np.ndarray, r: float, y: float
 def pid_tf_coefficients(g: PidGains, Ts: float, *, setpoint_weight: float = 1.0,
                         derivative_on: str = "measurement", post: float = 0.0
                         ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """Coefficients (descending powers of z) of ``Cr`` and ``Cy`` for the linear controller."""
+    """Coefficients (descending powers of z) of ``Cr`` and ``Cy`` for the linear controller
+    (``u = Cr r - Cy y``); a measurement filter (``g.filter_tf > 0``) multiplies ``Cy`` by
+    ``F(z)`` (:func:`gpcpid.control.measurement_filter.measurement_filter_tf`) and leaves the
+    reference path as it is (``Cr`` over the common denominator)."""
     Ts = check_positive("Ts", Ts)
     P = np.poly1d([g.kp])
     I_num, I_den = np.poly1d([g.ki * Ts]), np.poly1d([1.0, -1.0])
@@ -361,6 +375,9 @@ def pid_tf_coefficients(g: PidGains, Ts: float, *, setpoint_weight: float = 1.0,
     post_num, post_den = np.poly1d([1.0, 0.0]), np.poly1d([1.0, post])
     if post != 0.0:
         cy, cr, den = cy * post_num, cr * post_num, den * post_den
+    if g.filter_tf > 0.0:
+        fn, fd = measurement_filter_tf(g.filter_tf, Ts)
+        cy, cr, den = cy * np.poly1d(fn), cr * np.poly1d(fd), den * np.poly1d(fd)
     # normalise to a monic denominator
     lead = den.coeffs[0]
     return ((np.atleast_1d(cr.coeffs / lead), den.coeffs / lead),
@@ -403,6 +420,34 @@ def pair_step(params_a: np.ndarray, state_a: np.ndarray, params_b: np.ndarray,
 def loop_controller(channels: dict[str, tuple], Ts: float,
                     names: tuple[str, ...] = ("fin", "thruster")
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Minimal state space ``(A, B, C, D)`` of the linear loop controller from ``[r, y]`` to
+    ``[u_fin, u_thruster]`` (limits off), for ``channels[ch] = (gains, post, derivative_on[,
+    setpoint_weight])``: :func:`pid_loop_controller`'s PIDs acting on the filtered measurement
+    when the gains carry a measurement filter (``filter_tf > 0``, one filter shared by the
+    channels: one sensor), whose two states (:func:`gpcpid.control.measurement_filter.
+    measurement_filter_ss`) come last."""
+    tfs = {float(v[0].filter_tf) for v in channels.values()}
+    if len(tfs) > 1:
+        raise InputError("filter_tf", "the channels of one loop share one measurement filter "
+                         "(one sensor): give them the same filter_tf", sorted(tfs))
+    A, B, C, D = pid_loop_controller(channels, Ts, names)
+    ftf = tfs.pop() if tfs else 0.0
+    if ftf == 0.0:
+        return A, B, C, D
+    Af, Bf, Cf, Df = measurement_filter_ss(ftf, Ts)
+    n, nf = A.shape[0], Af.shape[0]
+    Br, By = B[:, :1], B[:, 1:]
+    Dr, Dy = D[:, :1], D[:, 1:]
+    An = np.block([[A, By @ Cf], [np.zeros((nf, n)), Af]])
+    Bn = np.block([[Br, By @ Df], [np.zeros((nf, 1)), Bf]])
+    Cn = np.hstack([C, Dy @ Cf])
+    Dn = np.hstack([Dr, Dy @ Df])
+    return An, Bn, Cn, Dn
+
+
+def pid_loop_controller(channels: dict[str, tuple], Ts: float,
+                        names: tuple[str, ...] = ("fin", "thruster")
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Minimal state space ``(A, B, C, D)`` of the linear loop controller from ``[r, y]`` to
     ``[u_fin, u_thruster]`` (limits off), for ``channels[ch] = (gains, post, derivative_on[,
     setpoint_weight])``.

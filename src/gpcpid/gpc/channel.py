@@ -139,6 +139,7 @@ class ChannelDesign:
     tuning: TuningInfo | None = None
     setpoint_weight: float = 1.0
     anti_windup: str = "back-calculation"
+    filter_tf: float = 0.0
 
     @property
     def Ts(self) -> float:
@@ -146,11 +147,15 @@ class ChannelDesign:
 
     @property
     def gains(self) -> PidGains:
-        """The continuous parallel gains that run (``ki`` from ``Ki_run`` in pair mode)."""
+        """The continuous parallel gains that run (``ki`` from ``Ki_run`` in pair mode), with
+        the loop's measurement filter ``filter_tf`` (:mod:`gpcpid.control.measurement_filter`;
+        0: none)."""
         if self.Ki_run is None:
-            return self.gpc.gains
-        return discrete_to_continuous(self.gpc.Kp, self.Ki_run, self.gpc.Kd, self.Ts,
-                                      self.gpc.tau_f)
+            g = self.gpc.gains
+        else:
+            g = discrete_to_continuous(self.gpc.Kp, self.Ki_run, self.gpc.Kd, self.Ts,
+                                       self.gpc.tau_f)
+        return g if self.filter_tf == 0.0 else dataclasses.replace(g, filter_tf=self.filter_tf)
 
     @property
     def post(self) -> float:
