@@ -34,7 +34,28 @@ DEFAULT_TAU_F = 0.01
 DEFAULT_REFERENCE_AUTHORITY = 0.5
 """Fraction of the actuators' authority the reference model uses with automatic weights."""
 DEFAULT_NOISE_AUTHORITY = 0.25
-"""Fraction of each actuator's limit its closed-loop noise RMS may reach (``noise_var > 0``)."""
+"""Fraction of each actuator's limit its closed-loop noise RMS may reach (``noise_var > 0``) in
+the full-order GPC's and the incremental PID's searches."""
+DEFAULT_SENSOR_NOISE = 0.09
+"""Variance [deg^2 per sample] of the roll sensor's white noise the vehicle's design must
+tolerate (the paper's: 0.3 deg rms at 100 Hz); ``tune``'s default is 0 (no noise unless given)."""
+DEFAULT_NOISE_CAP = 0.1
+"""The specification's cap on each command's closed-loop noise RMS as a fraction of that
+actuator's limit (``--noise-cap``; docs/tuning.md: measured trade-off)."""
+DEFAULT_MARGINS = "mil"
+"""Flight-control margins the vehicle's design must meet (``--margins``): MIL-F-9490D's."""
+MIL_GAIN_MARGIN_DB = 6.0
+"""MIL-F-9490D: gain margin [dB] up and down at every loop break point."""
+MIL_PHASE_MARGIN_DEG = 45.0
+"""MIL-F-9490D: phase margin [deg] at every loop break point."""
+DEFAULT_OVERSHOOT = 0.05
+"""The specification's cap on the linear loop's overshoot of a unit set-point step (a fraction;
+``--overshoot``)."""
+DEFAULT_FILTER_TF = "auto"
+"""The measurement filter's time constant with automatic weights: designed (``"auto"``); with
+manual weights none (0, the paper's loop)."""
+FILTER_TF_BOX = (-3.0, 0.5)
+"""The designed measurement filter's ``log10 Tf`` range [log10 s] (1 ms to 3.2 s)."""
 
 # --- controllers beyond the PID (gpcpid.controllers) -----------------------------------------
 DEFAULT_FULL_HORIZONS: tuple[int, int] = (100, 5)

@@ -31,7 +31,6 @@ from gpcpid.control.reference_model import ReferenceModel
 from gpcpid.defaults import (
     DEFAULT_KAPPA,
     DEFAULT_MS,
-    DEFAULT_NOISE_AUTHORITY,
     DEFAULT_Q_INTEGRAL,
     DEFAULT_R,
     DEFAULT_STEP,
@@ -46,7 +45,7 @@ from gpcpid.gpc.channel import (
 )
 from gpcpid.gpc.integral import loop_ki, runtime_integral
 from gpcpid.gpc.law import GpcPid
-from gpcpid.gpc.spec import AutopilotOptions, check_ms, resolve_autopilot_options
+from gpcpid.gpc.spec import AutopilotOptions, resolve_autopilot_options
 from gpcpid.gpc.weights import TuningInfo, design_gains, joint_gpc, manual_q, search_weights
 from gpcpid.lti.reduction import ReducedModel
 from gpcpid.plant.roll import RollPlant
@@ -207,8 +206,11 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
                      integral: str | None = None, R_fin: float | None = None,
                      R_thruster: float | None = None,
                      move_weights: tuple[float, float] | None = None,
-                     mt: float | None = None, noise_var: float = 0.0,
-                     noise_authority: float = DEFAULT_NOISE_AUTHORITY,
+                     mt: float | None = None, sensor_noise: float | None = None,
+                     noise_cap: float | None = None, margins: str | None = None,
+                     overshoot: float | str | None = None,
+                     filter_tf: float | str | None = None,
+                     noise_var: float | None = None, noise_authority: float | None = None,
                      reference_authority: float | str | None = "auto",
                      setpoint_weight: float | str = "auto",
                      **kw: Any) -> AutopilotDesign:
@@ -243,12 +245,27 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         move counted in units of its actuator's limit (default ``(1, 1)``).
     mt : float, optional
         Also require ``Mt <= mt`` (complementary sensitivity) in the automatic search.
-    noise_var : float
-        Variance [deg^2] of the white sensor noise the automatic design must tolerate
-        (0: none): each command's closed-loop noise RMS must stay below ``noise_authority``
-        times that actuator's limit, so noise does not hold the actuators in saturation.
-    noise_authority : float
-        See ``noise_var``.
+    sensor_noise : float, optional
+        Variance [deg^2 per sample] of the white sensor noise the automatic design must
+        tolerate (default :data:`gpcpid.defaults.DEFAULT_SENSOR_NOISE`, the paper's 0.09; 0:
+        none): each command's closed-loop noise RMS must stay at most ``noise_cap`` times that
+        actuator's limit, so noise does not hold the actuators in saturation.
+    noise_cap : float, optional
+        See ``sensor_noise`` (default :data:`gpcpid.defaults.DEFAULT_NOISE_CAP`).
+    margins : {"mil", "none"}, optional
+        Flight-control margins the automatic design must meet (default ``"mil"``: MIL-F-9490D,
+        gain margin >= 6 dB up and down and phase margin >= 45 deg at the sensor and at each
+        actuator input with the other loop closed).
+    overshoot : float or "none", optional
+        Cap on the linear loop's overshoot of a unit set-point step with the set-point weights
+        (default :data:`gpcpid.defaults.DEFAULT_OVERSHOOT`); checked on the design, which is
+        refused (a one-line error) when its set-point path exceeds it.
+    filter_tf : float or "auto", optional
+        The measurement filter's time constant [s] (:mod:`gpcpid.control.measurement_filter`):
+        ``"auto"`` (default with automatic weights) designs it with the weights; a number fixes
+        it (0: none, the default with manual weights: the paper's loop).
+    noise_var, noise_authority : float, optional
+        Older names of ``sensor_noise`` and ``noise_cap``.
     reference_authority : float, "auto" or None
         The autopilot's reference model (:mod:`gpcpid.control.reference_model`) bounds the command
         trajectory's acceleration to this fraction of the rigid body's acceleration with the
@@ -284,11 +301,14 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         plant, actuators, p=p, m=m, Ts=Ts, weights=weights, ms=ms, allocation=allocation,
         integral=integral, R_fin=R_fin, R_thruster=R_thruster, move_weights=move_weights, mt=mt,
         noise_var=noise_var, noise_authority=noise_authority,
-        reference_authority=reference_authority, setpoint_weight=setpoint_weight, channel_kw=kw)
+        reference_authority=reference_authority, setpoint_weight=setpoint_weight, channel_kw=kw,
+        sensor_noise=sensor_noise, noise_cap=noise_cap, margins=margins, overshoot=overshoot,
+        filter_tf=filter_tf)
     if opts.mode == "manual" and opts.allocation == "independent":
         hp, hm = opts.horizons[0]
         return _complete(plant, opts, _independent_channels(plant, opts),
-                         _Gains(p=hp, m=hm, ms_target=opts.ms))
+                         _Gains(p=hp, m=hm, ms_target=opts.ms,
+                                filter_tf=float(opts.filter_tf or 0.0)))
     prep = {ch: reduce_and_discretize(*plant.channel_coeffs(ch), opts.Ts, opts.reduction,
                                       opts.w_max, opts.delay_rule) for ch in opts.names}
     models = [prep[ch][1] for ch in opts.names]
@@ -315,6 +335,7 @@ class _Gains:
     x: np.ndarray | None = None
     evaluations: int = 0
     model: LoopModel | None = None
+    filter_tf: float = 0.0
 
 
 def _manual_R(plant: RollPlant, opts: AutopilotOptions) -> dict[str, float]:
@@ -332,7 +353,8 @@ def _independent_channels(plant: RollPlant, opts: AutopilotOptions
     return {ch: dataclasses.replace(
         design_channel(plant, ch, p=hp, m=hm, Ts=opts.Ts, R=Rs[ch], weights="manual",
                        **opts.channel_kw),
-        setpoint_weight=opts.setpoint_weights[ch]) for ch in opts.names}
+        setpoint_weight=opts.setpoint_weights[ch], filter_tf=float(opts.filter_tf or 0.0))
+        for ch in opts.names}
 
 
 def _manual_joint_gains(plant: RollPlant, opts: AutopilotOptions,
@@ -350,30 +372,30 @@ def _manual_joint_gains(plant: RollPlant, opts: AutopilotOptions,
                   DEFAULT_KAPPA if kw.get("kappa") is None else kw["kappa"], beta)
     hp, hm = opts.horizons[0]
     gpcs = joint_gpc(models, p=hp, m=hm, Q=Qm, Rs=Rs_, tau_f=opts.tau_f, tail=opts.tail)
-    return _Gains(p=hp, m=hm, ms_target=opts.ms, gpcs=gpcs, Q=[Qm] * len(opts.names), R=Rs_)
+    return _Gains(p=hp, m=hm, ms_target=opts.ms, gpcs=gpcs, Q=[Qm] * len(opts.names), R=Rs_,
+                  filter_tf=float(opts.filter_tf or 0.0))
 
 
 def _searched_gains(plant: RollPlant, opts: AutopilotOptions,
                     models: list[DiscreteModel]) -> _Gains:
     """The automatic weights: searched on the full-order loop (:func:`search_weights`)."""
     names = list(opts.names)
-    ms = check_ms(opts.ms)
+    spec = opts.spec
+    assert spec is not None  # automatic weights always carry their specification
     limits = [plant.actuator(ch).limit for ch in names]
     joint = opts.allocation == "joint"
     model = LoopModel.from_roll(plant, names, opts.Ts)  # also the final design's loop_model()
-    nv, na = opts.noise_var, opts.noise_authority
-    x, hp, hm, n_eval = search_weights(model, models, list(opts.horizons), ms=ms, joint=joint,
-                                       integral=opts.integral, names=names, tau_f=opts.tau_f,
-                                       tail=opts.tail, numerator=opts.numerator,
-                                       limits=limits, move_weights=opts.move_weights,
-                                       mt=opts.mt,
-                                       noise=(nv, [na * u for u in limits]) if nv > 0
-                                       else None)
+    x, hp, hm, n_eval, ftf = search_weights(model, models, list(opts.horizons), spec=spec,
+                                       joint=joint, integral=opts.integral, names=names,
+                                       tau_f=opts.tau_f, tail=opts.tail,
+                                       numerator=opts.numerator, limits=limits,
+                                       move_weights=opts.move_weights,
+                                       filter_tf=opts.filter_tf)
     gpcs, Qs, Rl = design_gains(models, x, p=hp, m=hm, joint=joint, tau_f=opts.tau_f,
                                 tail=opts.tail, numerator=opts.numerator, limits=limits,
                                 move_weights=opts.move_weights)
-    return _Gains(p=hp, m=hm, ms_target=ms, gpcs=gpcs, Q=Qs, R=Rl, x=x, evaluations=n_eval,
-                  model=model)
+    return _Gains(p=hp, m=hm, ms_target=spec.ms, gpcs=gpcs, Q=Qs, R=Rl, x=x,
+                  evaluations=n_eval, model=model, filter_tf=ftf)
 
 
 def _channel_designs(plant: RollPlant, opts: AutopilotOptions,
@@ -390,7 +412,7 @@ def _channel_designs(plant: RollPlant, opts: AutopilotOptions,
                                   p=g.p, m=g.m, derivative_on=opts.derivative_on,
                                   setpoint_weight=opts.setpoint_weights[ch],
                                   anti_windup="conditional" if opts.mode == "auto"
-                                  else "back-calculation")
+                                  else "back-calculation", filter_tf=g.filter_tf)
     return chans
 
 

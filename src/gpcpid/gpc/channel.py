@@ -58,7 +58,13 @@ from gpcpid.defaults import (
 )
 from gpcpid.errors import InputError, check_positive
 from gpcpid.gpc.law import MAX_HORIZON, GpcPid, check_gpc_settings, gpc_pid
-from gpcpid.gpc.spec import DELAY_RULES, check_ms, design_horizons, weight_mode
+from gpcpid.gpc.spec import (
+    DELAY_RULES,
+    design_horizons,
+    resolve_filter_tf,
+    resolve_specification,
+    weight_mode,
+)
 from gpcpid.gpc.weights import TuningInfo, design_gains, manual_q, search_weights
 from gpcpid.lti.convert import c2d_zoh
 from gpcpid.lti.reduction import REDUCTION_METHODS, ReducedModel, reduce
@@ -229,7 +235,10 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
                 kappa: float | None = None, reduction: str = "dominant",
                 w_max: float | None = None, numerator: str = "lump", tail: str = "hold",
                 tau_f: float = DEFAULT_TAU_F, delay_rule: str = "round",
-                derivative_on: str = "measurement") -> ChannelDesign:
+                derivative_on: str = "measurement", sensor_noise: float | None = None,
+                noise_cap: float | None = None, margins: str | None = None,
+                filter_tf: float | str | None = None,
+                u_limit: float = 1.0) -> ChannelDesign:
     """GPC-based PID for any proper continuous plant ``num/den e^{-delay s}``.
 
     With ``weights="auto"`` (the default unless ``R``, ``Q``, ``q_integral`` or ``kappa`` is
@@ -239,6 +248,14 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
     largest integral gain with the loop stable and ``Ms <= ms`` on the exact-delay plant;
     ``weights="manual"`` uses ``R`` (default 100), ``Q``/``q_integral``/``kappa`` as in the
     module docstring, with ``p = 30, m = 6`` unless given.
+
+    The automatic search meets a :class:`gpcpid.analysis.specification.LoopSpecification`:
+    ``ms``; ``sensor_noise`` [variance per sample of the measurement, default 0: none] with each
+    command's noise RMS at most ``noise_cap`` (default
+    :data:`gpcpid.defaults.DEFAULT_NOISE_CAP`) times ``u_limit`` (the command's range; 1 by
+    default: the command normalised); ``margins`` (``"none"`` by default, ``"mil"``:
+    6 dB / 45 deg). ``filter_tf``: the measurement filter (``"auto"``, the default with
+    automatic weights, designs it; a number fixes it; 0 with manual weights).
 
     Examples
     --------
@@ -274,19 +291,24 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
         Rm: float = R_
         x = None
         n_eval = 0
+        filt = resolve_filter_tf(filter_tf, mode) or 0.0
     else:
-        ms = check_ms(ms)
+        spec = resolve_specification(ms=ms, mt=None, sensor_noise=sensor_noise,
+                                     noise_cap=noise_cap, margins=margins, overshoot="none",
+                                     default_noise=0.0, default_margins="none")
+        ms = spec.ms
+        ftf = resolve_filter_tf(filter_tf, mode)
         model = LoopModel.from_siso(red.full_num, red.full_den, delay, Ts)
-        x, hp, hm, n_eval = search_weights(model, [dm], horizons, ms=ms, joint=False,
+        x, hp, hm, n_eval, filt = search_weights(model, [dm], horizons, spec=spec, joint=False,
                                            integral="separate", names=[name], tau_f=tau_f,
-                                           tail=tail, numerator=numerator, limits=None,
-                                           move_weights=None)
+                                           tail=tail, numerator=numerator, limits=[u_limit],
+                                           move_weights=None, filter_tf=ftf)
         gs, Qs, Rs = design_gains([dm], x, p=hp, m=hm, joint=False, tau_f=tau_f, tail=tail,
                                   numerator=numerator)
         g, Qm, Rm = gs[0], Qs[0], Rs[0]
     cd = ChannelDesign(name=name, plant_num=tuple(red.full_num), plant_den=tuple(red.full_den),
                        plant_delay=float(delay), reduced=red, discrete=dm, Q=Qm, R=float(Rm),
-                       gpc=g, p=hp, m=hm, derivative_on=derivative_on)
+                       gpc=g, p=hp, m=hm, derivative_on=derivative_on, filter_tf=filt)
     return dataclasses.replace(cd, tuning=_siso_tuning(cd, mode, ms, x, n_eval))
 
 

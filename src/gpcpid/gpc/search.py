@@ -37,15 +37,17 @@ class SearchResult:
 
 
 def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Sequence[float],
-             upper: Sequence[float], step: float = 0.5, tol: float = 1.0 / 64.0, *,
+             upper: Sequence[float], step: float | Sequence[float] = 0.5,
+             tol: float = 1.0 / 64.0, *,
              batch: Callable[[np.ndarray], Sequence[tuple[bool, float, float]]] | None = None
              ) -> SearchResult:
     """Maximise ``value`` over the box subject to ``feasible``, with
     ``func(x) -> (feasible, value, ms)``.
 
-    A full grid of spacing ``step`` over ``[lower, upper]``, then a compass search (the
-    ``3^n - 1`` neighbours at the current step, taken in a fixed order, moving to the first
-    that improves the value by more than ``1e-12`` relative; the step halved when none does)
+    A full grid of spacing ``step`` (a number, or one per axis) over ``[lower, upper]``, then a
+    compass search (the ``3^n - 1`` neighbours at the current step, half the grid's spacing on
+    each axis at first, taken in a fixed order, moving to the first that improves the value by
+    more than ``1e-12`` relative; the step halved when none does)
     from the best feasible grid point down to ``tol``. Points outside the box are not tried.
 
     ``batch(X) -> [func(x) for x in X]`` (``X`` of shape ``(k, n)``), when given, must return
@@ -57,7 +59,8 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
     """
     lo = np.asarray(lower, dtype=float)
     hi = np.asarray(upper, dtype=float)
-    axes = [np.arange(a, b + 1e-9, step) for a, b in zip(lo, hi, strict=True)]
+    steps = np.broadcast_to(np.asarray(step, dtype=float), lo.shape)
+    axes = [np.arange(a, b + 1e-9, st) for a, b, st in zip(lo, hi, steps, strict=True)]
     best_x: np.ndarray | None = None
     best_v = -math.inf
     best_ms = math.inf
@@ -116,8 +119,10 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
     def inside(x: np.ndarray) -> bool:
         return not (np.any(x < lo - 1e-12) or np.any(x > hi + 1e-12))
 
-    h = step / 2.0
-    while h >= tol:
+    frac = 0.5  # the compass step, a fraction of each axis's grid step
+    smax = float(np.max(steps))
+    while frac * smax >= tol:
+        h = frac * steps
         improved = True
         while improved:
             improved = False
@@ -135,5 +140,5 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
                 need = best_v * (1.0 + 1e-12) if best_v >= 0 else best_v * (1.0 - 1e-12)
                 if ok and v > need:
                     best_x, best_v, improved = x, v, True
-        h /= 2.0
+        frac /= 2.0
     return SearchResult(best_x, best_v, best_ms, len(consulted))

@@ -15,13 +15,20 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from gpcpid.analysis.specification import LoopSpecification
+from gpcpid.control.measurement_filter import check_filter_tf
 from gpcpid.defaults import (
+    DEFAULT_FILTER_TF,
     DEFAULT_HORIZONS,
+    DEFAULT_MARGINS,
+    DEFAULT_NOISE_CAP,
+    DEFAULT_OVERSHOOT,
     DEFAULT_REFERENCE_AUTHORITY,
+    DEFAULT_SENSOR_NOISE,
     DEFAULT_TAU_F,
     PAPER_HORIZONS,
 )
-from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
+from gpcpid.errors import InputError, check_finite, check_positive
 from gpcpid.gpc.law import check_gpc_settings
 from gpcpid.plant.roll import ACTUATOR_SETS, RollPlant
 
@@ -35,6 +42,8 @@ __all__ = [
     "check_ms",
     "design_horizons",
     "resolve_autopilot_options",
+    "resolve_filter_tf",
+    "resolve_specification",
     "weight_mode",
 ]
 
@@ -113,6 +122,8 @@ class AutopilotOptions:
     reference_authority: float | None
     setpoint_weights: dict[str, float]
     channel_kw: dict[str, Any] = field(default_factory=dict)
+    spec: LoopSpecification | None = None
+    filter_tf: float | None = 0.0
 
     @property
     def tau_f(self) -> float:
@@ -200,15 +211,73 @@ def _setpoint_weights(value: float | str, names: list[str], mode: str, integral:
     return dict.fromkeys(names, b)
 
 
+def resolve_filter_tf(value: float | str | None, mode: str) -> float | None:
+    """The measurement filter's ``Tf``: ``None`` (designed by the automatic search) for
+    ``"auto"``, else a fixed number of seconds (0: no filter). ``None`` given: the mode's default
+    (:data:`gpcpid.defaults.DEFAULT_FILTER_TF` with automatic weights, 0 with manual ones)."""
+    if value is None:
+        value = DEFAULT_FILTER_TF if mode == "auto" else 0.0
+    if isinstance(value, str):
+        if value != "auto":
+            raise InputError("filter_tf", "must be 'auto' (designed) or a time constant >= 0 "
+                             "[s] (0: no filter)", value)
+        if mode != "auto":
+            raise InputError("filter_tf", "'auto' designs the filter with the automatic "
+                             "weights; give a number [s] with weights='manual'")
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError("filter_tf", "must be 'auto' or a number >= 0 [s]", value)
+    return check_filter_tf(float(value))
+
+
+def resolve_specification(*, ms: float, mt: float | None, sensor_noise: float | None,
+                          noise_cap: float | None, margins: str | None,
+                          overshoot: float | str | None,
+                          noise_var: float | None = None, noise_authority: float | None = None,
+                          default_noise: float = DEFAULT_SENSOR_NOISE,
+                          default_margins: str = DEFAULT_MARGINS) -> LoopSpecification:
+    """The :class:`gpcpid.analysis.specification.LoopSpecification` of a design's keywords:
+    ``None`` takes the default (``default_noise``, :data:`gpcpid.defaults.DEFAULT_NOISE_CAP`,
+    ``default_margins``, :data:`gpcpid.defaults.DEFAULT_OVERSHOOT`; ``overshoot="none"``: no
+    cap). ``noise_var`` and ``noise_authority`` are the older names of ``sensor_noise`` and
+    ``noise_cap`` (give one of each pair)."""
+    for new, old, a, b in (("sensor_noise", "noise_var", sensor_noise, noise_var),
+                           ("noise_cap", "noise_authority", noise_cap, noise_authority)):
+        if a is not None and b is not None:
+            raise InputError(new, f"give {new} or its older name {old}, not both")
+    sn = sensor_noise if sensor_noise is not None else noise_var
+    nc = noise_cap if noise_cap is not None else noise_authority
+    if overshoot == "none":
+        ov: float | None = None
+    elif overshoot is None:
+        ov = DEFAULT_OVERSHOOT
+    elif isinstance(overshoot, str):
+        raise InputError("overshoot", "must be a fraction >= 0 or 'none'", overshoot)
+    else:
+        ov = overshoot
+    for name, v in (("ms", ms), ("mt", mt), ("sensor_noise", sn), ("noise_cap", nc),
+                    ("overshoot", ov)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise InputError(name, "must be a number", v)
+    return LoopSpecification(ms=check_ms(ms), mt=mt,
+                             sensor_noise=default_noise if sn is None else float(sn),
+                             noise_cap=DEFAULT_NOISE_CAP if nc is None else float(nc),
+                             margins=default_margins if margins is None else margins,
+                             overshoot=None if ov is None else float(ov))
+
+
 def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: int | None,
                               Ts: float, weights: str | None, ms: float,
                               allocation: str | None, integral: str | None,
                               R_fin: float | None, R_thruster: float | None,
                               move_weights: tuple[float, float] | None, mt: float | None,
-                              noise_var: float, noise_authority: float,
+                              noise_var: float | None, noise_authority: float | None,
                               reference_authority: float | str | None,
                               setpoint_weight: float | str,
-                              channel_kw: dict[str, Any]) -> AutopilotOptions:
+                              channel_kw: dict[str, Any], sensor_noise: float | None = None,
+                              noise_cap: float | None = None, margins: str | None = None,
+                              overshoot: float | str | None = None,
+                              filter_tf: float | str | None = None) -> AutopilotOptions:
     """Validate :func:`gpcpid.gpc.autopilot.design_autopilot`'s keywords (the first bad one
     raises its one-line :class:`InputError`) and resolve the mode-dependent defaults."""
     names = _channels(plant, actuators)
@@ -226,8 +295,12 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
         if not all(math.isfinite(x) and x > 0 for x in mw):
             raise InputError("move_weights", "must be finite numbers > 0", move_weights)
     hz = design_horizons(p, m, mode)
-    nv = check_nonneg("noise_var", noise_var)
-    na = check_positive("noise_authority", noise_authority)
+    spec = resolve_specification(ms=ms, mt=mt, sensor_noise=sensor_noise, noise_cap=noise_cap,
+                                 margins=margins, overshoot=overshoot, noise_var=noise_var,
+                                 noise_authority=noise_authority) if mode == "auto" else None
+    nv = 0.0 if spec is None else spec.sensor_noise
+    na = DEFAULT_NOISE_CAP if spec is None else spec.noise_cap
+    ftf = resolve_filter_tf(filter_tf, mode)
     ra = _reference_authority(reference_authority, mode)
     for hp, hm in hz:
         check_gpc_settings(Ts=Ts, p=hp, m=hm, R=1.0,
@@ -239,4 +312,4 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
                             noise_var=nv, noise_authority=na, reference_authority=ra,
                             setpoint_weights=_setpoint_weights(setpoint_weight, names, mode,
                                                                integral),
-                            channel_kw=dict(kw))
+                            channel_kw=dict(kw), spec=spec, filter_tf=ftf)

@@ -34,7 +34,14 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.specification import (
+    LoopSpecification,
+    ScreenResult,
+    noise_ratio,
+    screen_specification,
+)
 from gpcpid.control.pid import PidGains, loop_controller
+from gpcpid.defaults import FILTER_TF_BOX
 from gpcpid.errors import InputError, check_finite, check_positive, check_psd
 from gpcpid.gpc.integral import integral_on, pair_integral
 from gpcpid.gpc.law import GpcPid, gpc_gain_multi, gpc_multi_matrices, gpc_pid
@@ -45,7 +52,9 @@ __all__ = [
     "GpcProblem",
     "TuningInfo",
     "design_gains",
+    "filter_response",
     "joint_gpc",
+    "lightest_filter",
     "manual_q",
     "normalised_weights",
     "pid_cy",
@@ -56,6 +65,9 @@ __all__ = [
 # search box in decades: log10 rho, log10 q_integral, log10 q_rate
 SEARCH_BOX = ((-4.0, 12.0), (-9.0, 4.0), (-4.0, 8.0))
 SEARCH_STEP = 2.0
+FILTER_BISECTIONS = 10
+"""Bisections of ``log10 Tf`` over :data:`gpcpid.defaults.FILTER_TF_BOX` when the measurement
+filter is designed (to 1/300 of a decade)."""
 _RATE = np.array([[1.0, -1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
 
 
@@ -244,31 +256,37 @@ class GpcProblem:
 def search_gpc(objective: Callable[[np.ndarray, int, int], tuple[bool, float, float]],
                horizons: Sequence[tuple[int, int]], ms_target: float,
                objective_many: Callable[[np.ndarray, int, int],
-                                        Sequence[tuple[bool, float, float]]] | None = None
+                                        Sequence[tuple[bool, float, float]]] | None = None,
+               *, box: Sequence[tuple[float, float]] = SEARCH_BOX,
+               steps: Sequence[float] | float = SEARCH_STEP,
+               failure: Callable[[], InputError] | None = None
                ) -> tuple[np.ndarray, int, int, int]:
     """Best normalised weights and horizons: ``objective(x, p, m) -> (feasible, ki, ms)``.
 
     Every horizon pair is searched (:func:`gpcpid.gpc.search.maximize` over
-    :data:`SEARCH_BOX`); the pair with the largest feasible ``ki`` wins (the first on a tie).
-    ``objective_many(X, p, m)``, the same for every row of ``X``, lets the search evaluate
-    candidates in batches (same result). Raises a one-line :class:`InputError` naming ``ms``
-    when no weights meet the target.
+    ``box``, by default :data:`SEARCH_BOX`); the pair with the largest feasible ``ki`` wins
+    (the first on a tie). ``objective_many(X, p, m)``, the same for every row of ``X``, lets
+    the search evaluate candidates in batches (same result). Raises a one-line
+    :class:`InputError` when no weights meet the target: ``failure()``'s, else one naming
+    ``ms``.
     """
     best: tuple[float, np.ndarray, int, int] | None = None
     best_ms = math.inf
     n_eval = 0
-    lo = [b[0] for b in SEARCH_BOX]
-    hi = [b[1] for b in SEARCH_BOX]
+    lo = [b[0] for b in box]
+    hi = [b[1] for b in box]
     for p, m in horizons:
         many = (None if objective_many is None
                 else (lambda X, p=p, m=m: objective_many(X, p, m)))
-        res = maximize(lambda x, p=p, m=m: objective(x, p, m), lo, hi, step=SEARCH_STEP,
+        res = maximize(lambda x, p=p, m=m: objective(x, p, m), lo, hi, step=steps,
                        batch=many)
         n_eval += res.evaluations
         best_ms = min(best_ms, res.best_ms)
         if res.x is not None and (best is None or res.value > best[0]):
             best = (res.value, res.x, p, m)
     if best is None:
+        if failure is not None:
+            raise failure()
         raise InputError("ms", f"no GPC weights give a stable loop with Ms <= {ms_target:g} "
                          f"(best Ms reached {best_ms:.4g}); raise the target or change the "
                          "horizons")
@@ -305,17 +323,119 @@ def pid_cy(kp: float, ki: float, kd: float, tf: float, Ts: float
     return num / c, den / c
 
 
+def filter_response(z: np.ndarray, filter_tf: np.ndarray, Ts: float) -> np.ndarray:
+    """``F(z)`` of :mod:`gpcpid.control.measurement_filter` for each ``filter_tf`` (``(B,)``) on
+    the grid ``z`` (``(N,)``): ``(B, N)``, 1 where ``filter_tf = 0`` (the same coefficients as
+    :func:`gpcpid.control.measurement_filter.measurement_filter_coefficients`)."""
+    tfv = np.asarray(filter_tf, dtype=float)[:, None]
+    c = 2.0 * tfv / Ts
+    with np.errstate(all="ignore"):
+        F = (z + 1.0) ** 2 / ((1.0 + c + 0.5 * c * c) * z * z + (2.0 - c * c) * z
+                              + (1.0 - c + 0.5 * c * c))
+    return np.where(tfv > 0.0, F, 1.0)
+
+
+def lightest_filter(P: np.ndarray, model: Any, spec: LoopSpecification,
+                    limits: Sequence[float]) -> np.ndarray:
+    """The designed measurement filter of each candidate PID (``P``: their responses ``(B, n,
+    N)`` on ``model``'s grid, without a filter): the smallest ``Tf`` whose loop meets the noise
+    cap (``spec``), i.e. the filter that costs the least phase; 0 when the PID meets it without
+    a filter (or there is no sensor noise), the box's largest when no filter in the box does
+    (the screen then refuses it). Bisection on ``log10 Tf`` (the noise RMS falls as ``Tf``
+    grows), :data:`FILTER_BISECTIONS` steps, row by row the same operations."""
+    B = P.shape[0]
+    out = np.zeros(B)
+    if not spec.noise_active:
+        return out
+    Ts = model.Ts
+
+    def ratio(tf: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        F = filter_response(model.z, tf, Ts)
+        return noise_ratio(P[rows] * F[:, None, :], model.G, model.w, Ts, spec, limits)
+
+    need = ratio(np.zeros(B), np.arange(B)) > 1.0
+    rows = np.flatnonzero(need)
+    if rows.size == 0:
+        return out
+    lo = np.full(rows.size, FILTER_TF_BOX[0])
+    hi = np.full(rows.size, FILTER_TF_BOX[1])
+    for _ in range(FILTER_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        ok = ratio(10.0 ** mid, rows) <= 1.0
+        hi = np.where(ok, mid, hi)
+        lo = np.where(ok, lo, mid)
+    out[rows] = 10.0 ** hi
+    return out
+
+
+class _Record:
+    """What the search saw, for the error when nothing meets the specification: per
+    constraint, the best value reached by a candidate that met every other constraint."""
+
+    def __init__(self) -> None:
+        self.ms = math.inf
+        self.noise = math.inf
+        self.margins = (-math.inf, -math.inf)  # (gm_db, pm_deg) of the candidate closest
+        self.margin_score = -math.inf
+        self.unstable = 0
+        self.met = 0
+
+    def add(self, sr: ScreenResult, spec: LoopSpecification) -> None:
+        others_ms = sr.mt_ok & sr.noise_ok & sr.margins_ok
+        if np.any(others_ms):
+            self.ms = min(self.ms, float(np.min(sr.ms[others_ms])))
+        others_n = sr.ms_ok & sr.mt_ok & sr.margins_ok
+        if np.any(others_n):
+            self.noise = min(self.noise, float(np.min(sr.noise[others_n])))
+        others_m = sr.ms_ok & sr.mt_ok & sr.noise_ok
+        if np.any(others_m) and spec.margins_active:
+            score = np.minimum(sr.gm_db[others_m] / spec.gain_margin_db,
+                               sr.pm_deg[others_m] / spec.phase_margin_deg)
+            j = int(np.argmax(score))
+            if score[j] > self.margin_score:
+                self.margin_score = float(score[j])
+                idx = np.flatnonzero(others_m)[j]
+                self.margins = (float(sr.gm_db[idx]), float(sr.pm_deg[idx]))
+
+    def error(self, spec: LoopSpecification) -> InputError:
+        """The one-line error naming the binding constraint and the best value reached."""
+        what = f"no GPC-PID meets the specification ({spec.describe()})"
+        if self.met > 0:
+            return InputError("ms", f"{what}: the {self.met} candidate(s) meeting it on the "
+                              "grid are unstable; relax the specification")
+        cands = []
+        if math.isfinite(self.ms):
+            cands.append((self.ms / spec.ms, "ms", f"best Ms reached {self.ms:.4g} with the "
+                          "other constraints met; raise --ms"))
+        if spec.noise_active and math.isfinite(self.noise):
+            cands.append((self.noise, "noise_cap", f"best noise rms reached "
+                          f"{self.noise * spec.noise_cap:.3g} x limit with the other "
+                          "constraints met; raise --noise-cap or lower --sensor-noise"))
+        if spec.margins_active and math.isfinite(self.margin_score):
+            gm, pm = self.margins
+            cands.append((1.0 / max(self.margin_score, 1e-12), "margins",
+                          f"best margins reached GM {gm:.3g} dB, PM {pm:.3g} deg with the "
+                          "other constraints met; use --margins none or relax --ms"))
+        if not cands:
+            return InputError("ms", f"{what}: no candidate meets two of its constraints at "
+                              "once; relax the specification")
+        _, field, msg = min(cands)
+        return InputError(field, f"{what}; {msg}")
+
+
 def search_weights(model: Any, models: list[Any], horizons: list[tuple[int, int]], *,
-                 ms: float, joint: bool, integral: str, names: list[str], tau_f: float,
-                 tail: str, numerator: str, limits: list[float] | None,
-                 move_weights: list[float] | None, mt: float | None = None,
-                 noise: tuple[float, list[float]] | None = None
-                 ) -> tuple[np.ndarray, int, int, int]:
+                   spec: LoopSpecification, joint: bool, integral: str, names: list[str],
+                   tau_f: float, tail: str, numerator: str, limits: list[float] | None,
+                   move_weights: list[float] | None, filter_tf: float | None = 0.0
+                   ) -> tuple[np.ndarray, int, int, int, float]:
     """The automatic weights: :func:`gpcpid.gpc.weights.search_gpc` over the normalised
-    weights, each candidate turned into the controllers that run (pair mode included) and
-    checked on ``model`` (the full-order loop, a :class:`gpcpid.analysis.loop_model.LoopModel`);
-    returns ``(x, p, m, evaluations)``. ``noise`` is ``(noise_var, [RMS bound per
-    channel])``."""
+    weights (and, when ``filter_tf`` is None, the measurement filter's ``log10 Tf`` in
+    :data:`gpcpid.defaults.FILTER_TF_BOX` as a fourth coordinate), each candidate turned into
+    the controllers that run (pair mode and the filter included) and checked against ``spec``
+    on ``model`` (the full-order loop, a :class:`gpcpid.analysis.loop_model.LoopModel`:
+    :func:`gpcpid.analysis.specification.screen_specification`, then the closed-loop
+    eigenvalues); returns ``(x, p, m, evaluations)``. With no feasible candidate the one-line
+    error names the binding constraint (:class:`_Record`)."""
     if numerator != "lump":
         raise InputError("numerator", "automatic weights need numerator='lump' (use "
                          "weights='manual' for the paper's literal filter)", numerator)
@@ -324,7 +444,10 @@ def search_weights(model: Any, models: list[Any], horizons: list[tuple[int, int]
     bd = [dm.b1 + dm.b2 for dm in models]
     n = len(models)
     ip = names.index(integral) if (n == 2 and integral in names) else -1
+    lims = [math.inf] * n if limits is None else list(limits)
     problems: dict[tuple[int, int], GpcProblem] = {}
+    record = _Record()
+    chosen: dict[tuple[Any, ...], float] = {}  # the filter kept per (p, m, x)
     with np.errstate(all="ignore"):
         zi = Ts / (model.z - 1.0)
         zd = (model.z - 1.0) / ((tau_f + Ts) * model.z - tau_f)
@@ -335,6 +458,7 @@ def search_weights(model: Any, models: list[Any], horizons: list[tuple[int, int]
             prob = problems[(p, m)] = GpcProblem(models, p=p, m=m, joint=joint, tail=tail,
                                                  limits=limits, move_weights=move_weights)
         K = prob.gains_many(X)  # (B, n, [Kp, Ki, Kd]) discrete
+        ftf = np.full(len(X), 0.0 if filter_tf is None else float(filter_tf))
         Kis = K[:, :, 1]
         if ip >= 0:  # the pair's integral on the primary
             Kis = np.column_stack([np.broadcast_to(k, Kis.shape[:1]) for k in
@@ -349,32 +473,41 @@ def search_weights(model: Any, models: list[Any], horizons: list[tuple[int, int]
         idx = np.flatnonzero(live)
         if idx.size == 0:
             return out
-        # Cy_i = kp_i + ki_i Ts/(z - 1) + kd_i (z - 1)/((tf + Ts) z - tf) (pid_cy) on the
-        # grid, and L = sum_i Cy_i G_i: linear in the gains, so a few row operations each
-        Cz = [kp[idx, i, None] + ki[idx, i, None] * zi + kd[idx, i, None] * zd
-              for i in range(n)]
-        L = sum(Cz[i] * model.G[i] for i in range(n))
-        passes, ms_x = model.screen_response(L, ms, mt_target=mt, noise=noise,
-                                             C=np.stack(Cz, axis=1) if noise else None)
+        # Cy_i = F (kp_i + ki_i Ts/(z - 1) + kd_i (z - 1)/((tf + Ts) z - tf)) (pid_cy and the
+        # measurement filter) on the grid: linear in the gains, so a few row operations each
+        P = np.stack([kp[idx, i, None] + ki[idx, i, None] * zi + kd[idx, i, None] * zd
+                      for i in range(n)], axis=1)  # (b, n, N)
+        if filter_tf is None:  # designed: the lightest filter that meets the noise cap
+            ftf[idx] = lightest_filter(P, model, spec, lims)
+        F = filter_response(model.z, ftf[idx], Ts)  # (b, N)
+        sr = screen_specification(P * F[:, None, :], model.G, model.w, Ts, spec, lims)
+        record.add(sr, spec)
+        passes = sr.passes
+        for b in idx:
+            chosen[(p, m, tuple(np.round(X[b], 12)))] = float(ftf[b])
         cand = idx[passes]
         ctrls = []
         for b in cand:
             gains = [PidGains(kp=float(kp[b, i]), ki=float(ki[b, i]), kd=float(kd[b, i]),
-                              tf=tau_f) for i in range(n)]
+                              tf=tau_f, filter_tf=float(ftf[b])) for i in range(n)]
             A, B, C, D = loop_controller({names[i]: (g, 0.0, "measurement")
                                           for i, g in enumerate(gains)}, Ts, tuple(names))
             ctrls.append((A, B[:, 1:], C, D[:, 1:]))
         rho = model.spectral_radii(ctrls) if ctrls else np.zeros(0)
         stable = dict(zip(cand.tolist(), rho.tolist(), strict=True))
-        for b, msb in zip(idx.tolist(), ms_x.tolist(), strict=True):
+        for b, msb in zip(idx.tolist(), sr.ms.tolist(), strict=True):
             r = stable.get(b)
             if r is not None and math.isnan(r):  # eigenvalues failed: as an error
                 out[b] = (False, -math.inf, math.inf)
             else:
+                if r is not None and r >= 1.0:
+                    record.unstable += 1
                 out[b] = (r is not None and r < 1.0, float(ki_loop[b]), float(msb))
         return out
 
     def objective(x: np.ndarray, p: int, m: int) -> tuple[bool, float, float]:
         return objective_many(np.asarray(x, dtype=float)[None, :], p, m)[0]
 
-    return search_gpc(objective, horizons, ms, objective_many)
+    x, hp, hm, n_eval = search_gpc(objective, horizons, spec.ms, objective_many,
+                                   failure=lambda: record.error(spec))
+    return x, hp, hm, n_eval, chosen[(hp, hm, tuple(np.round(x, 12)))]

@@ -1,0 +1,180 @@
+"""The designed loop checked against its specification, exactly: :func:`check_specification`.
+
+The weight search screens candidates on a :class:`gpcpid.analysis.loop_model.LoopModel`'s grid
+(:func:`gpcpid.analysis.specification.screen_specification`); the design it returns is checked
+here once more on the exact-delay loop, independently of that grid, before it is returned:
+
+* stability: the closed-loop eigenvalues of the full-order loop (controller with its
+  measurement filter, plant with its delays as shift registers);
+* ``Ms``: the refined peak of ``|S|`` (:meth:`gpcpid.analysis.loop_model.LoopModel.evaluate`);
+* noise: each command's RMS under the sensor noise, ``sigma^2 / pi * int_0^pi |Cy_i S|^2``
+  on a dense grid (:data:`N_DENSE` log-spaced points to the Nyquist frequency);
+* margins: every gain and phase crossover of the loop broken at the sensor and at each
+  actuator input (the other loop closed) on the same dense grid of exact responses
+  (:func:`gpcpid.analysis.specification.grid_margins`);
+* overshoot: the peak of the linear loop's response to a unit set-point step (the set-point
+  weights and the measurement filter included, limits and reference model off), simulated on
+  the exact discrete loop for :data:`STEP_SAMPLES` samples or 30 crossover periods.
+
+:class:`SpecificationCheck` holds the values and the verdict per constraint (``"met"`` in the
+design JSON's ``specification_check``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gpcpid.analysis.freqresp import LoopResponse, branch_responses, input_loop, sensor_loop
+from gpcpid.analysis.specification import LoopSpecification, grid_margins
+
+__all__ = ["N_DENSE", "STEP_SAMPLES", "SpecificationCheck", "check_specification",
+           "setpoint_step"]
+
+N_DENSE = 20000
+"""Points of the dense log-spaced grid (``1e-4`` rad/s to ``pi/Ts``) of the exact check."""
+STEP_SAMPLES = 20000
+"""Longest simulated unit set-point step [samples] of the overshoot check."""
+
+
+@dataclass(frozen=True)
+class SpecificationCheck:
+    """The designed loop against ``spec`` (module docstring). ``noise_rms`` [command units]
+    per channel; ``noise_share`` the largest RMS as a fraction of its cap; ``margins`` per
+    break point (``"sensor"``, ``"fin"``, ``"thruster"``) the smallest gain margin up or down
+    [dB] and the smallest phase margin [deg] over every crossover; ``overshoot`` of the unit
+    set-point step (a fraction)."""
+
+    spec: LoopSpecification
+    stable: bool
+    ms: float
+    noise_rms: dict[str, float]
+    noise_share: float
+    margins: dict[str, tuple[float, float]]
+    overshoot: float
+
+    def met(self) -> dict[str, bool]:
+        s = self.spec
+        out = {"stable": self.stable, "ms": self.ms <= s.ms}
+        if s.noise_active:
+            out["noise_cap"] = self.noise_share <= 1.0
+        if s.margins_active:
+            out["margins"] = all(g >= s.gain_margin_db and p >= s.phase_margin_deg
+                                 for g, p in self.margins.values())
+        if s.overshoot is not None:
+            out["overshoot"] = self.overshoot <= s.overshoot
+        return out
+
+    @property
+    def all_met(self) -> bool:
+        return all(self.met().values())
+
+    def failure(self) -> tuple[str, str] | None:
+        """``(field, reason)`` of the first constraint not met, or None."""
+        met = self.met()
+        s = self.spec
+        if not met["stable"]:
+            return "ms", "the closed loop is unstable"
+        if not met["ms"]:
+            return "ms", f"Ms {self.ms:.4g} > {s.ms:g}"
+        if not met.get("noise_cap", True):
+            return "noise_cap", (f"noise rms {self.noise_share * s.noise_cap:.3g} x limit > "
+                                 f"{s.noise_cap:g}")
+        if not met.get("margins", True):
+            where, (g, p) = min(self.margins.items(),
+                                key=lambda kv: min(kv[1][0] / s.gain_margin_db,
+                                                   kv[1][1] / s.phase_margin_deg))
+            return "margins", (f"GM {g:.3g} dB, PM {p:.3g} deg at the {where} (need "
+                               f"{s.gain_margin_db:g} dB, {s.phase_margin_deg:g} deg)")
+        if not met.get("overshoot", True):
+            return "overshoot", (f"set-point overshoot {100 * self.overshoot:.3g} % > "
+                                 f"{100 * (s.overshoot or 0.0):g} %")
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"specification": self.spec.to_dict(), "stable": self.stable, "ms": self.ms,
+                "noise_rms": dict(self.noise_rms), "noise_share": self.noise_share,
+                "margins": {k: {"gain_db": g, "phase_deg": p}
+                            for k, (g, p) in self.margins.items()},
+                "overshoot": self.overshoot, "met": self.met(), "all_met": self.all_met}
+
+
+def _finite(x: float) -> float:
+    return float(x) if math.isfinite(x) else math.inf
+
+
+def setpoint_step(design: Any, n: int, r: np.ndarray | None = None) -> np.ndarray:
+    """The roll's response ``y(k)``, ``k = 0..n-1``, of the linear loop (limits off) to the
+    reference the controllers see, ``r`` (default: a unit step): the exact discrete plant
+    (:meth:`gpcpid.gpc.autopilot.AutopilotDesign.loop_model`) with the controller of
+    :meth:`gpcpid.gpc.autopilot.AutopilotDesign.loop_controller` (from ``[r, y]``)."""
+    model = design.loop_model()
+    Ap, Bp, Cp = model.Ap, model.Bp, model.Cp
+    A, B, C, D = design.loop_controller()
+    rows = [0 if ch == "fin" else 1 for ch in design.channels]
+    C, D = C[rows], D[rows]
+    Br, By = B[:, :1], B[:, 1:]
+    Dr, Dy = D[:, :1], D[:, 1:]
+    npl, nc = Ap.shape[0], A.shape[0]
+    Acl = np.block([[Ap + Bp @ Dy @ Cp, Bp @ C], [By @ Cp, A]])
+    Bcl = np.vstack([Bp @ Dr, Br])[:, 0]
+    x = np.zeros(npl + nc)
+    y = np.empty(n)
+    cp = np.concatenate([Cp[0], np.zeros(nc)])
+    rr = np.ones(n) if r is None else np.asarray(r, dtype=float)
+    for k in range(n):
+        y[k] = cp @ x
+        x = Acl @ x + Bcl * rr[k]
+    return y
+
+
+def check_specification(design: Any, spec: LoopSpecification, limits: dict[str, float]
+                        ) -> SpecificationCheck:
+    """:class:`SpecificationCheck` of an :class:`gpcpid.gpc.autopilot.AutopilotDesign`
+    against ``spec`` (``limits``: each channel's command limit, the noise cap's scale)."""
+    model = design.loop_model()
+    ev = design.loop_evaluation(model)
+    Ts = float(design.Ts)
+    names = list(design.channels)
+    brs = []
+    for ch, cd in design.channels.items():
+        num, den, L = design.plant.channel_coeffs(ch)
+        brs.append(LoopResponse.from_coeffs(cd.controller_coefficients()[1], (num, den), L, Ts))
+    w = np.geomspace(1e-4, math.pi / Ts, N_DENSE)
+    with np.errstate(all="ignore"):
+        parts = branch_responses(brs, w)
+        L = sensor_loop(parts)
+        S = 1.0 / (1.0 + L)
+        th = w * Ts
+        noise_rms = {}
+        share = 0.0
+        for i, ch in enumerate(names):
+            Cy = brs[i].c(w)
+            p2 = np.abs(Cy * S) ** 2
+            rms = math.sqrt(spec.sensor_noise / math.pi
+                            * float(0.5 * np.sum((p2[1:] + p2[:-1]) * np.diff(th))))
+            noise_rms[ch] = rms
+            lim = limits.get(ch, math.inf)
+            if spec.noise_active and math.isfinite(lim) and lim > 0:
+                share = max(share, rms / (spec.noise_cap * lim))
+        loops = {"sensor": L}
+        if len(names) == 2:
+            loops.update({ch: input_loop(parts, i) for i, ch in enumerate(names)})
+        margins = {}
+        for where, Lb in loops.items():
+            g, p = grid_margins(Lb[None])
+            margins[where] = (_finite(float(g[0])), _finite(float(p[0])))
+    wc = design.loop_crossover(model)
+    n = STEP_SAMPLES
+    if math.isfinite(wc) and wc > 0:
+        n = int(min(STEP_SAMPLES, max(2000, math.ceil(30.0 * 2.0 * math.pi / (wc * Ts)))))
+    overshoot = math.inf
+    if ev.stable:
+        y = setpoint_step(design, n)
+        overshoot = max(0.0, float(np.max(y)) - 1.0) if np.all(np.isfinite(y)) else math.inf
+    return SpecificationCheck(spec=spec, stable=bool(ev.stable), ms=float(ev.ms),
+                              noise_rms=noise_rms, noise_share=float(share), margins=margins,
+                              overshoot=overshoot)
