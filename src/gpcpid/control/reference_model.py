@@ -110,6 +110,32 @@ def _shape(r: np.ndarray, accel: float, Ts: float, x1: float, ad: np.ndarray, bd
     return out
 
 
+@nb.njit(cache=True, fastmath=False, error_model="numpy")
+def _trajectory(r: np.ndarray, accel: float, Ts: float, x1: float, ad: np.ndarray,
+                bd: np.ndarray, omega: float, smooth: bool) -> np.ndarray:
+    out = np.empty((r.shape[0], 3))
+    x2 = 0.0
+    z1 = x1
+    z2 = 0.0
+    for k in range(r.shape[0]):
+        n1, n2 = reference_step(x1, x2, r[k], accel, Ts)
+        if smooth:
+            out[k, 0] = z1
+            out[k, 1] = z2
+            out[k, 2] = omega * omega * (x1 - z1) - 2.0 * omega * z2
+            m1 = ad[0, 0] * z1 + ad[0, 1] * z2 + bd[0] * x1
+            m2 = ad[1, 0] * z1 + ad[1, 1] * z2 + bd[1] * x1
+            z1 = m1
+            z2 = m2
+        else:
+            out[k, 0] = x1
+            out[k, 1] = x2
+            out[k, 2] = (n2 - x2) / Ts
+        x1 = n1
+        x2 = n2
+    return out
+
+
 def smoothing_filter(omega: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """``(Ad, Bd)``: exact ZOH of ``omega^2/(s + omega)^2`` in the states ``(z1, z1')``."""
     A = np.array([[0.0, 1.0], [-omega * omega, -2.0 * omega]])
@@ -149,6 +175,20 @@ class ReferenceModel:
 
     def shape(self, r: np.ndarray, Ts: float, start: float = 0.0) -> np.ndarray:
         return shape_reference(r, self.accel, Ts, start, self.omega)
+
+    def trajectory(self, r: np.ndarray, Ts: float, start: float = 0.0) -> np.ndarray:
+        """``(nk, 3)``: the trajectory's position (what :meth:`shape` returns), velocity
+        [deg/s] and acceleration [deg/s^2] at each sample: without smoothing the model's own
+        ``x1, x2`` and the acceleration ``u(k)`` held over the sample; with it the filter's
+        ``z1, z1'`` and ``z1''`` at the sample (what the feedforward,
+        :mod:`gpcpid.control.feedforward`, reads)."""
+        if self.omega is None:
+            ad, bd, smooth, om = np.eye(2), np.zeros(2), False, 0.0
+        else:
+            (ad, bd), smooth, om = smoothing_filter(float(self.omega), float(Ts)), True, \
+                float(self.omega)
+        return _trajectory(np.ascontiguousarray(r, dtype=float), float(self.accel), float(Ts),
+                           float(start), ad, bd, om, smooth)
 
     def to_dict(self) -> dict[str, float | str | None]:
         return {"kind": "time-optimal", "accel": float(self.accel),

@@ -25,7 +25,10 @@ from gpcpid.analysis.closed_loop import closed_loop_poles, spectral_radius
 from gpcpid.analysis.freqresp import LoopResponse
 from gpcpid.analysis.loop_model import LoopEvaluation, LoopModel
 from gpcpid.analysis.margins import margins_at_input, margins_multi
+from gpcpid.analysis.specification import LoopSpecification
 from gpcpid.analysis.time_optimal import TimeOptimal, time_optimal
+from gpcpid.control.feedforward import Feedforward, build_feedforward
+from gpcpid.control.measurement_filter import measurement_filter_coefficients
 from gpcpid.control.pid import DiscretePid, loop_controller
 from gpcpid.control.reference_model import ReferenceModel
 from gpcpid.defaults import (
@@ -46,6 +49,7 @@ from gpcpid.gpc.channel import (
 from gpcpid.gpc.integral import loop_ki, runtime_integral
 from gpcpid.gpc.law import GpcPid
 from gpcpid.gpc.spec import AutopilotOptions, resolve_autopilot_options
+from gpcpid.gpc.verify import SpecificationCheck, check_specification
 from gpcpid.gpc.weights import TuningInfo, design_gains, joint_gpc, manual_q, search_weights
 from gpcpid.lti.reduction import ReducedModel
 from gpcpid.plant.roll import RollPlant
@@ -61,7 +65,10 @@ class AutopilotDesign:
     ``allocation`` is ``"joint"`` (one cost over both inputs) or ``"independent"`` (one SISO
     design per actuator); ``integral`` the actuator that holds the pair's shared integral
     (``"fin"``/``"thruster"``) or ``"separate"`` (one per channel); ``tuning`` how the weights
-    were chosen and the robustness reached.
+    were chosen and the robustness reached; ``feedforward`` the model-following feedforward
+    (:mod:`gpcpid.control.feedforward`; None: none); ``specification`` what the automatic design
+    was asked to meet and ``check`` what the exact loop meets
+    (:func:`gpcpid.gpc.verify.check_specification`; None with manual weights).
     """
 
     plant: RollPlant
@@ -73,6 +80,9 @@ class AutopilotDesign:
     integral: str = "separate"
     tuning: TuningInfo | None = None
     reference_model: ReferenceModel | None = None
+    feedforward: Feedforward | None = None
+    specification: LoopSpecification | None = None
+    check: SpecificationCheck | None = None
 
     def pids(self, **kw: Any) -> dict[str, DiscretePid]:
         """The discrete PIDs that run (pair mode set on the primary); ``kw`` forwarded."""
@@ -157,6 +167,11 @@ class AutopilotDesign:
         out["loop"] = margins_multi(br, self.Ts, stable=st).to_dict()
         return out
 
+    def _filter_dict(self) -> dict[str, Any]:
+        tf = float(next(iter(self.channels.values())).filter_tf) if self.channels else 0.0
+        return {"tf": tf, "form": "1/(1 + s Tf + (s Tf)^2/2), Tustin",
+                "coefficients": measurement_filter_coefficients(tf, self.Ts).tolist()}
+
     def _channel_dict(self, ch: str, margins: dict[str, Any]) -> dict[str, Any]:
         cd = self.channels[ch]
         out = cd.to_dict(margins)
@@ -190,6 +205,11 @@ class AutopilotDesign:
             "time_optimal_s": t_opt,
             "reference_model": (None if self.reference_model is None else
                                 self.reference_model.to_dict()),
+            "feedforward": None if self.feedforward is None else self.feedforward.to_dict(),
+            "measurement_filter": self._filter_dict(),
+            "specification": (None if self.specification is None else
+                              self.specification.to_dict()),
+            "specification_check": None if self.check is None else self.check.to_dict(),
             "channels": {ch: self._channel_dict(ch, mg[ch]) for ch in self.channels},
             "loop": {"margins": mg["loop"], "spectral_radius": self.spectral_radius,
                      "stable": self.stable, "ms": ev.ms, "mt": ev.mt,
@@ -213,6 +233,7 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
                      noise_var: float | None = None, noise_authority: float | None = None,
                      reference_authority: float | str | None = "auto",
                      setpoint_weight: float | str = "auto",
+                     feedforward: bool | str = "auto",
                      **kw: Any) -> AutopilotDesign:
     """Design the GPC-based PID of every actuator in use (paper section 3).
 
@@ -272,8 +293,15 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         actuators in use at their limits; ``None`` feeds the raw reference to the PIDs (the
         paper's loop). ``"auto"``: 0.5 (:data:`gpcpid.defaults.DEFAULT_REFERENCE_AUTHORITY`) with
         automatic weights, ``None`` with manual ones.
+    feedforward : bool or "auto"
+        The model-following feedforward (:mod:`gpcpid.control.feedforward`): the actuators
+        driven along the reference model's trajectory open loop, the PIDs acting on the error
+        from the nominal plant's response to it (set-point weight 1, derivative on the error
+        unless given), the reference model without its smoothing filter. ``"auto"``: with
+        automatic weights whenever there is a reference model.
     setpoint_weight : float or "auto"
-        ``b`` in ``kp (b r - y)``. ``"auto"`` with automatic weights: 0 on the channel that
+        ``b`` in ``kp (b r - y)``. ``"auto"`` with the feedforward: 1. Else with automatic
+        weights: 0 on the channel that
         holds the integral (its proportional and derivative act on the measurement, the
         reference enters through the integral: no set-point overshoot from the PID's zeros)
         and 1 on a pair's secondary (whose steady-state command must vanish: it has no
@@ -303,7 +331,7 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         noise_var=noise_var, noise_authority=noise_authority,
         reference_authority=reference_authority, setpoint_weight=setpoint_weight, channel_kw=kw,
         sensor_noise=sensor_noise, noise_cap=noise_cap, margins=margins, overshoot=overshoot,
-        filter_tf=filter_tf)
+        filter_tf=filter_tf, feedforward=feedforward)
     if opts.mode == "manual" and opts.allocation == "independent":
         hp, hm = opts.horizons[0]
         return _complete(plant, opts, _independent_channels(plant, opts),
@@ -314,9 +342,43 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
     models = [prep[ch][1] for ch in opts.names]
     if opts.mode == "manual":  # joint cost with manual weights
         g = _manual_joint_gains(plant, opts, models)
-    else:
-        g = _searched_gains(plant, opts, models)
-    return _complete(plant, opts, _channel_designs(plant, opts, prep, g), g)
+        return _complete(plant, opts, _channel_designs(plant, opts, prep, g), g)
+    return _checked(plant, opts, prep, models)
+
+
+_MARGINS = (1.0, 1.01, 1.03)
+"""The grid screen's margin factors of the tries of :func:`_checked`: the first try screens
+at the specification itself; a design the exact check refuses is searched again with every
+grid constraint tightened by the next factor (``Ms / f``, ``noise cap / f``, the margins times
+``f``)."""
+
+
+def _checked(plant: RollPlant, opts: AutopilotOptions,
+             prep: dict[str, tuple[ReducedModel, DiscreteModel]],
+             models: list[DiscreteModel]) -> AutopilotDesign:
+    """The automatic design checked on the exact loop against its specification
+    (:func:`gpcpid.gpc.verify.check_specification`): never returned when it misses it."""
+    spec = opts.spec
+    assert spec is not None
+    limits = {ch: plant.actuator(ch).limit for ch in opts.names}
+    step = DEFAULT_STEP if opts.reference_authority is not None else 1.0
+    failure = ("ms", "")
+    for f in _MARGINS:
+        grid = dataclasses.replace(spec, ms=1.0 + (spec.ms - 1.0) / f,
+                                   noise_cap=spec.noise_cap / f,
+                                   gain_margin_db=spec.gain_margin_db * f,
+                                   phase_margin_deg=spec.phase_margin_deg * f)
+        g = _searched_gains(plant, dataclasses.replace(opts, spec=grid), models)
+        d = _complete(plant, opts, _channel_designs(plant, opts, prep, g), g)
+        chk = check_specification(d, spec, limits, step)
+        miss = chk.failure()
+        if miss is None:
+            return dataclasses.replace(d, specification=spec, check=chk)
+        failure = miss
+        if miss[0] == "overshoot":  # the 2-DOF part's, not the search's: tightening won't help
+            break
+    raise InputError(failure[0], f"the design misses the specification on the exact loop "
+                     f"({spec.describe()}): {failure[1]}")
 
 
 @dataclass(frozen=True)
@@ -457,5 +519,9 @@ def _complete(plant: RollPlant, opts: AutopilotOptions, chans: dict[str, Channel
         return d
     wc = d.loop_crossover(model)
     omega = 0.5 * wc if math.isfinite(wc) and wc > 0 else None
+    if opts.feedforward:  # the trajectory is followed open loop: no smoothing for the loop
+        return dataclasses.replace(
+            d, reference_model=ReferenceModel(opts.reference_authority * m_max, None),
+            feedforward=build_feedforward(plant, names, opts.Ts, g.filter_tf))
     return dataclasses.replace(d, reference_model=ReferenceModel(
         opts.reference_authority * m_max, omega))

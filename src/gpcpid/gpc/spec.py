@@ -124,6 +124,7 @@ class AutopilotOptions:
     channel_kw: dict[str, Any] = field(default_factory=dict)
     spec: LoopSpecification | None = None
     filter_tf: float | None = 0.0
+    feedforward: bool = False
 
     @property
     def tau_f(self) -> float:
@@ -199,8 +200,23 @@ def _reference_authority(value: float | str | None, mode: str) -> float | None:
     return value
 
 
-def _setpoint_weights(value: float | str, names: list[str], mode: str, integral: str
-                      ) -> dict[str, float]:
+def _feedforward(value: bool | str, mode: str, ra: float | None) -> bool:
+    """The model-following feedforward (:mod:`gpcpid.control.feedforward`): ``"auto"`` uses it
+    with automatic weights whenever there is a reference model."""
+    if value == "auto":
+        return mode == "auto" and ra is not None
+    if not isinstance(value, bool):
+        raise InputError("feedforward", "must be 'auto', True or False", value)
+    if value and ra is None:
+        raise InputError("feedforward", "needs a reference model (its trajectory is what it "
+                         "follows): give reference_authority")
+    return value
+
+
+def _setpoint_weights(value: float | str, names: list[str], mode: str, integral: str,
+                      feedforward: bool = False) -> dict[str, float]:
+    if value == "auto" and feedforward:  # the PIDs act on the error from the model's output
+        return dict.fromkeys(names, 1.0)
     if value == "auto":
         sp_w = dict.fromkeys(names, 1.0)
         if mode == "auto":  # 0 on the channel(s) holding an integral, 1 on a pair's secondary
@@ -277,7 +293,8 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
                               channel_kw: dict[str, Any], sensor_noise: float | None = None,
                               noise_cap: float | None = None, margins: str | None = None,
                               overshoot: float | str | None = None,
-                              filter_tf: float | str | None = None) -> AutopilotOptions:
+                              filter_tf: float | str | None = None,
+                              feedforward: bool | str = "auto") -> AutopilotOptions:
     """Validate :func:`gpcpid.gpc.autopilot.design_autopilot`'s keywords (the first bad one
     raises its one-line :class:`InputError`) and resolve the mode-dependent defaults."""
     names = _channels(plant, actuators)
@@ -302,6 +319,9 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
     na = DEFAULT_NOISE_CAP if spec is None else spec.noise_cap
     ftf = resolve_filter_tf(filter_tf, mode)
     ra = _reference_authority(reference_authority, mode)
+    ff = _feedforward(feedforward, mode, ra)
+    if ff and "derivative_on" not in kw:  # the PIDs act on the error (gpcpid.control.feedforward)
+        kw = {**kw, "derivative_on": "error"}
     for hp, hm in hz:
         check_gpc_settings(Ts=Ts, p=hp, m=hm, R=1.0,
                            **{k: kw.get(k, CHANNEL_DEFAULTS[k]) for k in ("numerator", "tail",
@@ -311,5 +331,5 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
                             R_thruster=R_thruster, move_weights=move_weights, mt=mt,
                             noise_var=nv, noise_authority=na, reference_authority=ra,
                             setpoint_weights=_setpoint_weights(setpoint_weight, names, mode,
-                                                               integral),
-                            channel_kw=dict(kw), spec=spec, filter_tf=ftf)
+                                                               integral, ff),
+                            channel_kw=dict(kw), spec=spec, filter_tf=ftf, feedforward=ff)

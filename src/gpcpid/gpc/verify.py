@@ -12,9 +12,12 @@ here once more on the exact-delay loop, independently of that grid, before it is
 * margins: every gain and phase crossover of the loop broken at the sensor and at each
   actuator input (the other loop closed) on the same dense grid of exact responses
   (:func:`gpcpid.analysis.specification.grid_margins`);
-* overshoot: the peak of the linear loop's response to a unit set-point step (the set-point
-  weights and the measurement filter included, limits and reference model off), simulated on
-  the exact discrete loop for :data:`STEP_SAMPLES` samples or 30 crossover periods.
+* overshoot: the peak of the linear loop's response to a set-point step through the design's
+  2-DOF part (set-point weights, measurement filter, and the reference model and feedforward
+  when it has them; limits off), simulated on the exact discrete loop for 30 crossover periods
+  (at least 2000, at most :data:`STEP_SAMPLES` samples); the step is the vehicle's
+  :data:`gpcpid.defaults.DEFAULT_STEP` (the reference model's trajectory depends on its size)
+  and a unit step for ``tune``.
 
 :class:`SpecificationCheck` holds the values and the verdict per constraint (``"met"`` in the
 design JSON's ``specification_check``).
@@ -32,7 +35,7 @@ from gpcpid.analysis.freqresp import LoopResponse, branch_responses, input_loop,
 from gpcpid.analysis.specification import LoopSpecification, grid_margins
 
 __all__ = ["N_DENSE", "STEP_SAMPLES", "SpecificationCheck", "check_specification",
-           "setpoint_step"]
+           "setpoint_overshoot", "setpoint_step"]
 
 N_DENSE = 20000
 """Points of the dense log-spaced grid (``1e-4`` rad/s to ``pi/Ts``) of the exact check."""
@@ -106,11 +109,14 @@ def _finite(x: float) -> float:
     return float(x) if math.isfinite(x) else math.inf
 
 
-def setpoint_step(design: Any, n: int, r: np.ndarray | None = None) -> np.ndarray:
-    """The roll's response ``y(k)``, ``k = 0..n-1``, of the linear loop (limits off) to the
-    reference the controllers see, ``r`` (default: a unit step): the exact discrete plant
-    (:meth:`gpcpid.gpc.autopilot.AutopilotDesign.loop_model`) with the controller of
-    :meth:`gpcpid.gpc.autopilot.AutopilotDesign.loop_controller` (from ``[r, y]``)."""
+def setpoint_step(design: Any, n: int, r: np.ndarray | None = None,
+                  uff: np.ndarray | None = None) -> np.ndarray:
+    """The roll's measured response ``y(k)``, ``k = 0..n-1``, of the linear loop (limits off)
+    to the reference the controllers see, ``r`` (default: a unit step), with the feedforward
+    commands ``uff`` (``(n, 2)``: fin, thruster; default none) added to the PIDs': the exact
+    discrete plant (:meth:`gpcpid.gpc.autopilot.AutopilotDesign.loop_model`) with the
+    controller of :meth:`gpcpid.gpc.autopilot.AutopilotDesign.loop_controller` (from
+    ``[r, y]``)."""
     model = design.loop_model()
     Ap, Bp, Cp = model.Ap, model.Bp, model.Cp
     A, B, C, D = design.loop_controller()
@@ -121,20 +127,44 @@ def setpoint_step(design: Any, n: int, r: np.ndarray | None = None) -> np.ndarra
     npl, nc = Ap.shape[0], A.shape[0]
     Acl = np.block([[Ap + Bp @ Dy @ Cp, Bp @ C], [By @ Cp, A]])
     Bcl = np.vstack([Bp @ Dr, Br])[:, 0]
+    Bff = np.vstack([Bp, np.zeros((nc, Bp.shape[1]))])
     x = np.zeros(npl + nc)
     y = np.empty(n)
     cp = np.concatenate([Cp[0], np.zeros(nc)])
     rr = np.ones(n) if r is None else np.asarray(r, dtype=float)
+    ff = None if uff is None else np.asarray(uff, dtype=float)[:, rows]
     for k in range(n):
         y[k] = cp @ x
         x = Acl @ x + Bcl * rr[k]
+        if ff is not None:
+            x = x + Bff @ ff[k]
     return y
 
 
-def check_specification(design: Any, spec: LoopSpecification, limits: dict[str, float]
-                        ) -> SpecificationCheck:
+def setpoint_overshoot(design: Any, step: float, n: int) -> float:
+    """Overshoot (a fraction of ``step``) of the linear loop's response to a set-point step of
+    ``step`` through the design's 2-DOF part: its reference model and feedforward when it has
+    them (:meth:`gpcpid.control.feedforward.Feedforward.signals`), else the step itself."""
+    raw = np.full(n, float(step))
+    rm = getattr(design, "reference_model", None)
+    ff = getattr(design, "feedforward", None)
+    uff = None
+    if rm is None:
+        r = raw
+    else:
+        traj = rm.trajectory(raw, design.Ts)
+        r, uff = ff.signals(traj) if ff is not None else (traj[:, 0], None)
+    y = setpoint_step(design, n, r, uff)
+    if not np.all(np.isfinite(y)):
+        return math.inf
+    return max(0.0, float(np.max(y)) / float(step) - 1.0)
+
+
+def check_specification(design: Any, spec: LoopSpecification, limits: dict[str, float],
+                        step: float = 1.0) -> SpecificationCheck:
     """:class:`SpecificationCheck` of an :class:`gpcpid.gpc.autopilot.AutopilotDesign`
-    against ``spec`` (``limits``: each channel's command limit, the noise cap's scale)."""
+    against ``spec`` (``limits``: each channel's command limit, the noise cap's scale;
+    ``step``: the set-point step of the overshoot check, :func:`setpoint_overshoot`)."""
     model = design.loop_model()
     ev = design.loop_evaluation(model)
     Ts = float(design.Ts)
@@ -171,10 +201,7 @@ def check_specification(design: Any, spec: LoopSpecification, limits: dict[str, 
     n = STEP_SAMPLES
     if math.isfinite(wc) and wc > 0:
         n = int(min(STEP_SAMPLES, max(2000, math.ceil(30.0 * 2.0 * math.pi / (wc * Ts)))))
-    overshoot = math.inf
-    if ev.stable:
-        y = setpoint_step(design, n)
-        overshoot = max(0.0, float(np.max(y)) - 1.0) if np.all(np.isfinite(y)) else math.inf
+    overshoot = setpoint_overshoot(design, step, n) if ev.stable else math.inf
     return SpecificationCheck(spec=spec, stable=bool(ev.stable), ms=float(ev.ms),
                               noise_rms=noise_rms, noise_share=float(share), margins=margins,
                               overshoot=overshoot)
