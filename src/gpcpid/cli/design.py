@@ -12,7 +12,19 @@ from typing import Any
 
 import click
 
-from gpcpid.cli.options import CONTROLLER, JSON, TS, M, P, channel_table, emit, fmt, help_number
+from gpcpid.cli.options import (
+    CONTROLLER,
+    JSON,
+    TS,
+    M,
+    P,
+    channel_table,
+    emit,
+    fmt,
+    help_number,
+    spec_kwargs,
+    spec_options,
+)
 from gpcpid.cli.root import guarded
 from gpcpid.cli.validate import (
     DESIGN_FLAGS,
@@ -53,12 +65,54 @@ def design_table(d: dict[str, Any]) -> str:
                      f"integral={d.get('integral')}"
                      + (f" ms_target={fmt(tgt)}" if tgt is not None else "")
                      + f"  ki={fmt(tun['ki'])}")
+    lines += spec_lines(d)
     if d.get("time_optimal_s") is not None:
         rm = d.get("reference_model")
         lines.append(f"[bounds] time-optimal 20 deg step: {fmt(d['time_optimal_s'])} s"
                      + (f"  reference model accel={fmt(rm['accel'])} deg/s^2" if rm else
                         "  no reference model"))
     return "\n".join(lines)
+
+
+def spec_lines(d: dict[str, Any]) -> list[str]:
+    """The specification, the measurement filter and what the exact loop meets."""
+    out = []
+    mf = d.get("measurement_filter")
+    if mf:
+        out.append(f"[measurement filter] Tf={fmt(mf['tf'])} s  {mf['form']}"
+                   + ("  (none)" if mf["tf"] == 0 else ""))
+    ff = d.get("feedforward")
+    if ff:
+        out.append(f"[feedforward] {ff['kind']}: u_ff = (a + {fmt(ff['damping'])} v) x "
+                   f"(fin {fmt(ff['shares']['fin'])}, thruster {fmt(ff['shares']['thruster'])})")
+    chk = d.get("specification_check")
+    if chk:
+        out.append(f"[specification] {_describe(chk['specification'])}")
+        met = chk["met"]
+        noise = "  ".join(f"{ch} {fmt(v)}" for ch, v in chk["noise_rms"].items())
+        out.append(f"  met: {'yes' if chk['all_met'] else 'NO'}  Ms={fmt(chk['ms'])}"
+                   f"  noise rms [{noise}] = {fmt(chk['noise_share'])} of the cap"
+                   f"  overshoot={fmt(100 * chk['overshoot'])} %")
+        for where, mg in chk["margins"].items():
+            out.append(f"  margins at the {where}: GM >= {fmt(mg['gain_db'])} dB up/down"
+                       f"  PM >= {fmt(mg['phase_deg'])} deg")
+        bad = [k for k, v in met.items() if not v]
+        if bad:
+            out.append(f"  NOT met: {', '.join(bad)}")
+    return out
+
+
+def _describe(s: dict[str, Any]) -> str:
+    parts = [f"Ms <= {fmt(s['ms'])}"]
+    if s.get("sensor_noise"):
+        parts.append(f"noise rms <= {fmt(s['noise_cap'])} x limit at {fmt(s['sensor_noise'])}"
+                     " deg^2")
+    if s.get("margins") == "mil":
+        parts.append(f"MIL-F-9490D (GM {fmt(s['gain_margin_db'])} dB, PM "
+                     f"{fmt(s['phase_margin_deg'])} deg)")
+    if s.get("overshoot") is not None:
+        parts.append(f"overshoot <= {fmt(100 * s['overshoot'])} %")
+    return ", ".join(parts)
 
 
 @click.command("design")
@@ -99,6 +153,7 @@ def design_table(d: dict[str, Any]) -> str:
               help="auto (time-optimal trajectory at half the authority with automatic "
                    "weights, none with manual ones), none, or a fraction in (0, 1] of the "
                    "actuators' authority.")
+@spec_options
 @JSON
 @CONTROLLER
 @guarded
@@ -106,7 +161,10 @@ def design_cmd(condition: str, actuators: str, p: int | None, m: int | None, ts:
                r_fin: float | None, r_thruster: float | None, reduction: str, numerator: str,
                weights: str | None, ms: float, allocation: str | None, integral: str | None,
                q_integral: float | None, kappa: float | None, q_scale: str | None,
-               reference_model: str, as_json: bool, controller: str | None = None) -> None:
+               reference_model: str, as_json: bool, controller: str | None = None,
+               sensor_noise: float | None = None, noise_cap: float | None = None,
+               margins: str | None = None, overshoot: str | None = None,
+               filter_tf: str | None = None) -> None:
     """Design the GPC-based PID of each actuator for a flight condition."""
     kind = check_controller(controller)
     if kind != "gpc-pid":
@@ -117,7 +175,9 @@ def design_cmd(condition: str, actuators: str, p: int | None, m: int | None, ts:
                          r_fin=r_fin, r_thruster=r_thruster, reduction=reduction,
                          numerator=numerator, weights=weights, ms=ms, allocation=allocation,
                          integral=integral, q_integral=q_integral, kappa=kappa,
-                         q_scale=q_scale, reference_model=reference_model)
+                         q_scale=q_scale, reference_model=reference_model,
+                         sensor_noise=sensor_noise, noise_cap=noise_cap, margins=margins,
+                         overshoot=overshoot, filter_tf=filter_tf)
         emit(d.to_dict(), as_json, design_table)
 
 
@@ -132,6 +192,9 @@ def build_design(**opts: Any) -> Any:
     check_design(opts["condition"], opts["actuators"], opts["ts"], opts.get("r_fin"),
                  opts.get("r_thruster"))
     extra = {k: opts[k] for k in ("q_integral", "kappa", "q_scale") if opts.get(k) is not None}
+    spec = spec_kwargs(*(opts.get(k) for k in ("sensor_noise", "noise_cap", "margins",
+                                                 "overshoot", "filter_tf")))
+    extra.update({k: v for k, v in spec.items() if v is not None})
     return design_autopilot(make_condition(opts["condition"]), opts["actuators"], p=opts["p"],
                             m=opts["m"], Ts=opts["ts"], R_fin=opts["r_fin"],
                             R_thruster=opts["r_thruster"], reduction=opts["reduction"],

@@ -8,7 +8,15 @@ from typing import Any
 
 import click
 
-from gpcpid.defaults import DEFAULT_HORIZONS, DEFAULT_TS, PAPER_HORIZONS
+from gpcpid.defaults import (
+    DEFAULT_HORIZONS,
+    DEFAULT_NOISE_CAP,
+    DEFAULT_OVERSHOOT,
+    DEFAULT_SENSOR_NOISE,
+    DEFAULT_TS,
+    PAPER_HORIZONS,
+)
+from gpcpid.errors import InputError
 from gpcpid.files.jsonio import dumps
 
 __all__ = [
@@ -22,6 +30,8 @@ __all__ = [
     "emit",
     "fmt",
     "help_number",
+    "spec_kwargs",
+    "spec_options",
 ]
 
 
@@ -45,6 +55,58 @@ JSON = click.option("--json", "as_json", is_flag=True, help="Print JSON instead 
 CONTROLLER = click.option("--controller", "controller", type=str, default=None,
                           help="gpc-pid (default), incremental, full-gpc or mpc "
                                "(docs/controllers.md).")
+
+
+SENSOR_NOISE = click.option(
+    "--sensor-noise", "sensor_noise", type=float, default=None,
+    help=f"Sensor noise variance [deg^2 per sample] the design must tolerate "
+         f"[{help_number(DEFAULT_SENSOR_NOISE)} for the vehicle, the paper's; 0: none].")
+NOISE_CAP = click.option(
+    "--noise-cap", "noise_cap", type=float, default=None,
+    help=f"Cap on each command's noise rms as a fraction of its limit "
+         f"[{help_number(DEFAULT_NOISE_CAP)}].")
+MARGINS = click.option(
+    "--margins", "margins", type=str, default=None,
+    help="Flight-control margins: mil (MIL-F-9490D: GM >= 6 dB up and down, PM >= 45 deg at "
+         "the sensor and at each actuator input) or none [mil for the vehicle].")
+OVERSHOOT = click.option(
+    "--overshoot", "overshoot", type=str, default=None,
+    help=f"Cap on the set-point overshoot (a fraction, or none) "
+         f"[{help_number(DEFAULT_OVERSHOOT)}].")
+FILTER_TF = click.option(
+    "--filter-tf", "filter_tf", type=str, default=None,
+    help="Measurement filter 1/(1 + s Tf + (s Tf)^2/2): auto (designed with the weights) or "
+         "Tf [s] (0: none) [auto with automatic weights, 0 with manual ones].")
+
+
+def spec_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    """The specification's flags (``--sensor-noise``, ``--noise-cap``, ``--margins``,
+    ``--overshoot``, ``--filter-tf``) of ``design``, ``export`` and ``tune``."""
+    for opt in (FILTER_TF, OVERSHOOT, MARGINS, NOISE_CAP, SENSOR_NOISE):
+        f = opt(f)
+    return f
+
+
+def spec_kwargs(sensor_noise: float | None, noise_cap: float | None, margins: str | None,
+                overshoot: str | None, filter_tf: str | None) -> dict[str, Any]:
+    """The library keywords of the specification's flags (text forms parsed: ``none``, ``auto``
+    and numbers); a value that is not one refuses with the flag named."""
+    out: dict[str, Any] = {"sensor_noise": sensor_noise, "noise_cap": noise_cap,
+                           "margins": margins}
+    out["overshoot"] = _number_or("--overshoot", overshoot, "none",
+                                  "must be a fraction >= 0 or none")
+    out["filter_tf"] = _number_or("--filter-tf", filter_tf, "auto",
+                                  "must be auto or a time constant >= 0 [s]")
+    return out
+
+
+def _number_or(flag: str, value: str | None, word: str, allowed: str) -> Any:
+    if value is None or value == word:
+        return value
+    try:
+        return float(value)
+    except ValueError:
+        raise InputError(flag, allowed, value) from None
 
 
 def emit(data: dict[str, Any], as_json: bool, table: Callable[[dict[str, Any]], str]) -> None:

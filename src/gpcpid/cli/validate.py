@@ -74,7 +74,9 @@ DESIGN_FLAGS = {"Ts": "--ts", "p": "--p", "m": "--m", "R": "--r", "R_fin": "--r-
                 "ms": "--ms", "allocation": "--allocation", "integral": "--integral",
                 "q_integral": "--q-integral", "kappa": "--kappa", "q_scale": "--q-scale",
                 "reference_authority": "--reference-model", "Q": "--q-integral",
-                "A1": "--a1", "A2": "--a2", "qbar": "--qbar", "speed": "--speed"}
+                "A1": "--a1", "A2": "--a2", "qbar": "--qbar", "speed": "--speed",
+                "sensor_noise": "--sensor-noise", "noise_cap": "--noise-cap",
+                "margins": "--margins", "overshoot": "--overshoot", "filter_tf": "--filter-tf"}
 TUNE_FLAGS = {**DESIGN_FLAGS, "tf": "--tf", "delay": "--delay", "method": "--method",
               "kind": "--kind", "tau_c": "--tau-c"}
 #: flags that only one tuning method reads (a flag given for another method is refused)
