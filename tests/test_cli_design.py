@@ -55,6 +55,11 @@ def test_controller_json_reproduces_gains_and_runs_the_pid(capsys):
     what the discrete PID step runs (independent check through python-control)."""
     import control
 
+    from gpcpid.control.measurement_filter import (
+        measurement_filter_coefficients,
+        measurement_filter_init,
+        measurement_filter_step,
+    )
     from gpcpid.control.pid import DiscretePid, PidGains, pid_init_state, pid_step
 
     main(["design", "--condition", "middle", "--json"])
@@ -71,13 +76,19 @@ def test_controller_json_reproduces_gains_and_runs_the_pid(capsys):
         t = np.arange(n) * Ts
         u_lin = (control.forced_response(Cr, t, r).outputs
                  - control.forced_response(Cy, t, y).outputs)
-        prm = DiscretePid(g, Ts, anti_windup="none",
+        don = ch["derivative_on"]
+        prm = DiscretePid(g, Ts, anti_windup="none", derivative_on=don,
                           setpoint_weight=ch.get("setpoint_weight", 1.0)).params()
-        s = pid_init_state(r0=20.0, y0=0.0)
-        s[2] = 0.0
+        s = pid_init_state(r0=20.0, y0=0.0, derivative_on=don)
+        s[2] = 0.0  # the difference starts from 0, as the transfer function's zero state
+        # the PID acts on the filtered measurement (gpcpid.control.measurement_filter)
+        fc = measurement_filter_coefficients(g.filter_tf, Ts)
+        assert g.filter_tf > 0
+        fs = np.array(measurement_filter_init(fc, 0.0))
         u = []
         for k in range(n):
-            uk, s = pid_step(prm, s, r[k], y[k])
+            yf, fs = measurement_filter_step(fc, fs, y[k])
+            uk, s = pid_step(prm, s, r[k], yf)
             u.append(uk)
         np.testing.assert_allclose(u, u_lin, rtol=1e-8, atol=1e-8 * np.max(np.abs(u_lin)))
 

@@ -210,6 +210,7 @@ class ChannelDesign:
             out["discrete_gains"]["Ki_run"] = float(self.Ki_run)
             out["overflow"] = float(self.overflow)
         out["setpoint_weight"] = float(self.setpoint_weight)
+        out["derivative_on"] = self.derivative_on
         out["anti_windup"] = self.anti_windup
         if margins is not None:
             out["margins"] = margins
