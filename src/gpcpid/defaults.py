@@ -63,3 +63,11 @@ DEFAULT_UNCERTAINTY = 0.3
 """Relative dispersion of A1 and A2 (the paper's +-30 %)."""
 DEFAULT_COMPARE_RUNS = 1000
 """Monte Carlo runs of ``gpcpid compare``."""
+
+# --- loop analysis (gpcpid analyze, gpcpid.analyze) --------------------------------------------
+DEFAULT_ANALYZE_POINTS = 2000
+"""Frequencies of the loop analysis' grid (log-spaced up to the Nyquist frequency ``pi/Ts``)."""
+DEFAULT_ANALYZE_W_MIN = 1e-2
+"""Lowest frequency [rad/s] of the loop analysis' grid."""
+DEFAULT_ANALYZE_STEP_DURATION = 10.0
+"""Length [s] of the linear loop's unit set-point step response (``gpcpid analyze``)."""

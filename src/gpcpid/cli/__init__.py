@@ -5,6 +5,7 @@ that command, :mod:`gpcpid.cli.options` and :mod:`gpcpid.cli.thruster_flags` the
 several commands share, :mod:`gpcpid.cli.validate` the up-front checks of the input.
 """
 
+from gpcpid.cli.analyze import analyze_cmd
 from gpcpid.cli.campaign import campaign_cmd
 from gpcpid.cli.compare import compare_cmd
 from gpcpid.cli.design import design_cmd
@@ -17,7 +18,7 @@ from gpcpid.cli.sweep import sweep_cmd
 from gpcpid.cli.tune import tune_cmd
 
 for _cmd in (design_cmd, tune_cmd, simulate_cmd, campaign_cmd, reproduce_cmd, sweep_cmd,
-             serve_cmd, export_cmd, compare_cmd):
+             serve_cmd, export_cmd, compare_cmd, analyze_cmd):
     main.add_command(_cmd)
 del _cmd
 

@@ -73,6 +73,9 @@ COMMAND_FILES: dict[str, frozenset[str]] = {
     "reproduce": frozenset({"claims.json", "report.md", "report.html", "figures"}),
     "export": frozenset({"gpcpid_autopilot.h", "gpcpid_autopilot.c", "gpcpid_replay.c",
                          "gpcpid_selftest.c"}),
+    "analyze": frozenset({f"{name}.{ext}" for name in ("bode", "nyquist", "sensitivity",
+                                                       "disk_margins", "step")
+                          for ext in ("png", "svg", "csv")} | {"margins.json", "analysis.json"}),
 }
 
 # the outputs among COMMAND_FILES that are directories (of regular files); every other output
