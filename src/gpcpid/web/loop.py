@@ -16,6 +16,7 @@ from gpcpid.analysis.closed_loop import spectral_radius
 from gpcpid.analysis.freqresp import RollPlantResponse
 from gpcpid.analysis.margins import margins_from_function
 from gpcpid.analysis.peaks import refine_peak_parabola
+from gpcpid.analyze.responses import frequency_data
 from gpcpid.plant import RollPlant
 from gpcpid.web.arrays import encode_array
 from gpcpid.web.designs import PidSet
@@ -84,12 +85,12 @@ def loop_analysis(plant: RollPlant, ctl: PidSet, Ts: float, ms_target: float
     mt, _ = refine_peak_parabola(w, t_mag(Lg), lambda x: t_mag(L(x)))
     rho = float(spectral_radius(pr.closed_loop_poles(fb)))
     sl = slice(None, None, PLOT_STRIDE)
-    Lp = Lg[sl]
-    mag_db = 20 * np.log10(np.maximum(np.abs(Lp), 1e-300))
+    fr = frequency_data(w[sl], Lg[sl])  # the Bode data of `gpcpid analyze` (continuous phase)
+    Lp = fr.response
     return {
         "margins": mg.to_dict(), "ms": ms, "w_ms": w_ms, "mt": mt,
         "ms_ok": bool(ms <= ms_target), "spectral_radius": rho, "stable": bool(rho < 1.0),
-        "freq": {"w": encode_array(w[sl]), "mag_db": encode_array(mag_db),
-                 "phase_deg": encode_array(np.degrees(np.unwrap(np.angle(Lp)))),
+        "freq": {"w": encode_array(w[sl]), "mag_db": encode_array(fr.mag_db),
+                 "phase_deg": encode_array(fr.phase_deg),
                  "re": encode_array(Lp.real), "im": encode_array(Lp.imag)},
     }
