@@ -276,3 +276,52 @@ def test_new_option_errors(tmp_path, capsys):
         ReproduceOptions(allocation="both")
     with pytest.raises(InputError, match="move_weight_sweep"):
         ReproduceOptions(move_weight_sweep=(0.0,))
+
+
+def test_claims_table_is_readable(reduced):
+    """The claims table holds id, claim, paper, measured, verdict and a one-line reason; the
+    long note moves to the claim's own section (a list), the numbers beside its figure."""
+    from html.parser import HTMLParser
+
+    from gpcpid.report.claims import REASON_CHARS
+
+    claims = json.loads((reduced / "claims.json").read_text())
+    for c in claims:
+        assert "\n" not in c["reason"] and 0 < len(c["reason"]) <= REASON_CHARS, c["id"]
+    md = (reduced / "report.md").read_text()
+    assert "| id | claim | paper | measured | verdict | reason |" in md
+
+    class _Tables(HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.tables, self.cell = [], None
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "table":
+                self.tables.append([])
+            elif tag == "tr":
+                self.tables[-1].append([])
+            elif tag in ("td", "th"):
+                self.cell = ""
+
+        def handle_data(self, data):
+            if self.cell is not None:
+                self.cell += data
+
+        def handle_endtag(self, tag):
+            if tag in ("td", "th"):
+                self.tables[-1][-1].append(self.cell)
+                self.cell = None
+
+    p = _Tables()
+    p.feed((reduced / "report.html").read_text())
+    (claims_tab,) = [t for t in p.tables if t and t[0][:1] == ["id"]]
+    assert claims_tab[0] == ["id", "claim", "paper", "measured", "verdict", "reason"]
+    assert [r[0] for r in claims_tab[1:]] == [c["id"] for c in claims]
+    for row, c in zip(claims_tab[1:], claims, strict=True):
+        assert row[5] == c["reason"] and len(row[5]) <= REASON_CHARS
+        assert row[4] in ("holds", "does not hold", "not checkable")
+        assert max(len(x) for x in row) < 400  # no cell of hundreds of words
+    html = (reduced / "report.html").read_text()
+    assert html.count('<div class="side">') >= 8  # the paper's numbers beside a figure
+    assert html.count('<ul class="note">') == 8

@@ -7,7 +7,9 @@
 * ``paper``: the paper's numbers or qualitative statements (``{}`` where it gives none);
 * ``measured``: ours, under the same key names as ``paper`` (plus further keys of ours);
 * ``holds``: ``true``/``false``, or ``null`` when the paper gives nothing checkable;
-* ``note``: why it holds or not, and what was chosen.
+* ``note``: why it holds or not, and what was chosen (the full discussion);
+* ``reason``: the verdict's reason in one line (under :data:`REASON_CHARS` characters; the
+  report's claims table shows it, the note moves to the claim's own section).
 """
 
 from __future__ import annotations
@@ -18,10 +20,12 @@ from typing import Any
 
 from gpcpid.files.jsonio import jsonable
 
-__all__ = ["CLAIM_KEYS", "Claim", "ExperimentResult", "NotApplicable", "ResultTable", "clean",
-           "write_claims"]
+__all__ = ["CLAIM_KEYS", "REASON_CHARS", "Claim", "ExperimentResult", "NotApplicable",
+           "ResultTable", "clean", "write_claims"]
 
-CLAIM_KEYS = ("id", "claim", "paper", "measured", "holds", "note")
+CLAIM_KEYS = ("id", "claim", "paper", "measured", "holds", "note", "reason")
+REASON_CHARS = 200
+"""The longest one-line ``reason`` of a claim."""
 
 
 def clean(x: Any) -> Any:
@@ -45,11 +49,19 @@ class Claim:
     measured: dict[str, Any]
     holds: bool | None
     note: str
+    reason: str = ""
+
+    def one_line_reason(self) -> str:
+        """``reason`` (or, if empty, the note's first sentence) on one line, at most
+        :data:`REASON_CHARS` characters."""
+        text = " ".join((self.reason or self.note.split(". ")[0]).split())
+        return text if len(text) <= REASON_CHARS else text[:REASON_CHARS - 1].rstrip() + "…"
 
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "claim": self.claim, "paper": clean(self.paper),
                 "measured": clean(self.measured),
-                "holds": None if self.holds is None else bool(self.holds), "note": self.note}
+                "holds": None if self.holds is None else bool(self.holds), "note": self.note,
+                "reason": self.one_line_reason()}
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ from typing import Any
 from gpcpid.report.claims import Claim, ExperimentResult, ResultTable, clean
 from gpcpid.report.options import ReproduceOptions
 
-__all__ = ["ASSUMPTIONS_SUMMARY", "claims_table", "fmt", "summary", "write_reports"]
+__all__ = ["ASSUMPTIONS_SUMMARY", "CLAIMS_HEADER", "claim_blocks", "claims_table", "fmt",
+           "measured_table", "note_sentences", "paper_table", "summary", "write_reports"]
 
 ASSUMPTIONS_SUMMARY = (
     "Design choices of the library (full list: `docs/assumptions.md`): degrees and seconds; "
@@ -63,16 +64,67 @@ def _holds_text(h: bool | None) -> str:
     return {True: "holds", False: "does not hold", None: "not checkable"}[h]
 
 
+#: the columns of the report's claims table
+CLAIMS_HEADER = ("id", "claim", "paper", "measured", "verdict", "reason")
+
+
 def claims_table(claims: list[Claim]) -> ResultTable:
-    """One row per claim: id, claim, paper, measured (the paper's keys first), holds, note."""
+    """One row per claim: id, claim, the paper's numbers, ours under the same keys, the verdict
+    and its one-line reason (the numbers and the discussion are in the claim's section)."""
     rows = []
     for c in claims:
-        keys = list(c.paper)
-        meas = {k: c.measured.get(k) for k in keys}
-        rows.append((c.id, c.claim, fmt(c.paper) or "-", fmt(meas) or fmt(c.measured),
-                     _holds_text(c.holds), c.note))
-    return ResultTable("Claims: the paper's numbers beside ours (same keys), and whether the claim "
-                 "holds", ("id", "claim", "paper", "measured", "holds", "note"), tuple(rows))
+        meas = {k: c.measured.get(k) for k in c.paper}
+        rows.append((c.id, c.claim, fmt(c.paper) or "-", fmt(meas) or "-",
+                     _holds_text(c.holds), c.one_line_reason()))
+    return ResultTable("Claims: the paper's numbers beside ours (same keys), the verdict and "
+                       "why; the numbers behind each are in its section below",
+                       CLAIMS_HEADER, tuple(rows))
+
+
+def paper_table(c: Claim) -> ResultTable:
+    """The claim's numbers: each of the paper's keys, the paper's value and ours."""
+    rows = tuple((k, fmt(v), fmt(c.measured.get(k))) for k, v in c.paper.items())
+    return ResultTable(f"{c.id}: the paper against this run", ("quantity", "paper", "measured"),
+                       rows)
+
+
+def measured_table(c: Claim) -> ResultTable:
+    """Every other number the claim measured (``claims.json``'s ``measured``), one per row."""
+    rows = tuple((k, fmt(v)) for k, v in c.measured.items() if k not in c.paper)
+    return ResultTable(f"{c.id}: every measured value (claims.json)", ("quantity", "value"), rows)
+
+
+def note_sentences(note: str) -> list[str]:
+    """The note cut into its sentences (for a list instead of one long paragraph)."""
+    parts = re.split(r"(?<=[.!?])\s+(?=[A-Z(])", " ".join(note.split()))
+    return [p for p in parts if p]
+
+
+def claim_blocks(r: ExperimentResult) -> list[tuple[str, Any]]:
+    """One experiment's section: the claim and its verdict, the paper's numbers beside the
+    first figure, the discussion as a list, the experiment's tables and figures, and every
+    measured value (collapsed in the HTML)."""
+    c = r.claim
+    out: list[tuple[str, Any]] = [
+        ("h2", f"{r.id}: {r.title}"),
+        ("p", f"**Claim.** {c.claim} **Verdict: {_holds_text(c.holds)}**: "
+              f"{c.one_line_reason()}."),
+    ]
+    if r.text:
+        out.append(("p", r.text))
+    figs = list(r.figures)
+    pt = paper_table(c)
+    if figs and pt.rows:
+        out.append(("figtable", (figs.pop(0), pt)))
+    elif pt.rows:
+        out.append(("table", pt))
+    out.append(("ul", note_sentences(c.note)))
+    out += [("table", t) for t in r.tables]
+    out += [("fig", f) for f in figs]
+    mt = measured_table(c)
+    if mt.rows:
+        out.append(("details", mt))
+    return out
 
 
 def summary(claims: list[Claim]) -> list[str]:
@@ -139,11 +191,20 @@ def _md_table(t: ResultTable) -> str:
     return "\n".join(out) + "\n"
 
 
+_VERDICT_CLASS = {"holds": "holds", "does not hold": "nothold"}
+
+
+def _html_cell(x: Any, col: str) -> str:
+    text = x if isinstance(x, str) else fmt(x)
+    cls = _VERDICT_CLASS.get(text) if col == "verdict" else None
+    return (f"<td class=\"{cls}\">" if cls else "<td>") + html.escape(text) + "</td>"
+
+
 def _html_table(t: ResultTable) -> str:
     head = "".join(f"<th>{html.escape(h)}</th>" for h in t.header)
-    body = "".join("<tr>" + "".join(
-        f"<td>{html.escape(x if isinstance(x, str) else fmt(x))}</td>" for x in r) + "</tr>"
-        for r in t.rows)
+    body = "".join("<tr>" + "".join(_html_cell(x, col) for x, col in zip(r, t.header,
+                                                                          strict=False))
+                   + "</tr>" for r in t.rows)
     return (f"<table><caption>{html.escape(t.caption)}</caption><thead><tr>{head}</tr></thead>"
             f"<tbody>{body}</tbody></table>")
 
@@ -157,6 +218,10 @@ th{background:#eee} caption{caption-side:top;text-align:left;font-style:italic;p
 img{max-width:100%;border:1px solid #ddd} figure{margin:1.2em 0}
 figcaption{font-size:0.85em;color:#444} code{background:#f4f4f4;padding:0 3px}
 .holds{color:#060;font-weight:bold}.nothold{color:#a00;font-weight:bold}
+.side{display:flex;gap:1.2em;align-items:flex-start;flex-wrap:wrap}
+.side .fig{flex:2 1 520px}.side .tab{flex:1 1 260px}
+ul.note{font-size:0.92em} ul.note li{margin:0.2em 0}
+details{margin:0.8em 0} summary{cursor:pointer;color:#333}
 """
 
 
@@ -196,41 +261,14 @@ def write_reports(out: Path, claims: list[Claim], results: list[ExperimentResult
         ("table", claims_table(claims)),
     ]
     for r in results:
-        blocks.append(("h2", f"{r.id}: {r.title}"))
-        if r.text:
-            blocks.append(("p", r.text))
-        for t in r.tables:
-            blocks.append(("table", t))
-        for f in r.figures:
-            blocks.append(("fig", f))
+        blocks += claim_blocks(r)
     blocks += [("h2", "Assumptions"), ("p", ASSUMPTIONS_SUMMARY),
                ("table", _options_table(opt)),
                ("p", "Data: `claims.json` (the claims above), `figures/*.csv` (the data behind "
                      "every figure, decimated exactly as plotted), `figures/*.svg` and "
                      "`figures/*.png`.")]
 
-    md: list[str] = []
-    ht: list[str] = []
-    for kind, b in blocks:
-        if kind in ("h1", "h2"):
-            lvl = int(kind[1])
-            md.append("#" * lvl + " " + b + "\n")
-            ht.append(f"<h{lvl}>{html.escape(b)}</h{lvl}>")
-        elif kind == "p":
-            md.append(b + "\n")
-            ht.append(f"<p>{_inline(b)}</p>")
-        elif kind == "table":
-            md.append(_md_table(b))
-            ht.append(_html_table(b))
-        elif kind == "fig":
-            cap = f"**{b.name}** ({b.paper}): {b.caption}" if b.paper else \
-                f"**{b.name}**: {b.caption}"
-            md.append(f"![{b.title}](figures/{b.name}.png)\n\n{cap} "
-                      f"[svg](figures/{b.name}.svg), [csv](figures/{b.name}.csv)\n")
-            png = (out / "figures" / f"{b.name}.png").read_bytes()
-            uri = "data:image/png;base64," + base64.b64encode(png).decode("ascii")
-            ht.append(f"<figure><img alt=\"{html.escape(b.title)}\" src=\"{uri}\">"
-                      f"<figcaption>{_inline(cap)}</figcaption></figure>")
+    md, ht = _render(blocks, out)
     (out / "report.md").write_text("\n".join(md), encoding="utf-8")
     doc = ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
            "<title>gpcpid reproduce</title><style>" + _CSS + "</style></head><body>"
@@ -238,6 +276,56 @@ def write_reports(out: Path, claims: list[Claim], results: list[ExperimentResult
            + html.escape(json.dumps([c.to_dict() for c in claims]), quote=False)
            + "</script></body></html>\n")
     (out / "report.html").write_text(doc, encoding="utf-8")
+
+
+def _figure(out: Path, b: Any) -> tuple[str, str]:
+    cap = f"**{b.name}** ({b.paper}): {b.caption}" if b.paper else f"**{b.name}**: {b.caption}"
+    md = (f"![{b.title}](figures/{b.name}.png)\n\n{cap} "
+          f"[svg](figures/{b.name}.svg), [csv](figures/{b.name}.csv)\n")
+    png = (out / "figures" / f"{b.name}.png").read_bytes()
+    uri = "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+    return md, (f"<figure><img alt=\"{html.escape(b.title)}\" src=\"{uri}\">"
+                f"<figcaption>{_inline(cap)}</figcaption></figure>")
+
+
+def _render(blocks: list[tuple[str, Any]], out: Path) -> tuple[list[str], list[str]]:
+    """The blocks as markdown and HTML fragments."""
+    md: list[str] = []
+    ht: list[str] = []
+    for kind, b in blocks:
+        if kind in ("h1", "h2"):
+            lvl = int(kind[1])
+            md.append("#" * lvl + " " + b + "\n")
+            ht.append(f"<h{lvl} id=\"{_anchor(b)}\">{html.escape(b)}</h{lvl}>")
+        elif kind == "p":
+            md.append(b + "\n")
+            ht.append(f"<p>{_inline(b)}</p>")
+        elif kind == "ul":
+            md.append("\n".join(f"- {x}" for x in b) + "\n")
+            ht.append("<ul class=\"note\">" + "".join(f"<li>{_inline(x)}</li>" for x in b)
+                      + "</ul>")
+        elif kind == "table":
+            md.append(_md_table(b))
+            ht.append(_html_table(b))
+        elif kind == "details":
+            md.append(_md_table(b))
+            ht.append(f"<details><summary>{html.escape(b.caption)}</summary>"
+                      f"{_html_table(b)}</details>")
+        elif kind == "figtable":
+            fig, tab = b
+            fmd, fht = _figure(out, fig)
+            md += [_md_table(tab), fmd]
+            ht.append(f"<div class=\"side\"><div class=\"fig\">{fht}</div>"
+                      f"<div class=\"tab\">{_html_table(tab)}</div></div>")
+        elif kind == "fig":
+            fmd, fht = _figure(out, b)
+            md.append(fmd)
+            ht.append(fht)
+    return md, ht
+
+
+def _anchor(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")[:40]
 
 
 def _inline(text: str) -> str:

@@ -184,13 +184,17 @@ def _sweep(opt: ReproduceOptions, cond: str, eid: str, paper_R: dict[str, float]
             f"{fmt(at_paper['fin'])} (paper {paper_E['fin']}). The absolute values differ: the "
             "paper's energy definition and Q are not given, and our Q is normalised by the "
             "channel gain, so the same R does not mean the same loop as in the paper.")
+    reason = (f"energy {'falls' if mt else 'does NOT fall'} with R_thruster and "
+              f"{'falls' if mf else 'does NOT fall'} with R_fin; at the paper's R: thruster "
+              f"{fmt(at_paper['thruster'])} (paper {paper_E['thruster']}), fin "
+              f"{fmt(at_paper['fin'])} (paper {paper_E['fin']})")
     fig = _sweep_figure(opt, eid, cond, table, manual, data, paper_R, paper_E)
     return ExperimentResult(
         eid, f"R against control energy, {cond} altitude", Claim(
             eid, f"{cond.capitalize()} altitude: a larger move weight R of a channel gives less "
             f"energy in that channel ({table}: R_thruster={paper_R['thruster']:g} -> "
             f"{paper_E['thruster']}, R_fin={paper_R['fin']:g} -> {paper_E['fin']}).", paper,
-            measured, holds, note), [fig],
+            measured, holds, note, reason), [fig],
         _sweep_tables(eid, cond, table, manual, data, at_paper, paper_R, paper_E))
 
 

@@ -87,13 +87,17 @@ def experiment_e1(opt: ReproduceOptions) -> ExperimentResult:
                            [("command", run, GPC_COLOR)])],
                paper="Fig. 4", caption="Saturated fin command with the ±10 deg limits."),
     ]
+    outcome = ("diverges" if sm["diverged"] else "keeps oscillating" if oscill else
+               f"settles in {sm['settling_time_s']:.3g} s" if tracks else "does not settle")
+    reason = (f"linear loop {'stable' if rho < 1 else 'UNSTABLE'} (spectral radius "
+              f"{rho:.4f}); fin saturated {sat * 100:.3g} % of the time; the roll {outcome}")
     figs[1].panels[0].series.append(Series("fin deflection δa (servo output)", run.t,
                                            run["act_fin"], color="tab:gray", width=0.8))
     return ExperimentResult(
         "E1", "High altitude, fin only", Claim(
             "E1", "High altitude, fin only (p=30, m=6): the loop is unstable and the fin "
             "command saturates.", {"stable": False, "fin_saturates": True}, measured, holds,
-            note), figs, [gains_table([ctl], "E1 controller", plant),
+            note, reason), figs, [gains_table([ctl], "E1 controller", plant),
                           robustness_table("E1: robustness of the loop", [ctl], [rob])])
 
 
@@ -174,10 +178,14 @@ def experiment_e2(opt: ReproduceOptions) -> ExperimentResult:
                 tuple((ch, pv, *(fmt(en[f"energy_{ch}_{d}"]) for d in
                                  ("integral", "mean", "sum", "integral_rad")))
                       for ch, pv in (("thruster", "1.0145"), ("fin", "0.8171"))))
+    reason = ((f"the roll settles in {fmt(sm['settling_time_s'])} s" if tracks else
+               "the roll does not settle")
+              + f"; energy thruster {fmt(en['energy_thruster'])} vs fin {fmt(en['energy_fin'])}"
+              f" ({'the thruster' if th_gt else 'the fin'} carries more)")
     return ExperimentResult(
         "E2", "High altitude, fin + thruster", Claim(
             "E2", "High altitude, fin + thruster (p=30, m=6): the roll tracks the reference; "
             "signal energy thruster 1.0145, fin 0.8171 (the thruster carries more).",
-            paper, measured, holds, note), figs,
+            paper, measured, holds, note, reason), figs,
         [tab, gains_table([ctl], "E2 controllers", plant),
          robustness_table("E2: robustness of the loop", [ctl], [rob])])

@@ -131,7 +131,9 @@ def experiment_e5(opt: ReproduceOptions) -> ExperimentResult:
                          (robg, robz))
     return ExperimentResult("E5", "Tracking, GPC-PID against Ziegler–Nichols PID", Claim(
         "E5", "GPC-PID tracks the reference better than Ziegler–Nichols PID.",
-        {"gpc_tracks_better": True}, measured, better, note), figs,
+        {"gpc_tracks_better": True}, measured, better, note,
+        f"IAE of the step GPC {fmt(mg['iae'])} vs ZN {fmt(mz['iae'])} deg·s; Ms "
+        f"{fmt(robg['ms'], 3)} vs {fmt(robz['ms'], 3)}"), figs,
         [tab, gains_table([gpc, zn], "E5-E8 controllers", plant)])
 
 
@@ -208,7 +210,11 @@ def experiment_e6(opt: ReproduceOptions) -> ExperimentResult:
     return ExperimentResult("E6", "Input disturbances at 100 s", Claim(
         "E6", "GPC-PID rejects the input disturbances (1 deg fin, 0.3 deg thruster, at 100 s) "
         "better than Ziegler–Nichols PID.", {"gpc_rejects_better": True}, measured, better,
-        note), figs, [tab, gains_table([gpc, zn], "E6 controllers", plant)])
+        note, f"IAE over [{td:g}, {t1:g}) s GPC {fmt(ag['iae_after_disturbance'])} vs ZN "
+        f"{fmt(az['iae_after_disturbance'])} deg·s; peak deviation "
+        f"{fmt(ag['peak_deviation_after_disturbance_deg'])} vs "
+        f"{fmt(az['peak_deviation_after_disturbance_deg'])} deg"), figs,
+        [tab, gains_table([gpc, zn], "E6 controllers", plant)])
 
 
 def experiment_e7(opt: ReproduceOptions) -> ExperimentResult:
@@ -293,7 +299,9 @@ def experiment_e7(opt: ReproduceOptions) -> ExperimentResult:
     return ExperimentResult("E7", "Measurement noise, variance 0.09", Claim(
         "E7", "Under measurement noise of variance 0.09, GPC-PID has a lower tracking-error "
         "variance than Ziegler–Nichols PID.", {"gpc_lower_error_variance": True}, measured,
-        better, note), figs, [tab, gains_table([gpc, zn], "E7 controllers", plant)])
+        better, note, f"variance of r - roll from {tv:g} s GPC "
+        f"{fmt(vg['tracking_error_variance'])} vs ZN {fmt(vz['tracking_error_variance'])} deg²"),
+        figs, [tab, gains_table([gpc, zn], "E7 controllers", plant)])
 
 
 def experiment_e8(opt: ReproduceOptions) -> ExperimentResult:
@@ -400,4 +408,8 @@ def experiment_e8(opt: ReproduceOptions) -> ExperimentResult:
     return ExperimentResult("E8", "±30 % on A1 and on A2", Claim(
         "E8", "Under ±30 % on A1 and on A2, GPC-PID stays robust and Ziegler–Nichols PID "
         "degrades more.", {"gpc_robust": True, "zn_degrades_more": True}, measured, holds,
-        note), figs, [tab, gains_table([gpc, zn], "E8 controllers", nominal)])
+        note, f"GPC-PID {'settles' if gpc_ok else 'does NOT settle'} on all six plants; ZN's "
+        f"spread of overshoot and settling {'is' if zn_more else 'is NOT'} larger for A1 and "
+        f"A2 (GPC Ms {fmt(min(measured['ms_by_variant_gpc'].values()), 3)}-"
+        f"{fmt(max(measured['ms_by_variant_gpc'].values()), 3)})"), figs,
+        [tab, gains_table([gpc, zn], "E8 controllers", nominal)])
