@@ -45,6 +45,7 @@ def test_compare_pid_numbers_equal_simulate(tmp_path):
     html = (out / "compare.html").read_text()
     assert "data:image/png;base64," in html and "http" not in html.replace(
         "http-equiv", "")
+    assert 'class="best"' in html and html.count('class="multiples"') == 3
     step = next(r for r in rows if r["controller"] == "gpc-pid-joint" and r["scenario"] == "step")
     for k in ("ms", "gm_db_loop", "time_optimal_s", "cost_median_us", "settling_ratio"):
         assert k in step

@@ -131,7 +131,7 @@ def disk_margin_figure(responses: Sequence[DiskMarginResponse], title: str = "")
         ax2.semilogx(dm.w, np.minimum(dm.gain_db, 60.0), color=c, lw=1.2)
         ax3.semilogx(dm.w, dm.phase_deg, color=c, lw=1.2)
     ax1.set_ylabel("disk margin alpha")
-    ax2.set_ylabel("disk gain margin [dB]")
+    ax2.set_ylabel("disk gain margin [dB]\n(infinite drawn at 60)")
     ax3.set_ylabel("disk phase margin [deg]")
     ax3.set_xlabel("w [rad/s]")
     for ax in (ax1, ax2, ax3):

@@ -38,9 +38,7 @@ overlay figures ``compare_step``, ``compare_disturbance``, ``compare_noise`` (PN
 
 from __future__ import annotations
 
-import base64
 import csv
-import html
 import math
 import time
 from collections.abc import Callable
@@ -52,6 +50,7 @@ import numpy as np
 
 from gpcpid.analysis.time_optimal import time_optimal
 from gpcpid.campaign.run import CampaignSpec, sample_runs
+from gpcpid.compare.html_page import compare_html
 from gpcpid.compare.registry import CONTROLLERS, LABELS, build, parse_controllers
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.controllers.linear import analyse
@@ -380,21 +379,10 @@ def _write(tmp: Path, rows: list[dict[str, Any]], figs: dict[str, dict[str, np.n
             w.writerow(["" if r.get(c) is None else r.get(c) for c in cols])
     md = _markdown(rows, opt)
     (tmp / "compare.md").write_text(md)
-    imgs = []
     for f in FIGURES:
         _plot(tmp / f, figs[f], f"{f.removeprefix('compare_')} ({opt.condition} altitude)")
-        data = base64.b64encode((tmp / f"{f}.png").read_bytes()).decode()
-        imgs.append(f'<h2>{html.escape(f)}</h2><img alt="{html.escape(f)}" '
-                    f'src="data:image/png;base64,{data}" style="max-width:100%">')
-    head = "".join(f"<th>{html.escape(h)}</th>" for _, h in _MD_COLS)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(k)))}</td>"
-                                    for k, _ in _MD_COLS) + "</tr>" for r in rows)
-    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>gpcpid compare</title>"
-            "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;"
-            "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
-            "</style></head><body>"
-            f"<h1>gpcpid compare: condition {html.escape(opt.condition)}, thruster "
-            f"{html.escape(opt.thruster)}</h1><p>{html.escape(md.splitlines()[2])}</p>"
-            f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-            + "".join(imgs) + "</body></html>\n")
+    page = compare_html(rows, _MD_COLS, {f: ((tmp / f"{f}.png").read_bytes(), figs[f])
+                                         for f in FIGURES}, LABELS,
+                        title=f"gpcpid compare: condition {opt.condition}, thruster "
+                              f"{opt.thruster}", intro=md.splitlines()[2], fmt=_fmt)
     (tmp / "compare.html").write_text(page)
