@@ -38,7 +38,11 @@ def test_best_rows():
     assert best_rows(step, "ms") == {0}
     assert best_rows(step, "gm_db_loop") == {1}  # larger is better; None skipped
     assert best_rows(step, "controller") == set()
-    assert best_rows(_rows()[3:], "iae") == {0, 1}  # ties all marked
+    assert best_rows(_rows()[3:], "iae") == set()  # every row ties: no best
+    three = [*_rows()[3:], {**_rows()[3], "iae": 7.0}]
+    assert best_rows(three, "iae") == {0, 1}  # ties all marked
+    signed = [{"gm_db_loop": -12.0, "stable": True}, {"gm_db_loop": 6.0, "stable": True}]
+    assert best_rows(signed, "gm_db_loop") == {0}  # the magnitude of a signed margin
     assert BETTER["pm_deg_loop"] == "max" and BETTER["settling_time"] == "min"
 
 
@@ -94,7 +98,8 @@ def test_page_marks_a_best_value_per_column_and_draws_small_multiples():
         assert head == ["controller", "IAE", "overshoot [%]", "stable", "Ms", "GM [dB]"]
         for j, h in enumerate(head):
             marked = [row[j] for row in tab[1:] if row[j][1] == "best"]
-            if h in ("IAE", "overshoot [%]", "Ms", "GM [dB]"):
+            if h in ("IAE", "overshoot [%]", "Ms", "GM [dB]") and len(
+                    {row[j][0] for row in tab[1:] if row[j][0] not in ("None", "nan")}) > 1:
                 assert marked, (h, tab)  # every ranked column has its best marked
             else:
                 assert not marked

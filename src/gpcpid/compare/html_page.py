@@ -2,9 +2,10 @@
 
 * one table per scenario (step, disturbance, noise, the +-30 % plants, Monte Carlo), one row
   per controller, the best value of each column marked (``<td class="best">``: the lowest
-  settling time, overshoot, IAE, variance, energy, ``Ms`` and cost, the largest gain and phase
-  margins; only finite values compete, and only among loops whose linear closed loop is
-  stable when the column is a performance number);
+  settling time, overshoot, IAE, variance, energy, ``Ms`` and cost, the largest gain margin
+  (in magnitude) and phase margin; only finite values compete, and only among loops whose
+  linear closed loop is stable when the column is a performance number; a column where every
+  row ties has no best);
 * each overlay figure (``compare_step.png`` ...) followed by its small multiples: one small
   panel per controller (roll and reference over the commands), on shared axes, where the
   overlay hides the curves under each other.
@@ -25,11 +26,13 @@ import numpy as np
 
 __all__ = ["BETTER", "best_rows", "compare_html", "small_multiples_png"]
 
-#: the direction in which a column is better (columns not listed are not ranked)
+#: the direction in which a column is better (columns not listed are not ranked); the gain
+#: margin is signed (negative: the gain may fall that far, a conditionally stable loop), so its
+#: magnitude counts
 BETTER: dict[str, str] = {
     "settling_time": "min", "settling_ratio": "min", "overshoot": "min", "iae": "min",
     "error_variance": "min", "energy_fin": "min", "energy_thruster": "min", "ms": "min",
-    "gm_db_loop": "max", "pm_deg_loop": "max", "cost_median_us": "min", "cost_p99_us": "min",
+    "gm_db_loop": "absmax", "pm_deg_loop": "max", "cost_median_us": "min", "cost_p99_us": "min",
 }
 #: robustness and cost columns: ranked among every loop (the others only among stable loops)
 _ANY_LOOP = {"ms", "gm_db_loop", "pm_deg_loop", "cost_median_us", "cost_p99_us"}
@@ -63,11 +66,12 @@ def best_rows(rows: Sequence[Mapping[str, Any]], key: str) -> set[int]:
         st = r.get("stable")
         if x is None or (key not in _ANY_LOOP and st is not None and not bool(st)):
             continue
-        vals[i] = x
+        vals[i] = abs(x) if how == "absmax" else x
     if not vals:
         return set()
     best = min(vals.values()) if how == "min" else max(vals.values())
-    return {i for i, x in vals.items() if math.isclose(x, best, rel_tol=1e-12, abs_tol=0.0)}
+    out = {i for i, x in vals.items() if math.isclose(x, best, rel_tol=1e-12, abs_tol=0.0)}
+    return out if len(out) < len(vals) or len(vals) == 1 else set()  # all tied: no best
 
 
 def _table(rows: Sequence[Mapping[str, Any]], columns: Sequence[tuple[str, str]],
