@@ -268,3 +268,26 @@ def test_cli_refuses_a_foreign_out(capsys, tmp_path):
     code, _, err = _cli(capsys, "analyze", "--out", str(out))
     assert code == 2 and err.startswith("gpcpid: error: --out"), err
     assert (out / "notes.txt").read_text() == "keep" and (out / "bode.csv").is_dir()
+
+
+def test_a_measurement_filter_flows_in(design):
+    """A measurement filter on the channels (ChannelDesign.filter_tf) reaches every response:
+    the Bode data (from the controller's coefficients) and the step (from the loop controller's
+    state space) both still match python-control's loop built from the coefficients."""
+    import dataclasses
+
+    fd = dataclasses.replace(design, channels={
+        ch: dataclasses.replace(cd, filter_tf=0.02) for ch, cd in design.channels.items()})
+    w = r.analysis_grid(fd, n=200)
+    fr = r.loop_frequency_response(fd, "sensor", w)
+    ref_l = _ref_loop(fd, "sensor", w)
+    # (the Tustin filter's zeros at z = -1: |L| ~ 1e-21 at the Nyquist frequency, rounding)
+    np.testing.assert_allclose(fr.response, ref_l, rtol=1e-9, atol=1e-15 * np.max(abs(ref_l)))
+    plain = r.loop_frequency_response(design, "sensor", w)
+    assert np.abs(fr.response[-1]) < 0.5 * np.abs(plain.response[-1])  # the filter acts
+    st = r.step_response(fd, 2.0)
+    one = control.ss([], [], [], [[1.0]], fd.Ts)
+    b = _branches(fd)
+    T = sum(v[1] for v in b.values()) * control.feedback(one, _sensor_ss(fd))
+    ref = np.asarray(control.step_response(T, T=st.t).outputs).ravel()
+    np.testing.assert_allclose(st.y, ref, rtol=0, atol=1e-9)
