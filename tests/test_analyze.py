@@ -291,3 +291,30 @@ def test_a_measurement_filter_flows_in(design):
     T = sum(v[1] for v in b.values()) * control.feedback(one, _sensor_ss(fd))
     ref = np.asarray(control.step_response(T, T=st.t).outputs).ravel()
     np.testing.assert_allclose(st.y, ref, rtol=0, atol=1e-9)
+
+
+def test_cli_second_run_on_one_out_is_refused_at_once(capsys, tmp_path):
+    """The lock on --out: while another command holds it, analyze stops at once with one line,
+    before designing anything, and writes nothing."""
+    import subprocess
+    import sys
+    import time
+
+    hold = ("import sys, time; from gpcpid.files.outputs import OutputLock; "
+            "OutputLock(sys.argv[1], 'analyze').acquire(); print('held', flush=True); "
+            "time.sleep(60)")
+    out = tmp_path / "o"
+    holder = subprocess.Popen([sys.executable, "-c", hold, str(out)], stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        before = sorted(p.name for p in tmp_path.iterdir())
+        t0 = time.perf_counter()
+        code, _, err = _cli(capsys, "analyze", "--condition", "high", "--out", str(out))
+        assert time.perf_counter() - t0 < 2.0  # refused before the design
+        assert code == 2 and err.startswith("gpcpid: error: --out: in use"), err
+        assert err.count("\n") == 1
+        assert sorted(p.name for p in tmp_path.iterdir()) == before
+    finally:
+        holder.kill()
+        holder.wait()
