@@ -47,6 +47,7 @@ _EXPORTS = {
     "gpc_pid": "gpc.law",
     "tune": "tuning.tune",
     "time_optimal": "analysis.time_optimal",
+    "analyze_loop": "analyze.write",
     "ReferenceModel": "control.reference_model",
     "amigo_gains": "tuning.amigo",
     "migo_gains": "tuning.migo",
@@ -57,6 +58,7 @@ _EXPORTS = {
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs only
     from gpcpid.analysis.margins import Margins, loop_margins
     from gpcpid.analysis.time_optimal import time_optimal
+    from gpcpid.analyze.write import analyze_loop
     from gpcpid.campaign import CampaignSpec, run_campaign
     from gpcpid.control.pid import DiscretePid, PidGains, pid_step, pid_tf
     from gpcpid.control.reference_model import ReferenceModel
@@ -115,6 +117,7 @@ __all__ = [
     "Sensor",
     "SimulationResult",
     "amigo_gains",
+    "analyze_loop",
     "condition",
     "design_autopilot",
     "design_siso",
