@@ -318,3 +318,26 @@ def test_cli_second_run_on_one_out_is_refused_at_once(capsys, tmp_path):
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_disk_margin_is_a_guarantee_on_the_closed_loop_eigenvalues(design):
+    """Independent of the frequency response: scaling the loop gain (both actuators'
+    effectiveness, A1 and KA3) anywhere inside the disk-based gain range keeps the closed-loop
+    eigenvalues inside the unit circle; far outside it they leave, and then the disk margin
+    is 0 with null margins."""
+    import dataclasses
+
+    s = r.disk_margin_response(design).summary()
+
+    def scaled(f):
+        pl = design.plant
+        return dataclasses.replace(design, plant=pl.replace(A1=pl.A1 * f, KA3=pl.KA3 * f))
+
+    for f in (s["gain_lo"] * 1.001, 0.9, 1.1, s["gain_hi"] * 0.999):
+        assert scaled(f).stable, f
+    bad = scaled(10.0)
+    assert not bad.stable
+    dm = r.disk_margin_response(bad)
+    assert dm.disk_margin == 0.0 and not dm.stable
+    assert dm.summary() == {"alpha": 0.0, "w": None, "stable": False, "gain_lo": None,
+                            "gain_hi": None, "gain_db": None, "phase_deg": None}
