@@ -341,3 +341,13 @@ def test_disk_margin_is_a_guarantee_on_the_closed_loop_eigenvalues(design):
     assert dm.disk_margin == 0.0 and not dm.stable
     assert dm.summary() == {"alpha": 0.0, "w": None, "stable": False, "gain_lo": None,
                             "gain_hi": None, "gain_db": None, "phase_deg": None}
+
+
+def test_bode_with_a_two_sample_delay():
+    """Ts = 0.005 s: the 0.01 s delays are z^-2; manual weights (the paper's loop)."""
+    d = design_autopilot(condition("low"), "both", Ts=0.005, R_fin=1000.0, R_thruster=10000.0)
+    w = r.analysis_grid(d, n=300)
+    for where in ("sensor", "thruster"):
+        fr = r.loop_frequency_response(d, where, w)
+        np.testing.assert_allclose(fr.response, _ref_loop(d, where, w), rtol=1e-9)
+    assert w[-1] == pytest.approx(math.pi / 0.005, rel=1e-15)
