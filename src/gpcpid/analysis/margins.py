@@ -17,18 +17,27 @@ Definitions (``w`` in ``(0, pi/Ts]``):
   *reduction* a conditionally stable loop takes, typical of two integrators in the loop;
   ``-inf`` if none). For a loop that is stable (check its closed-loop eigenvalues) a
   negative ``gain_db`` is a gain-reduction margin, not instability.
-* **phase margin** ``phase_deg = 180 + arg L(j wc)`` wrapped to ``(-180, 180]`` at a gain
-  crossover ``|L(j wc)| = 1``; with several crossovers the one with the smallest
-  ``|phase_deg|`` (closest to -1, python-control's convention) is reported. ``inf`` (and
-  ``wc = nan``) if ``|L|`` never crosses 1. A negative value is reported as such: the
-  loop is unstable.
-* **delay margin** ``delay_s``: the extra delay [s] at the plant input that first puts
-  a point of the Nyquist curve on -1, ``min_i (PM_i mod 2 pi)/wc_i`` over all gain
-  crossovers; if the reported phase margin is negative it is ``PM/wc`` (negative,
-  flagging the unstable loop). ``inf`` if there is no crossover. For a sampled loop an
-  extra *continuous* delay ``dL`` only acts as ``e^{-j w dL}`` on ``Gd`` when ``dL`` is a
-  multiple of ``Ts``; in between the ZOH aliasing changes ``Gd`` slightly, so the delay
-  margin is approximate (exact at multiples of ``Ts``).
+* **phase margin** ``phase_deg``: the smallest phase change, lag or lead, that puts a gain
+  crossover on -1: ``min_i |wrap(180 + arg L(j wc_i))|`` over the gain crossovers
+  ``|L(j wc_i)| = 1``, wrapped to ``(-180, 180]``, so in ``[0, 180]``: never negative, also on
+  a conditionally stable loop whose crossover lies below -180 deg (``180 + arg L = -32`` deg
+  there means a phase *lead* of 32 deg destabilises it: ``phase_deg = 32``). ``wc`` is that
+  crossover. ``inf`` (and ``wc = nan``) if ``|L|`` never crosses 1. The signed value at the
+  same crossover (python-control's ``stability_margins`` convention, negative when the
+  crossover lies below -180 deg) is kept as ``phase_signed_deg``.
+* **delay margin** ``delay_s``: the extra delay [s] at the plant input that first puts a point
+  of the Nyquist curve on -1. A delay only lags, so it is ``min_i ((180 + arg L(j wc_i)) mod
+  360) [rad] / wc_i`` over all gain crossovers: ``>= 0`` always. ``inf`` if there is no
+  crossover. The old signed value (``PM/wc`` when the signed phase margin is negative, else
+  the same) is kept as ``delay_signed_s``. For a sampled loop an extra *continuous* delay
+  ``dL`` only acts as ``e^{-j w dL}`` on ``Gd`` when ``dL`` is a multiple of ``Ts``; in between
+  the ZOH aliasing changes ``Gd`` slightly, so the delay margin is approximate (exact at
+  multiples of ``Ts``).
+
+Until issue 19, ``phase_deg`` and ``delay_s`` were the signed values (a stable loop's thruster
+channel read ``PM = -32 deg, DM = -0.19 s``); they are now the sizes of the smallest
+destabilising perturbation, the signed ones live on under the ``*_signed_*`` keys. Disk margins
+(skew 0) are :mod:`gpcpid.analysis.disk_margins`'.
 
 Every crossover is reported (``gain_crossovers``: the ``wc`` of each ``|L| = 1``;
 ``phase_crossovers``: each ``w180`` with its gain margin). A margin only means something for a
@@ -74,6 +83,7 @@ __all__ = [
     "margins_from_function",
     "margins_from_response",
     "margins_multi",
+    "siso_loop_stable",
 ]
 
 _N_GRID = 20000
@@ -92,13 +102,23 @@ class Margins:
     gain_db : float
         Gain margin [dB] at ``w180``; ``inf`` if no phase crossover.
     phase_deg : float
-        Phase margin [deg] in ``(-180, 180]`` at ``wc``; ``inf`` if no gain crossover.
+        Phase margin [deg] in ``[0, 180]`` at ``wc`` (the smallest lag or lead that reaches -1);
+        ``inf`` if no gain crossover.
     delay_s : float
-        Delay margin [s]; ``inf`` if no gain crossover.
+        Delay margin [s] ``>= 0`` (the smallest extra delay that reaches -1); ``inf`` if no gain
+        crossover.
     wc : float
         Gain-crossover frequency [rad/s] of the reported phase margin (``nan`` if none).
     w180 : float
-        Lowest phase-crossover frequency [rad/s] (``nan`` if none).
+        Phase-crossover frequency [rad/s] of ``gain_db`` (``nan`` if none).
+    gain_upper_db, gain_lower_db : float
+        Smallest gain increase (``> 0`` dB; ``inf`` if none) and smallest gain reduction
+        (``<= 0`` dB; ``-inf`` if none) that put a phase crossover on -1.
+    phase_signed_deg : float
+        The phase margin at ``wc`` with its sign, in ``(-180, 180]`` (python-control's).
+    delay_signed_s : float
+        The delay margin as reported before issue 19: ``phase_signed_deg / wc`` [rad/s] when
+        negative, else ``delay_s``.
     """
 
     gain_db: float
@@ -111,6 +131,8 @@ class Margins:
     stable: bool | None = None
     gain_crossovers: tuple[float, ...] = ()
     phase_crossovers: tuple[tuple[float, float], ...] = ()
+    phase_signed_deg: float = math.inf
+    delay_signed_s: float = math.inf
 
     def to_dict(self) -> dict[str, object]:
         return {"gain_db": self.gain_db, "phase_deg": self.phase_deg,
@@ -119,7 +141,9 @@ class Margins:
                 "stable": self.stable,
                 "gain_crossovers": [float(x) for x in self.gain_crossovers],
                 "phase_crossovers": [{"w": float(w), "gain_db": float(g)}
-                                     for w, g in self.phase_crossovers]}
+                                     for w, g in self.phase_crossovers],
+                "phase_signed_deg": self.phase_signed_deg,
+                "delay_signed_s": self.delay_signed_s}
 
     def with_stability(self, stable: bool | None) -> Margins:
         """The same margins with the closed loop's verdict: an unstable loop has no margins
@@ -130,7 +154,8 @@ class Margins:
             return dataclasses.replace(self, stable=True)
         nan = math.nan
         return dataclasses.replace(self, stable=False, gain_db=nan, phase_deg=nan, delay_s=nan,
-                                   gain_upper_db=nan, gain_lower_db=nan)
+                                   gain_upper_db=nan, gain_lower_db=nan,
+                                   phase_signed_deg=nan, delay_signed_s=nan)
 
 
 def _brentq() -> Callable[..., float]:
@@ -247,10 +272,11 @@ def _compute(w: np.ndarray, L: np.ndarray, exact: Callable[[float], complex] | N
     pms = _wrap_pm(180.0 + np.degrees(ang))
     j = int(np.argmin(np.abs(pms)))
     pm, wc = float(pms[j]), float(wc_arr[j])
-    # negative PM: report PM/wc (< 0, unstable); else the smallest rotation to -1
-    dm = (math.radians(pm) / wc if pm < 0
-          else float(np.min(np.radians(np.mod(pms, 360.0)) / wc_arr)))
-    return Margins(gain_db=gain_db, phase_deg=pm, delay_s=dm, wc=wc, w180=w180,
+    # the smallest lag (a delay only lags) that takes a crossover to -1
+    dm = float(np.min(np.radians(np.mod(pms, 360.0)) / wc_arr))
+    return Margins(gain_db=gain_db, phase_deg=abs(pm), delay_s=dm, wc=wc, w180=w180,
+                   phase_signed_deg=pm,
+                   delay_signed_s=math.radians(pm) / wc if pm < 0 else dm,
                    **gx)  # type: ignore[arg-type]
 
 
@@ -326,12 +352,13 @@ def loop_margins(Cy, plant_tf, delay: float, Ts: float, *, w_min: float = _W_MIN
     Ts = check_positive("Ts", Ts)
     lf = LoopResponse(Cy, plant_tf, delay, Ts)
     if stable is None and check_stability:
-        stable = _siso_stable(lf, plant_tf, delay, Ts)
+        stable = siso_loop_stable(lf, plant_tf, delay, Ts)
     return margins_from_function(lf, Ts, w_min=w_min, n=n, stable=stable)
 
 
-def _siso_stable(lf: LoopResponse, plant_tf, delay: float, Ts: float) -> bool:
-    """Closed-loop eigenvalues of ``u = -Cy y`` on the exact-delay ZOH plant."""
+def siso_loop_stable(lf: LoopResponse, plant_tf, delay: float, Ts: float) -> bool:
+    """Whether ``u = -Cy y`` (``lf.c``) on ``plant_tf`` is stable: the closed-loop eigenvalues
+    on the exact-delay ZOH plant inside the unit circle."""
     import control  # heavy: python-control, only for python-control inputs
 
     sys = control.ss(check_continuous_plant(plant_tf))

@@ -12,7 +12,18 @@ from typing import Any
 
 import click
 
-from gpcpid.cli.options import CONTROLLER, JSON, TS, M, P, channel_table, emit, fmt, help_number
+from gpcpid.cli.options import (
+    CONTROLLER,
+    JSON,
+    TS,
+    M,
+    P,
+    channel_table,
+    emit,
+    fmt,
+    help_number,
+    margin_lines,
+)
 from gpcpid.cli.root import guarded
 from gpcpid.cli.validate import (
     DESIGN_FLAGS,
@@ -36,14 +47,15 @@ def design_table(d: dict[str, Any]) -> str:
     pl = d["plant"]
     lines = [f"gpcpid design: condition={d['condition']} Ts={d['Ts']} p={d['p']} m={d['m']}"
              f"  A1={pl['A1']} A2={pl['A2']} KA3={pl['KA3']}"]
+    two = len(d["channels"]) > 1
     for name, ch in d["channels"].items():
-        lines += channel_table(name, ch)
+        lines += channel_table(name + (" (margins at its input, the other loop closed)" if two
+                                       else ""), ch)
     lp = d.get("loop")
     if lp:
-        mg = lp["margins"]
-        lines.append(f"[loop at the sensor] GM={fmt(mg['gain_db'])} dB  PM={fmt(mg['phase_deg'])}"
-                     f" deg  DM={fmt(mg['delay_s'])} s  closed-loop spectral radius="
+        lines.append(f"[loop at the sensor] closed-loop spectral radius="
                      f"{lp['spectral_radius']:.9f} ({'stable' if lp['stable'] else 'UNSTABLE'})")
+        lines += margin_lines(lp["margins"])
         if "ms" in lp:
             lines.append(f"  Ms={fmt(lp['ms'])}  Mt={fmt(lp.get('mt'))}")
     tun = d.get("tuning")

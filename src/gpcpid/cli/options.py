@@ -22,6 +22,7 @@ __all__ = [
     "emit",
     "fmt",
     "help_number",
+    "margin_lines",
 ]
 
 
@@ -71,6 +72,37 @@ def channel_table(name: str, ch: dict[str, Any]) -> list[str]:
              f"  gains     kp={fmt(g['kp'])} ki={fmt(g['ki'])} kd={fmt(g['kd'])}"
              f" tf={fmt(g['tf'])}"]
     if mg:
-        lines.append(f"  margins   GM={fmt(mg['gain_db'])} dB  PM={fmt(mg['phase_deg'])} deg"
-                     f"  DM={fmt(mg['delay_s'])} s  wc={fmt(mg['wc'])} rad/s")
+        lines += margin_lines(mg)
+    return lines
+
+
+def _num(x: Any, spec: str, sign: bool = False) -> str:
+    """A margin of a table: ``-`` for ``null`` (an unstable loop's), ``inf`` kept."""
+    if x is None or (isinstance(x, float) and x != x):
+        return "-"
+    if isinstance(x, float) and x in (float("inf"), float("-inf")):
+        return ("+" if sign and x > 0 else "") + str(x)
+    return format(x, ("+" if sign else "") + spec)
+
+
+def margin_lines(mg: dict[str, Any], indent: str = "  ") -> list[str]:
+    """The lines of one break point's margins (a ``margins`` dict of the design JSON): the
+    classic upper/lower gain margins by name, phase and delay margins (never negative on a
+    stable loop), the crossover, and the disk margin (skew 0) when present."""
+    lines = [f"{indent}margins   GM {_num(mg.get('gain_upper_db'), '.3g', True)}"
+             f"/{_num(mg.get('gain_lower_db'), '.3g', True)} dB (up/down)"
+             f"  PM {_num(mg.get('phase_deg'), '.3g')} deg  DM {_num(mg.get('delay_s'), '.3g')} s"
+             f"  wc={fmt(mg.get('wc'))} rad/s"
+             + ("" if mg.get("stable") is not False else "  (loop UNSTABLE: no margins)")]
+    for key, name in (("disk", "disk"), ("multiloop_disk", "both-input disk")):
+        dk = mg.get(key)
+        if dk:
+            lines.append(f"{indent}{name + ' ' * max(0, 9 - len(name))} "
+                         f"GM {_num(dk.get('gain_upper_db'), '.3g', True)}"
+                         f"/{_num(dk.get('gain_lower_db'), '.3g', True)} dB"
+                         f"  PM {_num(dk.get('phase_deg'), '.3g')} deg"
+                         f"  alpha={_num(dk.get('alpha'), '.4g')}"
+                         f" at {_num(dk.get('w'), '.4g')} rad/s"
+                         + (f" (unstructured bound {_num(dk.get('alpha_unstructured'), '.3g')})"
+                            if key == "multiloop_disk" else ""))
     return lines

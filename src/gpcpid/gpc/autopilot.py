@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from gpcpid.analysis.closed_loop import closed_loop_poles, spectral_radius
+from gpcpid.analysis.disk_margins import branches_cg, break_point_disk_margins
 from gpcpid.analysis.freqresp import LoopResponse
 from gpcpid.analysis.loop_model import LoopEvaluation, LoopModel
 from gpcpid.analysis.margins import margins_at_input, margins_multi
@@ -149,13 +150,21 @@ class AutopilotDesign:
         """Margins (exact delay) of each actuator's loop broken at that actuator's input with the
         other channel closed, and of the whole loop broken at the sensor (key ``"loop"``); each
         carries ``"stable"`` (closed-loop eigenvalues) and margins are ``null`` when the loop
-        is unstable."""
+        is unstable. Each also carries its loop-at-a-time disk margin (``"disk"``,
+        :class:`gpcpid.analysis.disk_margins.DiskMargin`), and with two actuators ``"loop"``
+        carries the multiloop disk margin at both actuator inputs at once
+        (``"multiloop_disk"``)."""
         br = self._branches()
         st = self.stable
+        disks = break_point_disk_margins(branches_cg(br), self.Ts, stable=st)
         out = {}
         for i, ch in enumerate(self.channels):
             out[ch] = margins_at_input(br, i, self.Ts, stable=st).to_dict()
+            out[ch]["disk"] = disks.inputs[i].to_dict()
         out["loop"] = margins_multi(br, self.Ts, stable=st).to_dict()
+        out["loop"]["disk"] = disks.sensor.to_dict()
+        if disks.multiloop is not None:
+            out["loop"]["multiloop_disk"] = disks.multiloop.to_dict()
         return out
 
     def _channel_dict(self, ch: str, margins: dict[str, Any]) -> dict[str, Any]:
