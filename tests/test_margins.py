@@ -124,7 +124,7 @@ def test_no_crossings() -> None:
     assert isinstance(m, Margins)
     assert set(m.to_dict()) == {"gain_db", "phase_deg", "delay_s", "wc", "w180",
                                 "gain_upper_db", "gain_lower_db", "stable", "gain_crossovers",
-                                "phase_crossovers"}
+                                "phase_crossovers", "phase_signed_deg", "delay_signed_s"}
     assert m.stable is True
 
 
@@ -136,17 +136,20 @@ def test_unstable_loop_has_negative_margins() -> None:
     assert v.stable is False
     assert math.isnan(v.gain_db) and math.isnan(v.phase_deg) and math.isnan(v.delay_s)
     assert len(v.gain_crossovers) >= 1
-    # the raw crossover quantities (no verdict) are negative
+    # the raw crossover quantities (no verdict): the signed ones are negative; the phase and
+    # delay margins are perturbation sizes, never negative
     m = loop_margins(Cy, PLANT, 0.2, TS, check_stability=False)
     assert m.stable is None
     assert m.gain_db < 0
-    assert m.phase_deg < 0
-    assert m.delay_s < 0
+    assert m.phase_signed_deg < 0
+    assert m.delay_signed_s < 0
+    assert m.phase_deg == -m.phase_signed_deg
+    assert m.delay_s >= 0
     # python-control agrees on the (negative) phase margin
     z = control.tf([1, 0], [1], TS)
     L = Cy * control.c2d(PLANT, TS, "zoh") / (z * z)
     _, pm, _, wc = _control_margins(L)
-    assert m.phase_deg == pytest.approx(pm, rel=1e-6)
+    assert m.phase_signed_deg == pytest.approx(pm, rel=1e-6)
     assert m.wc == pytest.approx(wc, rel=1e-6)
     cl = control.feedback(L, 1)
     assert np.max(np.abs(cl.poles())) > 1.0
@@ -160,7 +163,7 @@ def test_delay_margin_is_consistent() -> None:
     k = math.floor(m.delay_s / TS)
     m_more = loop_margins(Cy, PLANT, k * TS, TS)
     m_over = loop_margins(Cy, PLANT, (k + 1) * TS, TS, check_stability=False)
-    assert m_more.phase_deg > 0 > m_over.phase_deg
+    assert m_more.phase_signed_deg > 0 > m_over.phase_signed_deg
     assert m_more.stable is True
     assert loop_margins(Cy, PLANT, (k + 1) * TS, TS).stable is False
 
@@ -300,3 +303,34 @@ def test_conditionally_stable_loop_reports_both_gain_margins() -> None:
     # python-control's own margin agrees on the reported gain margin
     gm, _, _, _ = control.margin(Cy * Gd)
     assert 20 * math.log10(gm) == pytest.approx(m.gain_db, rel=1e-4)
+    # by name: the upper and lower margins are python-control's (FRD, all crossovers)
+    w = np.geomspace(1e-4, math.pi / Ts, 20000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gms, pms, _, _, wcs, _ = control.stability_margins(control.frd(Cy * Gd, w),
+                                                           returnall=True)
+    gm_db = 20 * np.log10(np.asarray(gms))
+    assert m.gain_upper_db == pytest.approx(np.min(gm_db[gm_db > 0]), rel=1e-5)
+    assert m.gain_lower_db == pytest.approx(np.max(gm_db[gm_db <= 0]), rel=1e-5)
+    # phase and delay margins of a stable conditionally stable loop: never negative
+    assert m.phase_deg >= 0 and m.delay_s >= 0
+    pms, wcs = np.asarray(pms), np.asarray(wcs)
+    assert m.phase_deg == pytest.approx(np.min(np.abs(pms)), rel=1e-5)
+    assert m.delay_s == pytest.approx(np.min(np.radians(np.mod(pms, 360)) / wcs), rel=1e-4)
+
+
+def test_phase_and_delay_margins_are_perturbation_sizes() -> None:
+    """On a response with a crossover below -180 deg: ``phase_deg`` is the smallest lead or lag
+    to -1 (here a lead), ``delay_s`` the smallest lag divided by its crossover frequency, both
+    computed here from the crossover phases; the signed values stay under their own keys."""
+    w = np.geomspace(0.01, 100.0, 20001)
+    # |L| crosses 1 up at w = 1 and down at w = 10 (phase -210 and -150 deg there)
+    mag = np.where(w < 1, np.sqrt(w), np.where(w < 10, 1.0 + 0.5 * np.sin(np.pi * np.log10(w)),
+                                          10 / w))
+    ph = np.interp(np.log10(w), [-2, 0, 1, 2], np.radians([-200, -210, -150, -100]))
+    m = margins_from_response(w, mag * np.exp(1j * ph))
+    assert sorted(m.gain_crossovers) == pytest.approx([1.0, 10.0], rel=1e-6)
+    assert m.phase_signed_deg == pytest.approx(-30.0, abs=1e-4)
+    assert m.phase_deg == pytest.approx(30.0, abs=1e-4)
+    assert m.delay_s == pytest.approx(math.radians(30.0) / 10.0, rel=1e-5)  # lag at w = 10
+    assert m.delay_signed_s == pytest.approx(math.radians(-30.0) / 1.0, rel=1e-5)
