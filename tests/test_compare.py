@@ -47,8 +47,13 @@ def test_compare_pid_numbers_equal_simulate(tmp_path):
         "http-equiv", "")
     assert 'class="best"' in html and html.count('class="multiples"') == 3
     step = next(r for r in rows if r["controller"] == "gpc-pid-joint" and r["scenario"] == "step")
-    for k in ("ms", "gm_db_loop", "time_optimal_s", "cost_median_us", "settling_ratio"):
+    for k in ("ms", "gm_db_loop", "time_optimal_s", "cost_median_us", "settling_ratio",
+              "gm_upper_db_loop", "gm_lower_db_loop", "disk_alpha_loop", "disk_gm_db_fin",
+              "disk_pm_deg_thruster", "disk_alpha_both_inputs"):
         assert k in step
+    # the multiloop disk margin takes both inputs at once: at most either input's
+    assert float(step["disk_alpha_both_inputs"]) <= min(float(step["disk_alpha_fin"]),
+                                                       float(step["disk_alpha_thruster"]))
     sim = tmp_path / "sim"
     code, text = _run(["simulate", "--duration", "20", "--out", str(sim)])
     assert code == 0, text

@@ -12,8 +12,11 @@ plant of ``condition`` and run on (:data:`SCENARIOS`):
                   draws of ``gpcpid campaign --seed 0``); medians and 95th percentiles
 
 Each row carries the controller's linear-loop robustness on the nominal plant (``ms``,
-``mt``, gain / phase / delay margins at the sensor and at each actuator; for the MPC those of
-its unconstrained law), its cost per sample and the time-optimal bound of the 20 deg step
+``mt``, gain / phase / delay margins at the sensor and at each actuator, the upper and lower
+gain margins by name (``gm_upper_db_*``, ``gm_lower_db_*``) and the disk margins, skew 0
+(``disk_alpha_*``, ``disk_gm_db_*``: the disk gain margin, ``+-`` that many dB, ``disk_pm_deg_*``;
+``*_both_inputs``: the multiloop disk margin at both actuator inputs at once); for the MPC those
+of its unconstrained law), its cost per sample and the time-optimal bound of the 20 deg step
 (:func:`gpcpid.analysis.time_optimal.time_optimal`, on that row's plant): ``settling_ratio =
 settling_time / time_optimal_s``.
 
@@ -258,6 +261,14 @@ def _robustness(lin: Any) -> dict[str, Any]:
         out[f"gm_db_{where}"] = mg.get("gain_db")
         out[f"pm_deg_{where}"] = mg.get("phase_deg")
         out[f"dm_s_{where}"] = mg.get("delay_s")
+        out[f"gm_upper_db_{where}"] = mg.get("gain_upper_db")
+        out[f"gm_lower_db_{where}"] = mg.get("gain_lower_db")
+        for key, tag in (("disk", where), ("multiloop_disk", "both_inputs")):
+            dk = mg.get(key)
+            if dk:
+                out[f"disk_alpha_{tag}"] = dk.get("alpha")
+                out[f"disk_gm_db_{tag}"] = dk.get("gain_upper_db")
+                out[f"disk_pm_deg_{tag}"] = dk.get("phase_deg")
     return out
 
 
@@ -293,7 +304,9 @@ _MD_COLS = (("controller", "controller"), ("scenario", "scenario"), ("runs", "ru
             ("overshoot", "overshoot [%]"), ("iae", "IAE"), ("error_variance", "err var"),
             ("energy_fin", "E fin"), ("energy_thruster", "E thr"),
             ("stable", "stable"), ("ms", "Ms"), ("gm_db_loop", "GM [dB]"),
-            ("pm_deg_loop", "PM [deg]"),
+            ("pm_deg_loop", "PM [deg]"), ("gm_upper_db_loop", "GM up [dB]"),
+            ("gm_lower_db_loop", "GM down [dB]"), ("disk_gm_db_loop", "disk GM +- [dB]"),
+            ("disk_gm_db_both_inputs", "both-input disk GM +- [dB]"),
             ("cost_median_us", "cost med [us]"), ("cost_p99_us", "cost p99 [us]"))
 
 

@@ -4,8 +4,9 @@ The same tools as the GPC-PID's (:class:`gpcpid.analysis.loop_model.LoopModel`,
 :mod:`gpcpid.analysis.freqresp`, :mod:`gpcpid.analysis.margins`): the
 exact zero-order-hold frequency response of each actuator branch (full-order plant, exact
 delay), closed-loop eigenvalues of the discrete loop (delays as shift registers), ``Ms`` and
-``Mt`` with the loop broken at the sensor, and gain / phase / delay margins at each actuator
-(the other loop closed) and at the sensor.
+``Mt`` with the loop broken at the sensor, gain / phase / delay margins and disk margins
+(:mod:`gpcpid.analysis.disk_margins`) at each actuator (the other loop closed) and at the
+sensor, and with two actuators the multiloop disk margin at both inputs at once.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.analysis.disk_margins import break_point_disk_margins
 from gpcpid.analysis.freqresp import input_loop, sensor_loop
 from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.margins import margins_from_function
@@ -26,7 +28,8 @@ __all__ = ["LinearAnalysis", "analyse", "low_frequency_gain"]
 
 class LinearAnalysis:
     """``stable``, ``rho`` (spectral radius), ``ms``, ``mt`` and ``margins`` (dict of
-    :meth:`gpcpid.analysis.margins.Margins.to_dict` per actuator and ``"loop"``) of a controller."""
+    :meth:`gpcpid.analysis.margins.Margins.to_dict` per actuator and ``"loop"``, each with its
+    ``"disk"`` margin; ``"loop"`` with ``"multiloop_disk"`` for two actuators) of a controller."""
 
     def __init__(self, ctl: StateSpaceController, plant: RollPlant,
                  margins: bool = True) -> None:
@@ -48,10 +51,13 @@ class LinearAnalysis:
         ctl, model = self.ctl, self.model
         Ts = ctl.Ts
 
-        def parts(w: np.ndarray) -> np.ndarray:
+        def cg(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             w = np.atleast_1d(np.asarray(w, dtype=float))
-            G = np.array([f(w) for f in model.responses])
-            return ctl.feedback_response(w) * G
+            return ctl.feedback_response(w), np.array([f(w) for f in model.responses])
+
+        def parts(w: np.ndarray) -> np.ndarray:
+            c, g = cg(w)
+            return c * g
 
         out: dict[str, Any] = {}
         for i, ch in enumerate(ctl.channels):
@@ -61,6 +67,12 @@ class LinearAnalysis:
             out[ch] = margins_from_function(at_input, Ts, stable=self.stable).to_dict()
         out["loop"] = margins_from_function(lambda w: sensor_loop(parts(w)), Ts,
                                             stable=self.stable).to_dict()
+        disks = break_point_disk_margins(cg, Ts, stable=self.stable)
+        for i, ch in enumerate(ctl.channels):
+            out[ch]["disk"] = disks.inputs[i].to_dict()
+        out["loop"]["disk"] = disks.sensor.to_dict()
+        if disks.multiloop is not None:
+            out["loop"]["multiloop_disk"] = disks.multiloop.to_dict()
         return out
 
     def to_dict(self) -> dict[str, Any]:
