@@ -160,3 +160,37 @@ def test_bad_input_real_process_no_traceback(args):
     assert err.startswith("gpcpid: error: ")
     assert "Traceback" not in err
     assert out == ""
+
+
+DISK_KEYS = {"alpha", "gain_lower_db", "gain_upper_db", "phase_deg", "w"}
+
+
+def test_design_margins_at_every_break_point(capsys):
+    """JSON: every break point carries its classic margins (upper and lower gain margins by
+    name, phase and delay margins never negative on the stable loop) and its disk margin; the
+    loop carries the multiloop disk margin at both inputs. The table prints them by name."""
+    main(["design", "--condition", "high", "--json"])
+    d = json.loads(capsys.readouterr().out)
+    mgs = [d["channels"]["fin"]["margins"], d["channels"]["thruster"]["margins"],
+           d["loop"]["margins"]]
+    for mg in mgs:
+        assert mg["stable"] is True
+        assert mg["phase_deg"] >= 0 and mg["delay_s"] >= 0
+        assert {"gain_upper_db", "gain_lower_db", "phase_signed_deg", "delay_signed_s"} <= set(mg)
+        assert DISK_KEYS <= set(mg["disk"])
+        assert mg["disk"]["gain_upper_db"] <= mg["gain_upper_db"]
+    ml = d["loop"]["margins"]["multiloop_disk"]
+    assert DISK_KEYS <= set(ml) and ml["inputs"] == 2
+    assert ml["alpha"] <= min(m["disk"]["alpha"] for m in mgs[:2])
+    main(["design", "--condition", "high"])
+    text = capsys.readouterr().out
+    lines = text.splitlines()
+    assert sum(ln.strip().startswith("margins   GM +") for ln in lines) == 3
+    assert sum(ln.strip().startswith("disk      GM +") for ln in lines) == 3
+    assert sum("(up/down)" in ln for ln in lines) == 3
+    assert any(ln.strip().startswith("both-input disk GM +") for ln in lines)
+    assert "PM -" not in text and "DM -" not in text
+    main(["design", "--condition", "low", "--actuators", "fin", "--json"])
+    one = json.loads(capsys.readouterr().out)
+    assert "multiloop_disk" not in one["loop"]["margins"]
+    assert DISK_KEYS <= set(one["loop"]["margins"]["disk"])

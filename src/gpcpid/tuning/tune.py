@@ -20,6 +20,8 @@ import functools
 import warnings
 from typing import Any
 
+from gpcpid.analysis.disk_margins import disk_margin_from_function
+from gpcpid.analysis.freqresp import LoopResponse
 from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.margins import loop_margins
 from gpcpid.control.pid import PidGains, pid_tf_coefficients
@@ -150,6 +152,8 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = DEFAULT_TS, method: str =
         warnings.filterwarnings("ignore", message="Badly conditioned filter coefficients")
         mg = loop_margins(control.tf(ny, dy, Ts), control.tf(num, den), delay, Ts)
     out["margins"] = mg.to_dict()
+    out["margins"]["disk"] = disk_margin_from_function(  # skew 0, same exact-delay loop
+        LoopResponse.from_coeffs((ny, dy), (num, den), delay, Ts), Ts, stable=mg.stable).to_dict()
     ev = model.evaluate([(ny, dy)], refine=True)
     tuning = {"weights": wmode, "ms_target": ms_target, "ms": float(ev.ms),
               "mt": float(ev.mt), "ki": float(gains.ki)}
