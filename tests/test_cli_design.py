@@ -194,3 +194,13 @@ def test_design_margins_at_every_break_point(capsys):
     one = json.loads(capsys.readouterr().out)
     assert "multiloop_disk" not in one["loop"]["margins"]
     assert DISK_KEYS <= set(one["loop"]["margins"]["disk"])
+
+
+def test_design_other_controller_table_has_every_break_point(capsys):
+    main(["design", "--controller", "full-gpc", "--condition", "high"])
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln for ln in lines if ln.startswith("[")] == [
+        "[fin input, the other loop closed]", "[thruster input, the other loop closed]",
+        "[loop at the sensor]"]
+    assert sum(ln.strip().startswith("disk      GM +") for ln in lines) == 3
+    assert any(ln.strip().startswith("both-input disk GM +") for ln in lines)

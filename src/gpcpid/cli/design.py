@@ -170,7 +170,11 @@ def _design_controller(kind: str, condition: str | None, actuators: str | None,
         return
     lp = d["loop"]
     mg = lp["margins"]
-    click.echo(f"gpcpid design --controller {kind}: condition={d['condition']} Ts={d['Ts']} "
-               f"order={d['controller']['order']}  Ms={lp['ms']:.4g}  GM={mg['gain_db']} dB  "
-               f"PM={mg['phase_deg']} deg  spectral radius={lp['spectral_radius']:.9f} "
-               f"({'stable' if lp['stable'] else 'UNSTABLE'})  (--json for the matrices)")
+    lines = [f"gpcpid design --controller {kind}: condition={d['condition']} Ts={d['Ts']} "
+             f"order={d['controller']['order']}  Ms={lp['ms']:.4g}  spectral radius="
+             f"{lp['spectral_radius']:.9f} ({'stable' if lp['stable'] else 'UNSTABLE'})  "
+             f"(--json for the matrices)"]
+    for ch, mg_ch in lp.get("margins_at", {}).items():
+        lines += [f"[{ch} input, the other loop closed]", *margin_lines(mg_ch)]
+    lines += ["[loop at the sensor]", *margin_lines(mg)]
+    click.echo("\n".join(lines))
