@@ -231,19 +231,41 @@ def test_function_forms_agree(high) -> None:
     assert single.sensor.alpha == pytest.approx(single.inputs[0].alpha, rel=1e-12)
 
 
-def test_roll_classic_margins_at_the_thruster_input(high) -> None:
+#: the PIDs of the high condition's default design before issue 19 (shared integral on the fin):
+#: a stable loop whose thruster input has a gain crossover below -180 deg
+FIN_PID = PidGains(41.07, 4666.6, 13.907, 0.01)
+THRUSTER_PD = PidGains(64.69, 0.0, 21.90, 0.01)
+
+
+def test_roll_classic_margins_at_the_thruster_input() -> None:
     """The issue's case: the stable loop broken at the thruster input (fin loop closed) has a
     gain crossover below -180 deg (signed PM -32 deg). Its phase and delay margins are the
     sizes of the smallest destabilising lead/lag and delay, never negative; upper and lower
     gain margins by name; all against python-control's FRD margins of the same loop, and the
     delay margin against the closed-loop poles with extra thruster delay."""
-    mg = high.margins()["thruster"]
-    assert mg["stable"] is True
+    from gpcpid.analysis.margins import loop_margins_at_input
+
+    plant, Ts = condition("high"), 0.01
+    (Gf, df), (Gt, dt) = plant.channel("fin"), plant.channel("thruster")
+    assert df == dt == pytest.approx(Ts)
+    Cf, Ct = pid_tf(FIN_PID, Ts)[1], pid_tf(THRUSTER_PD, Ts)[1]
+    Ct = control.minreal(Ct, verbose=False)  # no integral: the PID's z = 1 cancels
+    cf, ct = control.ss(Cf), control.ss(Ct)
+    gf, gt = (control.c2d(control.ss(G), Ts, "zoh") * _z_delay(1, Ts) for G in (Gf, Gt))
+
+    def rho(extra: int) -> float:
+        """Spectral radius with ``extra`` samples more delay at the thruster input (the
+        parallel realisation's second rigid-body integrator, z = 1, is unobservable and left
+        out)."""
+        p = control.feedback(cf * gf + ct * gt * _z_delay(extra, Ts), 1).poles()
+        return float(np.max(np.abs(p[np.abs(p - 1.0) > 1e-9])))
+
+    assert rho(0) < 1.0
+    mg = loop_margins_at_input([(Cf, Gf, df), (Ct, Gt, dt)], 1, Ts, stable=True).to_dict()
     assert mg["phase_signed_deg"] < 0 < mg["phase_deg"] and mg["delay_s"] > 0
-    (cf, gf), (ct, gt) = _pc_channel(high, "fin"), _pc_channel(high, "thruster")
-    one = control.ss([], [], [], 1.0, high.Ts)
+    one = control.ss([], [], [], 1.0, Ts)
     L = ct * gt * control.feedback(one, cf * gf)
-    w = frequency_grid(high.Ts, 1e-4, 20000)
+    w = frequency_grid(Ts, 1e-4, 20000)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         gm, pm, _, _, wc, _ = control.stability_margins(control.frd(L, w), returnall=True)
@@ -254,13 +276,6 @@ def test_roll_classic_margins_at_the_thruster_input(high) -> None:
     assert sorted(mg["gain_crossovers"]) == pytest.approx(sorted(wc), rel=1e-4)
     assert mg["phase_deg"] == pytest.approx(np.min(np.abs(pm)), rel=1e-5)
     assert mg["delay_s"] == pytest.approx(np.min(np.radians(np.mod(pm, 360)) / wc), rel=1e-4)
-    # k extra samples of delay at the thruster input: stable up to floor(DM / Ts), unstable
-    # one sample later (the parallel realisation's second rigid-body integrator, z = 1, is
-    # unobservable and left out)
-    k = math.floor(mg["delay_s"] / high.Ts)
-
-    def rho(extra: int) -> float:
-        p = control.feedback(cf * gf + ct * gt * _z_delay(extra, high.Ts), 1).poles()
-        return float(np.max(np.abs(p[np.abs(p - 1.0) > 1e-9])))
-
+    # stable up to floor(DM / Ts) extra samples, unstable one sample later
+    k = math.floor(mg["delay_s"] / Ts)
     assert rho(k) < 1.0 < rho(k + 1)
