@@ -16,6 +16,7 @@ from gpcpid.analysis.disk_margins import (
     branches_cg,
     break_point_disk_margins,
     disk_margin_from_function,
+    loop_disk_margin,
     mu_diagonal_2x2,
     multiloop_disk_margin_from_function,
     sigma_max_2x2,
@@ -92,6 +93,19 @@ def test_disk_formulas() -> None:
     unstable = DiskMargin.from_alpha(0.5, 1.0, stable=False)
     assert math.isnan(unstable.alpha) and unstable.stable is False
     assert set(dk.to_dict()) >= {"alpha", "gain_lower_db", "gain_upper_db", "phase_deg", "w"}
+
+
+def test_loop_disk_margin_carries_the_verdict() -> None:
+    """python-control inputs; an unstable loop has no disk margin (never a positive one)."""
+    _, Cy = pid_tf(PidGains(0.3, 0.05, 0.2, 0.02), TS)
+    a = loop_disk_margin(Cy, PLANT, DELAY, TS)
+    b = disk_margin_from_function(LoopResponse(Cy, PLANT, DELAY, TS), TS, stable=True)
+    assert a == b and a.stable is True
+    _, hot = pid_tf(PidGains(60.0, 5.0, 0.0, 0.02), TS)
+    bad = loop_disk_margin(hot, PLANT, DELAY, TS)
+    assert bad.stable is False and math.isnan(bad.alpha) and math.isnan(bad.phase_deg)
+    raw = loop_disk_margin(hot, PLANT, DELAY, TS, check_stability=False)
+    assert raw.stable is None and raw.alpha > 0
 
 
 @pytest.fixture(scope="module")

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpcpid.analysis.freqresp import LoopResponse, frequency_grid, input_loop, sensor_loop
+from gpcpid.analysis.margins import siso_loop_stable
 from gpcpid.analysis.peaks import refine_peak_zoom
 from gpcpid.errors import InputError, check_positive
 
@@ -63,6 +64,7 @@ __all__ = [
     "break_point_disk_margins",
     "disk_margin",
     "disk_margin_from_function",
+    "loop_disk_margin",
     "mu_diagonal_2x2",
     "multiloop_disk_margin_from_function",
     "sigma_max_2x2",
@@ -230,6 +232,20 @@ def disk_margin_from_function(func: Callable[[np.ndarray], np.ndarray], Ts: floa
         return _siso_offset(np.asarray(func(np.atleast_1d(x)), dtype=complex))
 
     return _from_peak(w, offset(w), offset, stable)
+
+
+def loop_disk_margin(Cy, plant_tf, delay: float, Ts: float, *, w_min: float = _W_MIN,
+                     n: int = _N_GRID, stable: bool | None = None,
+                     check_stability: bool = True) -> DiskMargin:
+    """Disk margin of the single loop ``Cy(z) Gd(z)`` given as python-control objects (as
+    :func:`gpcpid.analysis.margins.loop_margins`: discrete ``Cy`` with ``dt = Ts``, continuous
+    SISO ``plant_tf``, its input delay [s]); the closed loop's verdict is computed from its
+    eigenvalues unless given (or ``check_stability=False``)."""
+    Ts = check_positive("Ts", Ts)
+    lf = LoopResponse(Cy, plant_tf, delay, Ts)
+    if stable is None and check_stability:
+        stable = siso_loop_stable(lf, plant_tf, delay, Ts)
+    return disk_margin_from_function(lf, Ts, w_min=w_min, n=n, stable=stable)
 
 
 def disk_margin(w: np.ndarray, L: np.ndarray, *, stable: bool | None = None) -> DiskMargin:
