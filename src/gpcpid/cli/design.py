@@ -22,6 +22,7 @@ from gpcpid.cli.options import (
     emit,
     fmt,
     help_number,
+    margin_lines,
     spec_kwargs,
     spec_options,
 )
@@ -48,14 +49,15 @@ def design_table(d: dict[str, Any]) -> str:
     pl = d["plant"]
     lines = [f"gpcpid design: condition={d['condition']} Ts={d['Ts']} p={d['p']} m={d['m']}"
              f"  A1={pl['A1']} A2={pl['A2']} KA3={pl['KA3']}"]
+    two = len(d["channels"]) > 1
     for name, ch in d["channels"].items():
-        lines += channel_table(name, ch)
+        lines += channel_table(name + (" (margins at its input, the other loop closed)" if two
+                                       else ""), ch)
     lp = d.get("loop")
     if lp:
-        mg = lp["margins"]
-        lines.append(f"[loop at the sensor] GM={fmt(mg['gain_db'])} dB  PM={fmt(mg['phase_deg'])}"
-                     f" deg  DM={fmt(mg['delay_s'])} s  closed-loop spectral radius="
+        lines.append(f"[loop at the sensor] closed-loop spectral radius="
                      f"{lp['spectral_radius']:.9f} ({'stable' if lp['stable'] else 'UNSTABLE'})")
+        lines += margin_lines(lp["margins"])
         if "ms" in lp:
             lines.append(f"  Ms={fmt(lp['ms'])}  Mt={fmt(lp.get('mt'))}")
     tun = d.get("tuning")
@@ -221,7 +223,11 @@ def _design_controller(kind: str, condition: str | None, actuators: str | None,
         return
     lp = d["loop"]
     mg = lp["margins"]
-    click.echo(f"gpcpid design --controller {kind}: condition={d['condition']} Ts={d['Ts']} "
-               f"order={d['controller']['order']}  Ms={lp['ms']:.4g}  GM={mg['gain_db']} dB  "
-               f"PM={mg['phase_deg']} deg  spectral radius={lp['spectral_radius']:.9f} "
-               f"({'stable' if lp['stable'] else 'UNSTABLE'})  (--json for the matrices)")
+    lines = [f"gpcpid design --controller {kind}: condition={d['condition']} Ts={d['Ts']} "
+             f"order={d['controller']['order']}  Ms={lp['ms']:.4g}  spectral radius="
+             f"{lp['spectral_radius']:.9f} ({'stable' if lp['stable'] else 'UNSTABLE'})  "
+             f"(--json for the matrices)"]
+    for ch, mg_ch in lp.get("margins_at", {}).items():
+        lines += [f"[{ch} input, the other loop closed]", *margin_lines(mg_ch)]
+    lines += ["[loop at the sensor]", *margin_lines(mg)]
+    click.echo("\n".join(lines))

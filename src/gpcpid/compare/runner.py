@@ -12,8 +12,11 @@ plant of ``condition`` and run on (:data:`SCENARIOS`):
                   draws of ``gpcpid campaign --seed 0``); medians and 95th percentiles
 
 Each row carries the controller's linear-loop robustness on the nominal plant (``ms``,
-``mt``, gain / phase / delay margins at the sensor and at each actuator; for the MPC those of
-its unconstrained law), its cost per sample and the time-optimal bound of the 20 deg step
+``mt``, gain / phase / delay margins at the sensor and at each actuator, the upper and lower
+gain margins by name (``gm_upper_db_*``, ``gm_lower_db_*``) and the disk margins, skew 0
+(``disk_alpha_*``, ``disk_gm_db_*``: the disk gain margin, ``+-`` that many dB, ``disk_pm_deg_*``;
+``*_both_inputs``: the multiloop disk margin at both actuator inputs at once); for the MPC those
+of its unconstrained law), its cost per sample and the time-optimal bound of the 20 deg step
 (:func:`gpcpid.analysis.time_optimal.time_optimal`, on that row's plant): ``settling_ratio =
 settling_time / time_optimal_s``.
 
@@ -38,9 +41,7 @@ overlay figures ``compare_step``, ``compare_disturbance``, ``compare_noise`` (PN
 
 from __future__ import annotations
 
-import base64
 import csv
-import html
 import math
 import time
 from collections.abc import Callable
@@ -52,6 +53,7 @@ import numpy as np
 
 from gpcpid.analysis.time_optimal import time_optimal
 from gpcpid.campaign.run import CampaignSpec, sample_runs
+from gpcpid.compare.html_page import compare_html
 from gpcpid.compare.registry import CONTROLLERS, LABELS, build, parse_controllers
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.controllers.linear import analyse
@@ -259,6 +261,14 @@ def _robustness(lin: Any) -> dict[str, Any]:
         out[f"gm_db_{where}"] = mg.get("gain_db")
         out[f"pm_deg_{where}"] = mg.get("phase_deg")
         out[f"dm_s_{where}"] = mg.get("delay_s")
+        out[f"gm_upper_db_{where}"] = mg.get("gain_upper_db")
+        out[f"gm_lower_db_{where}"] = mg.get("gain_lower_db")
+        for key, tag in (("disk", where), ("multiloop_disk", "both_inputs")):
+            dk = mg.get(key)
+            if dk:
+                out[f"disk_alpha_{tag}"] = dk.get("alpha")
+                out[f"disk_gm_db_{tag}"] = dk.get("gain_upper_db")
+                out[f"disk_pm_deg_{tag}"] = dk.get("phase_deg")
     return out
 
 
@@ -294,7 +304,9 @@ _MD_COLS = (("controller", "controller"), ("scenario", "scenario"), ("runs", "ru
             ("overshoot", "overshoot [%]"), ("iae", "IAE"), ("error_variance", "err var"),
             ("energy_fin", "E fin"), ("energy_thruster", "E thr"),
             ("stable", "stable"), ("ms", "Ms"), ("gm_db_loop", "GM [dB]"),
-            ("pm_deg_loop", "PM [deg]"),
+            ("pm_deg_loop", "PM [deg]"), ("gm_upper_db_loop", "GM up [dB]"),
+            ("gm_lower_db_loop", "GM down [dB]"), ("disk_gm_db_loop", "disk GM +- [dB]"),
+            ("disk_gm_db_both_inputs", "both-input disk GM +- [dB]"),
             ("cost_median_us", "cost med [us]"), ("cost_p99_us", "cost p99 [us]"))
 
 
@@ -380,21 +392,10 @@ def _write(tmp: Path, rows: list[dict[str, Any]], figs: dict[str, dict[str, np.n
             w.writerow(["" if r.get(c) is None else r.get(c) for c in cols])
     md = _markdown(rows, opt)
     (tmp / "compare.md").write_text(md)
-    imgs = []
     for f in FIGURES:
         _plot(tmp / f, figs[f], f"{f.removeprefix('compare_')} ({opt.condition} altitude)")
-        data = base64.b64encode((tmp / f"{f}.png").read_bytes()).decode()
-        imgs.append(f'<h2>{html.escape(f)}</h2><img alt="{html.escape(f)}" '
-                    f'src="data:image/png;base64,{data}" style="max-width:100%">')
-    head = "".join(f"<th>{html.escape(h)}</th>" for _, h in _MD_COLS)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(k)))}</td>"
-                                    for k, _ in _MD_COLS) + "</tr>" for r in rows)
-    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>gpcpid compare</title>"
-            "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;"
-            "font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
-            "</style></head><body>"
-            f"<h1>gpcpid compare: condition {html.escape(opt.condition)}, thruster "
-            f"{html.escape(opt.thruster)}</h1><p>{html.escape(md.splitlines()[2])}</p>"
-            f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-            + "".join(imgs) + "</body></html>\n")
+    page = compare_html(rows, _MD_COLS, {f: ((tmp / f"{f}.png").read_bytes(), figs[f])
+                                         for f in FIGURES}, LABELS,
+                        title=f"gpcpid compare: condition {opt.condition}, thruster "
+                              f"{opt.thruster}", intro=md.splitlines()[2], fmt=_fmt)
     (tmp / "compare.html").write_text(page)
