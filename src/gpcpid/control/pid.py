@@ -298,10 +298,11 @@ def pid_integrate(p: tuple, s0: float, e: float, du: float, sat_hi: bool, sat_lo
 
 @nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def pid_update(p: tuple, s0: float, s1: float, s2: float, s3: float, s4: float, r: float,
-               y: float) -> tuple[float, float, float, float, float, float]:
+               y: float, ff: float) -> tuple[float, float, float, float, float, float]:
     """One controller sample on scalars: ``p`` is the tuple :meth:`DiscretePid.params`,
     ``s0..s4`` the state (integral, derivative filter, previous measurement or error,
-    previous output, previous unlimited post-filter output). Returns
+    previous output, previous unlimited post-filter output), ``ff`` a feedforward command added
+    before the limits (:mod:`gpcpid.control.feedforward`; 0 for none). Returns
     ``(u, s0', s1', s2', s3', s4')`` with ``u`` the command after rate limit and saturation.
 
     With :func:`pid_core`, :func:`pid_integrate` and :func:`pair_update` this is the single
@@ -309,7 +310,7 @@ def pid_update(p: tuple, s0: float, s1: float, s2: float, s3: float, s4: float, 
     the simulator kernel calls it on values held in registers (numba array arguments cost
     atomic reference counting on every call).
     """
-    u, w, d, x, e = pid_core(p, s0, s1, s2, s3, s4, r, y, 0.0)
+    u, w, d, x, e = pid_core(p, s0, s1, s2, s3, s4, r, y, ff)
     umin = p[6]
     umax = p[7]
     s0n = pid_integrate(p, s0, e, u - w, w > umax, w < umin)
@@ -319,14 +320,17 @@ def pid_update(p: tuple, s0: float, s1: float, s2: float, s3: float, s4: float, 
 @nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def pair_update(pa: tuple, a0: float, a1: float, a2: float, a3: float, a4: float,
                 pb: tuple, b0: float, b1: float, b2: float, b3: float, b4: float,
-                r: float, y: float) -> tuple[float, float, float, float, float, float,
-                                              float, float, float, float, float, float]:
+                r: float, y: float, ffa: float, ffb: float
+                ) -> tuple[float, float, float, float, float, float,
+                           float, float, float, float, float, float]:
     """One sample of a primary/secondary pair (see the module docstring): ``pa`` the
     primary (``overflow = pa[13] > 0``, holds the integral), ``pb`` the secondary (its
-    integral state ``b0`` is left as it is). Returns ``(ua, a0'..a4', ub, b0'..b4')``."""
-    ua, wa, da, xa, e = pid_core(pa, a0, a1, a2, a3, a4, r, y, 0.0)
+    integral state ``b0`` is left as it is), ``ffa``/``ffb`` their feedforward commands (0 for
+    none: ``(wa - ua) ovf + 0.0`` is the overflow's own value, bit for bit). Returns
+    ``(ua, a0'..a4', ub, b0'..b4')``."""
+    ua, wa, da, xa, e = pid_core(pa, a0, a1, a2, a3, a4, r, y, ffa)
     ovf = pa[13]
-    ub, wb, db, xb, _ = pid_core(pb, b0, b1, b2, b3, b4, r, y, (wa - ua) * ovf)
+    ub, wb, db, xb, _ = pid_core(pb, b0, b1, b2, b3, b4, r, y, (wa - ua) * ovf + ffb)
     umin = pb[6]
     umax = pb[7]
     a0n = pid_integrate(pa, a0, e, (ub - wb) / ovf, wb > umax, wb < umin)
@@ -343,7 +347,8 @@ def pid_step_inplace(p: np.ndarray, s: np.ndarray, r: float, y: float) -> float:
     """
     pt = (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12],
           p[13])
-    u, s[0], s[1], s[2], s[3], s[4] = pid_update(pt, s[0], s[1], s[2], s[3], s[4], r, y)
+    u, s[0], s[1], s[2], s[3], s[4] = pid_update(pt, s[0], s[1], s[2], s[3], s[4], r, y,
+                                                 0.0)
     return u
 
 
@@ -401,7 +406,7 @@ def _pair_step_inplace(pa: np.ndarray, sa: np.ndarray, pb: np.ndarray, sb: np.nd
           pb[12], pb[13])
     (ua, sa[0], sa[1], sa[2], sa[3], sa[4], ub, sb[0], sb[1], sb[2], sb[3],
      sb[4]) = pair_update(ta, sa[0], sa[1], sa[2], sa[3], sa[4], tb, sb[0], sb[1], sb[2], sb[3],
-                          sb[4], r, y)
+                          sb[4], r, y, 0.0, 0.0)
     return ua, ub
 
 

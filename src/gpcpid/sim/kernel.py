@@ -105,9 +105,11 @@ __all__ = ["run", "run_batch", "run_one", "run_serial"]
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
 def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg,
-            record, traces, acc, pwp, G, dsub, ctrace, rctl, mfc, ssk, ssm):
+            record, traces, acc, pwp, G, dsub, ctrace, rctl, mfc, uff, ssk, ssm):
     nk = ref.shape[0]
     ri = np.int64(i) if rctl.shape[0] > 1 else np.int64(0)  # (prange may give uint64)
+    hasff = uff.shape[1] == ref.shape[0]  # feedforward commands (else a (1, 1, 2) placeholder)
+    fi = np.int64(i) if uff.shape[0] > 1 else np.int64(0)
     Ts = cfg[C_TS]
     bound = cfg[C_BOUND]
     rf = cfg[C_RF]
@@ -252,6 +254,8 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
             yc, mw1, mw2 = mfilter_update(m0, m1, m2, m3, m4, mw1, mw2, ym)
         r = ref[k]
         rc = rctl[ri, k]  # the reference the controllers see (reference model), ref otherwise
+        ff1 = uff[fi, k, 0] if hasff else 0.0  # the feedforward commands (none: 0)
+        ff2 = uff[fi, k, 1] if hasff else 0.0
         u1 = 0.0
         u2 = 0.0
         if sk >= 0:
@@ -276,15 +280,15 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
                 xs[j] = xsn[j]
         elif pair == 1:
             u1, f0, f1, f2, f3, f4, u2, t0, t1, t2, t3, t4 = pair_update(
-                p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, yc)
+                p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, yc, ff1, ff2)
         elif pair == 2:
             u2, t0, t1, t2, t3, t4, u1, f0, f1, f2, f3, f4 = pair_update(
-                p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, yc)
+                p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, yc, ff2, ff1)
         else:
             if act1:
-                u1, f0, f1, f2, f3, f4 = pid_update(p1, f0, f1, f2, f3, f4, rc, yc)
+                u1, f0, f1, f2, f3, f4 = pid_update(p1, f0, f1, f2, f3, f4, rc, yc, ff1)
             if act2:
-                u2, t0, t1, t2, t3, t4 = pid_update(p2, t0, t1, t2, t3, t4, rc, yc)
+                u2, t0, t1, t2, t3, t4 = pid_update(p2, t0, t1, t2, t3, t4, rc, yc, ff2)
         if pw:
             # the valve command (+ input disturbance) relative to the full opening, held
             # over the control interval; N modulator samples into the sub-grid buffer
@@ -384,16 +388,16 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
 
 @nb.njit(cache=True, error_model="numpy")
 def run_serial(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg,
-               record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, ssk=None, ssm=None):
+               record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, uff, ssk=None, ssm=None):
     """:func:`run_batch` on the calling thread (no thread wake-up: for a single run)."""
     for i in range(W.shape[0]):
         run_one(i, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, ssk, ssm)
+                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, uff, ssk, ssm)
 
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
 def run_batch(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg,
-              record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, ssk=None, ssm=None):
+              record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, uff, ssk=None, ssm=None):
     """Run every case of a batch (``prange`` over runs): the arrays of a
     :class:`gpcpid.sim.layout.KernelBatch` (:meth:`~gpcpid.sim.layout.KernelBatch.arrays`,
     or :func:`run` with the batch itself). All arrays are written in place:
@@ -413,7 +417,7 @@ def run_batch(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx,
     state-space controllers (module docstring); omitted (None): every run is a PID run."""
     for i in nb.prange(W.shape[0]):
         run_one(i, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, ssk, ssm)
+                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, uff, ssk, ssm)
 
 
 def run(batch: KernelBatch) -> None:

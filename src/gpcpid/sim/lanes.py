@@ -191,13 +191,13 @@ def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, m
             act2 = Z[_ACT2 * G + ln] > 0.5
             if PAIR == 1:
                 u1, g0, g1, g2, g3, g4, u2, h0, h1, h2, h3, h4 = pair_update(
-                    p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, ym)
+                    p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, ym, 0.0, 0.0)
             elif PAIR == 2:
                 u2, h0, h1, h2, h3, h4, u1, g0, g1, g2, g3, g4 = pair_update(
-                    p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, ym)
+                    p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, ym, 0.0, 0.0)
             else:
-                v1, g0, g1, g2, g3, g4 = pid_update(p1, f0, f1, f2, f3, f4, rc, ym)
-                v2, h0, h1, h2, h3, h4 = pid_update(p2, t0, t1, t2, t3, t4, rc, ym)
+                v1, g0, g1, g2, g3, g4 = pid_update(p1, f0, f1, f2, f3, f4, rc, ym, 0.0)
+                v2, h0, h1, h2, h3, h4 = pid_update(p2, t0, t1, t2, t3, t4, rc, ym, 0.0)
                 u1 = v1 if act1 else 0.0
                 u2 = v2 if act2 else 0.0
                 g0 = g0 if act1 else f0
@@ -534,15 +534,17 @@ def run_lanes(W: np.ndarray, dint: np.ndarray, pidp: np.ndarray, active: np.ndar
 
 def supports(batch: KernelBatch) -> bool:
     """Whether :func:`run_lanes` implements ``batch``: no traces (``record=False``), a
-    continuous thruster valve (no PWPF row), PID controllers only (no state-space block), the
-    accumulator, parameter and plant layouts this kernel reads, and at least
-    :data:`MIN_RUNS` runs. Anything else goes to the scalar kernel (:func:`run`)."""
+    continuous thruster valve (no PWPF row), PID controllers only (no state-space block), no
+    feedforward commands (``uff``: the lane kernel does not read them yet), the accumulator,
+    parameter and plant layouts this kernel reads, and at least :data:`MIN_RUNS` runs.
+    Anything else goes to the scalar kernel (:func:`run`)."""
     if not isinstance(batch, KernelBatch):
         return False
     n = batch.n
     return bool(not batch.record and batch.ssk is None and n >= MIN_RUNS
                 and batch.acc.shape == (n, len(ACC)) and batch.pidp.shape[1:] == (2, P_LEN)
-                and batch.W.shape[1:] == (NZ, NX) and not np.any(batch.pwp[:n, 0] > 0.5))
+                and batch.W.shape[1:] == (NZ, NX) and not np.any(batch.pwp[:n, 0] > 0.5)
+                and batch.uff.shape[1] != batch.n_samples)
 
 
 def run(batch: KernelBatch) -> None:

@@ -129,6 +129,9 @@ class KernelBatch:
         or ``(1, MF_COLS)`` zeros when no run of the batch has one
         (:func:`gpcpid.sim.pack.no_filter`): the PIDs act on the filtered measurement, whose
         states start at rest at the initial sensor reading
+    uff : ``(1, nk, 2)`` or ``(nrun, nk, 2)``: the feedforward commands of the fin and the
+        thruster (:mod:`gpcpid.control.feedforward`), added to the PIDs' before the limits;
+        ``(1, 1, 2)`` zeros when no run has one (:func:`gpcpid.sim.pack.controller_reference`)
     ssk, ssm : state-space controllers: per run the block index (``-1``: a PID run) and the
         packed blocks ``(nctl, SS_ROWS, SS_COLS)``; None: every run is a PID run
     """
@@ -156,6 +159,7 @@ class KernelBatch:
     ctrace: np.ndarray
     rctl: np.ndarray
     mf: np.ndarray
+    uff: np.ndarray
     ssk: np.ndarray | None = None
     ssm: np.ndarray | None = None
 

@@ -127,40 +127,71 @@ def pwpf_settings(thruster: str, pwpf: Any, n: int) -> list[Any] | None:
 
 
 def reference_models(spec: Any, ctl_list: list[Any]) -> list[Any]:
-    """One reference model (or None) per controller entry."""
+    """One reference model (or None) per controller entry: a
+    :class:`gpcpid.control.reference_model.ReferenceModel`, or ``(model, feedforward)`` when the
+    entry (a design) also has a model-following feedforward
+    (:mod:`gpcpid.control.feedforward`; ``spec=False``: neither)."""
     if spec is False:
         return [None] * len(ctl_list)
     if spec is None:
-        out = []
+        out: list[Any] = []
         for c in ctl_list:
             rm = getattr(c, "reference_model", None)
-            out.append(rm if isinstance(rm, ReferenceModel) else None)
+            ff = getattr(c, "feedforward", None)
+            if not isinstance(rm, ReferenceModel):
+                out.append(None)
+            else:
+                out.append(rm if ff is None else (rm, ff))
         return out
     if isinstance(spec, ReferenceModel):
-        return [spec] * len(ctl_list)
+        out = []
+        for c in ctl_list:
+            ff = getattr(c, "feedforward", None)
+            out.append(spec if ff is None else (spec, ff))
+        return out
     raise InputError("reference_model", "must be a ReferenceModel, False or None",
                      type(spec).__name__)
 
 
+def _signals(rm: Any, ref: np.ndarray, Ts: float, s0: float
+             ) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(r_seen, u_ff or None)`` of one reference-model entry (module's
+    :func:`reference_models`) from rest at the sensor reading ``s0``."""
+    if rm is None:
+        return ref, None
+    if isinstance(rm, tuple):
+        model, ff = rm
+        return ff.signals(model.trajectory(ref, Ts, s0), s0)
+    return rm.shape(ref, Ts, s0), None
+
+
 def controller_reference(rms: list[Any], ref: np.ndarray, Ts: float, xinit: np.ndarray
-                         ) -> np.ndarray:
-    """``(1, nk)`` or ``(n, nk)``: what the controllers see (the reference model's trajectory
-    from rest at the initial sensor reading, or the reference itself)."""
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """``(rctl, uff)``: what the controllers see, ``(1, nk)`` or ``(n, nk)`` (the reference
+    model's trajectory from rest at the initial sensor reading, the nominal plant's response to
+    the feedforward with one, or the reference itself), and the feedforward commands
+    ``(1, nk, 2)`` or ``(n, nk, 2)`` (``(1, 1, 2)`` zeros when no run has one)."""
+    none = np.zeros((1, 1, 2))
     if all(rm is None for rm in rms):
-        return ref[None, :]
+        return ref[None, :], none
     start = xinit[:, IX_MEAS]
     keys = {(id(rm), float(s)) for rm, s in zip(rms, start, strict=True)}
     if len(keys) == 1:
-        rm = rms[0]
-        return (ref if rm is None else rm.shape(ref, Ts, float(start[0])))[None, :]
+        r, u = _signals(rms[0], ref, Ts, float(start[0]))
+        return r[None, :], (none if u is None else np.ascontiguousarray(u[None]))
     out = np.empty((len(rms), ref.size))
-    memo: dict[tuple[int, float], np.ndarray] = {}
+    uff = None
+    memo: dict[tuple[int, float], tuple[np.ndarray, np.ndarray | None]] = {}
     for i, (rm, s0) in enumerate(zip(rms, start, strict=True)):
         key = (id(rm), float(s0))
         if key not in memo:
-            memo[key] = ref if rm is None else rm.shape(ref, Ts, float(s0))
-        out[i] = memo[key]
-    return out
+            memo[key] = _signals(rm, ref, Ts, float(s0))
+        out[i], u = memo[key]
+        if u is not None:
+            if uff is None:
+                uff = np.zeros((len(rms), ref.size, 2))
+            uff[i] = u
+    return out, (none if uff is None else uff)
 
 
 def check_seed(s: Any) -> int:
@@ -264,14 +295,14 @@ def pack_batch(plants: list[RollPlant], ctls: list[dict[str, DiscretePid]], sss:
         ctr = np.empty((n, nk)) if record else np.zeros((1, 1))
     else:
         pwp, G, dsub, ctr = no_pwpf()
-    rctl = controller_reference(rms, ref, Ts, xinit)
+    rctl, uff = controller_reference(rms, ref, Ts, xinit)
     mf = _pack_filters(ctls)
     batch = KernelBatch(
         W=W, dint=dint, pidp=pidp, active=active, x0=xinit, ref=ref,
         dfin=np.ascontiguousarray(inputs[:, 0]), dthr=np.ascontiguousarray(inputs[:, 1]),
         mdis=np.ascontiguousarray(inputs[:, 2]), sigma=sigma, seed=kseed, zx=zx, zr=zr,
         cfg=cfg, record=record, traces=traces, acc=acc, pwp=pwp, G=G, dsub=dsub, ctrace=ctr,
-        rctl=rctl, mf=mf,
+        rctl=rctl, mf=mf, uff=uff,
         # state-space controllers: the scalar kernel's optional arrays (None: PIDs only)
         ssk=ssk if ssm else None, ssm=np.ascontiguousarray(np.array(ssm)) if ssm else None)
     return batch, eff
