@@ -45,7 +45,7 @@ def _one_blas_thread():
 def client():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        with TestClient(create_app()) as c:
+        with TestClient(create_app(timeout=900)) as c:  # (cold numba compiles inside)
             yield c
 
 

@@ -71,3 +71,9 @@ DEFAULT_ANALYZE_W_MIN = 1e-2
 """Lowest frequency [rad/s] of the loop analysis' grid."""
 DEFAULT_ANALYZE_STEP_DURATION = 10.0
 """Length [s] of the linear loop's unit set-point step response (``gpcpid analyze``)."""
+
+# --- gpcpid serve (gpcpid.web) ---------------------------------------------------------------
+DEFAULT_SERVE_TIMEOUT = 60.0
+"""Time limit [s] of one request of the page's API (``gpcpid serve --timeout``)."""
+DEFAULT_SERVE_GRACE = 2.0
+"""Seconds a stopping server (SIGTERM, SIGINT) waits for the requests in hand."""

@@ -7,12 +7,16 @@ import socket
 import click
 
 from gpcpid.cli.root import guarded
-from gpcpid.errors import InputError, check_int_range
+from gpcpid.defaults import DEFAULT_SERVE_TIMEOUT
+from gpcpid.errors import InputError, check_int_range, check_positive
 
 # (the web application (uvicorn, starlette) is imported inside the command, so that
 # gpcpid --help stays fast)
 
-__all__ = ["serve_cmd"]
+__all__ = ["MAX_SERVE_TIMEOUT", "serve_cmd"]
+
+MAX_SERVE_TIMEOUT = 3600.0
+"""Longest per-request time limit ``--timeout`` accepts [s]."""
 
 
 @click.command("serve")
@@ -22,11 +26,19 @@ __all__ = ["serve_cmd"]
 @click.option("--open", "open_browser", is_flag=True, help="Open the page in a browser.")
 @click.option("--workers", type=int, default=2, show_default=True,
               help="Worker threads computing the page's updates.")
+@click.option("--timeout", type=float, default=DEFAULT_SERVE_TIMEOUT, show_default=True,
+              help="Time limit [s] of one API request (beyond: 503 with the reason).")
 @guarded
-def serve_cmd(host: str, port: int, open_browser: bool, workers: int) -> None:
-    """Interactive autopilot tuner: a local web page that redraws on every change."""
+def serve_cmd(host: str, port: int, open_browser: bool, workers: int, timeout: float) -> None:
+    """Interactive autopilot tuner: a local web page that redraws on every change.
+
+    Every request is checked before any work (docs/serve.md: its bounds and error format);
+    SIGINT or SIGTERM stops the server within a few seconds, even mid-computation."""
     check_int_range("port", port, 1, 65535)
     check_int_range("workers", workers, 1, 16)
+    if check_positive("--timeout", timeout) > MAX_SERVE_TIMEOUT:
+        raise InputError("--timeout", f"must be a finite number in (0, {MAX_SERVE_TIMEOUT:g}] "
+                         "seconds", timeout)
     try:
         info = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
     except (socket.gaierror, UnicodeError):
@@ -40,5 +52,5 @@ def serve_cmd(host: str, port: int, open_browser: bool, workers: int) -> None:
                              port) from None
     from gpcpid.web.app import serve
 
-    serve(host, port, open_browser=open_browser, workers=workers,
+    serve(host, port, open_browser=open_browser, workers=workers, timeout=timeout,
           echo=lambda line: click.echo(line, err=line.startswith("gpcpid: warning")))

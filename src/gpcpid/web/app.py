@@ -30,6 +30,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import sys
 import threading
 import time
@@ -40,22 +41,25 @@ from concurrent.futures import ThreadPoolExecutor
 from importlib import resources
 from typing import Any
 
+import numpy as np
 from starlette.applications import Starlette
 from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
-from gpcpid.defaults import DEFAULT_R
+from gpcpid.defaults import DEFAULT_R, DEFAULT_SERVE_GRACE, DEFAULT_SERVE_TIMEOUT
+from gpcpid.errors import InputError
 from gpcpid.plant import CONDITIONS
+from gpcpid.resources import MAX_NESTING
 from gpcpid.version import VERSION
-from gpcpid.web import exports, inputs, update
+from gpcpid.web import exports, inputs, schema, update
 
 __all__ = ["MAX_BODY", "MAX_PENDING", "BusyError", "Jobs", "create_app", "serve", "warm_up"]
 
 MAX_BODY = 64 * 1024
 """Largest accepted request body [bytes]."""
-MAX_PENDING = 8
-"""Most requests computed or waiting for a worker at once."""
+MAX_PENDING = 256
+"""Most requests computed or waiting for a worker at once (beyond: 503 busy)."""
 MAX_CLIENTS = 1024
 
 _STATIC = {"app.js": "text/javascript; charset=utf-8", "app.css": "text/css; charset=utf-8"}
@@ -68,20 +72,26 @@ def _asset(name: str) -> bytes:
 
 
 class Jobs:
-    """Bounded worker pool with supersession.
+    """Bounded worker pool with supersession and a time limit.
 
     ``run(kind, client, seq, fn)`` computes ``fn(check)`` on a worker thread; ``check()``
     raises :class:`~gpcpid.web.update.SupersededError` once a request of the same ``kind`` from
-    the same ``client`` with a larger ``seq`` has arrived (the computation checks it between its
-    stages and before it starts)."""
+    the same ``client`` with a larger ``seq`` has arrived, and :class:`TimeLimitError` once the
+    request's time limit has passed or the server is stopping (the computation checks it
+    between its stages and before it starts). The answer is given when the limit passes,
+    whether or not the computation has reached its next check: a stage already running (one
+    weight search) finishes in the background, its worker counted as busy until then."""
 
-    def __init__(self, workers: int = 2, max_pending: int = MAX_PENDING) -> None:
+    def __init__(self, workers: int = 2, max_pending: int = MAX_PENDING,
+                 timeout: float = DEFAULT_SERVE_TIMEOUT) -> None:
         self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="gpcpid-serve")
         # slow, non-interactive work (the design report, exports) has its own single worker:
         # it never holds up the live updates' queue
         self.slow = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gpcpid-serve-slow")
         self.max_pending = max_pending
+        self.timeout = timeout
         self.pending = 0
+        self.closing = False
         self._latest: OrderedDict[tuple[str, str], int] = OrderedDict()
         self._lock = threading.Lock()
 
@@ -100,70 +110,111 @@ class Jobs:
         with self._lock:
             return self._latest.get(key, seq) <= seq
 
+    def _take(self) -> None:
+        with self._lock:
+            if self.closing:
+                raise TimeLimitError("server: stopping")
+            if self.pending >= self.max_pending:
+                raise BusyError()
+            self.pending += 1
+
+    def _done(self) -> None:
+        with self._lock:
+            self.pending -= 1
+
     async def run(self, kind: str, client: str | None, seq: int | None,
                   fn: Callable[[Callable[[], None]], Any], *, slow: bool = False) -> Any:
         key = (kind, client) if client is not None and seq is not None else None
         if key is not None and not self._note(key, seq):  # type: ignore[arg-type]
             raise update.SupersededError()
-        if self.pending >= self.max_pending:
-            raise BusyError()
-        self.pending += 1
+        self._take()
+        expired = threading.Event()
 
         def check() -> None:
+            if expired.is_set() or self.closing:
+                raise TimeLimitError(self.limit_message())
             if key is not None and not self.current(key, seq):  # type: ignore[arg-type]
                 raise update.SupersededError()
 
         def job() -> Any:
-            check()
-            t0 = time.thread_time()
-            out = fn(check)
-            if isinstance(out, Response):  # CPU time of this worker thread (load-independent)
-                out.headers["X-Compute-CPU-Ms"] = f"{1000 * (time.thread_time() - t0):.1f}"
-            return out
+            try:
+                check()
+                t0 = time.thread_time()
+                out = fn(check)
+                if isinstance(out, Response):  # CPU time of this thread (load-independent)
+                    out.headers["X-Compute-CPU-Ms"] = f"{1000 * (time.thread_time() - t0):.1f}"
+                return out
+            finally:
+                self._done()  # when the work ends, not when the answer is given
 
+        pool = self.slow if slow else self.pool
         try:
-            pool = self.slow if slow else self.pool
-            return await asyncio.get_running_loop().run_in_executor(pool, job)
-        finally:
-            self.pending -= 1
+            fut = asyncio.get_running_loop().run_in_executor(pool, job)
+        except RuntimeError:  # the pool is shut down: the server is stopping
+            self._done()
+            raise TimeLimitError("server: stopping") from None
+        try:
+            # the limit runs from the acceptance: the wait for a worker (at most max_pending
+            # requests ahead) and the computation
+            return await asyncio.wait_for(asyncio.shield(fut), self.timeout)
+        except asyncio.TimeoutError:
+            expired.set()
+            fut.add_done_callback(_consume)
+            raise TimeLimitError(self.limit_message()) from None
+        except asyncio.CancelledError:  # the server's shutdown cancelled the request
+            expired.set()
+            fut.add_done_callback(_consume)
+            raise
+
+    def limit_message(self) -> str:
+        if self.closing:
+            return "server: stopping"
+        return (f"server: the request took longer than its time limit of {self.timeout:g} s "
+                "(gpcpid serve --timeout); ask for less work (a larger Ts, a shorter "
+                "duration, smaller horizons)")
+
+    def busy(self) -> int:
+        """Computations still running (or queued)."""
+        with self._lock:
+            return self.pending
 
     def close(self) -> None:
+        """Stop: queued work is dropped, running work stops at its next check."""
+        self.closing = True
         self.pool.shutdown(wait=False, cancel_futures=True)
         self.slow.shutdown(wait=False, cancel_futures=True)
+
+
+def _consume(fut: Any) -> None:
+    """Retrieve an abandoned computation's outcome (no "exception never retrieved")."""
+    if not fut.cancelled():
+        fut.exception()
 
 
 class BusyError(Exception):
     """The pool has :data:`MAX_PENDING` requests in hand already."""
 
 
-class _BodyError(Exception):
-    def __init__(self, status: int, message: str) -> None:
-        super().__init__(message)
-        self.status = status
-        self.message = message
+class TimeLimitError(Exception):
+    """The request's time limit passed (or the server is stopping): answered 503."""
 
 
 async def _read_json(request: Request) -> dict[str, Any]:
     cl = request.headers.get("content-length")
     if cl is not None:
         try:
-            n = int(cl)
+            n = int(cl) if len(cl) <= 20 else MAX_BODY + 1
         except ValueError:
-            raise _BodyError(400, "body: bad Content-Length") from None
+            raise schema.BodyError(400, "body", "body: bad Content-Length") from None
         if n > MAX_BODY:
-            raise _BodyError(413, f"body: must be at most {MAX_BODY} bytes (got {n})")
+            raise schema.BodyError(413, "body", f"body: must be at most {MAX_BODY} bytes "
+                                                f"(got {n})")
     buf = bytearray()
     async for chunk in request.stream():
         buf += chunk
         if len(buf) > MAX_BODY:
-            raise _BodyError(413, f"body: must be at most {MAX_BODY} bytes")
-    try:
-        data = json.loads(buf.decode("utf-8")) if buf else {}
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise _BodyError(400, f"body: must be a JSON object ({err.__class__.__name__})") from None
-    if not isinstance(data, dict):
-        raise _BodyError(400, "body: must be a JSON object")
-    return data
+            raise schema.BodyError(413, "body", f"body: must be at most {MAX_BODY} bytes")
+    return schema.read_body(bytes(buf))
 
 
 def _client(data: dict[str, Any]) -> tuple[str | None, int | None]:
@@ -177,11 +228,29 @@ def _client(data: dict[str, Any]) -> tuple[str | None, int | None]:
     return c, s
 
 
+_NUMERICAL = (ArithmeticError, ValueError, MemoryError, np.linalg.LinAlgError)
+"""What a computation raises on values the library's checks let through but its numerics cannot
+handle (an overflow, a singular matrix): answered 422 naming the plant or the design."""
+
+
+def _library_field(err: InputError, inp: inputs.Inputs | None) -> str:
+    """The request field of an :class:`InputError` the library raised during the work."""
+    if inp is not None and err.field in dict(inp.design_kw) \
+            and err.field not in inputs.OWN_KEYWORDS:
+        return f"design.options.{err.field}"
+    own = {"p": "design.p", "m": "design.m", "Ts": "design.Ts", "ms": "design.ms",
+           "actuators": "design.actuators", "R_fin": "design.R_fin",
+           "R_thruster": "design.R_thruster", "duration": "scenario.duration",
+           "noise_var": "scenario.noise_var", "seed": "scenario.seed"}
+    return own.get(err.field, "design")
+
+
 def _error(field: str, message: str, status: int = 422) -> JSONResponse:
     return JSONResponse({"error": {"field": field, "message": message}}, status_code=status)
 
 
-def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING) -> Starlette:
+def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
+               timeout: float = DEFAULT_SERVE_TIMEOUT) -> Starlette:
     """The application: the routes of the module docstring on one :class:`Jobs` pool.
 
     Parameters
@@ -189,13 +258,15 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING) -> Starlette
     workers : int
         Threads computing the live updates (the report and exports have one more).
     max_pending : int
-        Most requests in hand at once; beyond, 503.
+        Most requests in hand at once (computing or waiting for a worker); beyond, 503.
+    timeout : float
+        Time limit [s] of one request (waiting and computing); beyond, 503.
 
     Returns
     -------
     starlette.applications.Starlette
     """
-    jobs = Jobs(workers, max_pending)
+    jobs = Jobs(workers, max_pending, timeout)
     page = _asset("index.html")
 
     async def index(request: Request) -> Response:
@@ -219,13 +290,15 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING) -> Starlette
                            for k, v in CONDITIONS.items()},
             "baselines": inputs.BASELINES, "anti_windup": list(inputs.ANTI_WINDUP),
             "limits": {"max_duration": inputs.MAX_DURATION, "max_samples":
-                       inputs.MAX_SAMPLES, "max_body": MAX_BODY},
+                       inputs.MAX_SAMPLES, "max_body": MAX_BODY, "max_nesting": MAX_NESTING,
+                       "max_pending": jobs.max_pending, "timeout_s": jobs.timeout},
             "version": _version()})
 
     def endpoint(kind: str, work: Callable[[inputs.Inputs, Callable[[], None],
                                             Request], Response]):
         async def handler(request: Request) -> Response:
             t0 = time.perf_counter()
+            inp = None
             try:
                 data = await _read_json(request)
                 client, seq = _client(data)
@@ -233,14 +306,25 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING) -> Starlette
                 resp = await jobs.run(kind, client, seq,
                                       lambda check: work(inp, check, request),
                                       slow=kind != "update")
-            except _BodyError as err:
-                return _error("body", err.message, err.status)
+            except schema.BodyError as err:
+                return _error(err.field, err.message, err.status)
             except inputs.FieldError as err:
                 return _error(err.field, err.message)
             except update.SupersededError:
                 return JSONResponse({"superseded": True}, status_code=409)
             except BusyError:
-                return _error("server", "server: busy, too many requests in flight", 503)
+                return _error("server", "server: busy, too many requests in hand (at most "
+                              f"{jobs.max_pending}); try again", 503)
+            except TimeLimitError as err:
+                return _error("server", str(err), 503)
+            except InputError as err:  # raised by the library outside a field's context
+                field = _library_field(err, inp)
+                return _error(field, str(err))
+            except _NUMERICAL as err:
+                field = "plant" if inp is not None and inp.plant_mode != "preset" else "design"
+                first = (str(err).splitlines() or [""])[0][:160]
+                return _error(field, f"{field}: cannot be computed for these values "
+                                     f"({err.__class__.__name__}: {first})")
             resp.headers["X-Compute-Ms"] = f"{1000 * (time.perf_counter() - t0):.1f}"
             return resp
         return handler
@@ -301,8 +385,9 @@ def warm_up() -> None:
 
 
 def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = False,
-          workers: int = 2, echo: Callable[[str], None] | None = None) -> None:
-    """Run the page with uvicorn until interrupted.
+          workers: int = 2, timeout: float = DEFAULT_SERVE_TIMEOUT,
+          echo: Callable[[str], None] | None = None) -> None:
+    """Run the page with uvicorn until SIGINT or SIGTERM.
 
     Parameters
     ----------
@@ -310,10 +395,15 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
         Where to listen; a ``host`` other than the loopback prints a warning first.
     open_browser : bool
         Open the page in the default browser.
-    workers : int
+    workers, timeout : int, float
         See :func:`create_app`.
     echo : callable, optional
         Where the URL and the warning go (default: stderr).
+
+    On SIGINT or SIGTERM the server stops accepting, gives the requests in hand
+    :data:`~gpcpid.defaults.DEFAULT_SERVE_GRACE` seconds, then cancels them; a computation
+    still running then (a stage of the library cannot be interrupted from outside) is
+    abandoned: the process exits without waiting for its thread.
     """
     import scipy.linalg  # noqa: F401 - load scipy's BLAS so the limit below reaches it too
     import uvicorn  # heavy: the server, only to serve
@@ -330,10 +420,28 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
     url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{port}/"
     say("gpcpid serve: preparing the numerical code ...")
     warm_up()
-    app = create_app(workers=workers)
-    config = uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False)
+    app = create_app(workers=workers, timeout=timeout)
+    config = uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False,
+                            timeout_graceful_shutdown=DEFAULT_SERVE_GRACE)
     server = uvicorn.Server(config)
     say(f"gpcpid serve: {url}  (Ctrl+C to stop)")
     if open_browser:
         threading.Timer(0.5, lambda: webbrowser.open(url)).start()
-    server.run()
+    interrupted = False
+    try:
+        server.run()  # (uvicorn re-raises the SIGINT/SIGTERM it caught once it has stopped)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        jobs = app.state.jobs
+        jobs.close()
+        left = jobs.busy()
+        if left:
+            # the interpreter would join the pool's threads at exit, i.e. wait for a weight
+            # search whose answer nobody will read: leave now
+            say(f"gpcpid serve: stopped ({left} computation(s) abandoned)")
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(130 if interrupted else 0)
+    if interrupted:
+        raise KeyboardInterrupt

@@ -44,7 +44,11 @@ from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_R, DEFAULT_STE
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.gpc.channel import design_siso
+from gpcpid.gpc.law import MAX_HORIZON
 from gpcpid.plant import ACTUATOR_SETS, CONDITIONS, RollPlant, condition, from_physical
+from gpcpid.resources import check_design_size, check_samples
+from gpcpid.sim.pack import check_seed
+from gpcpid.web.schema import ANTI_WINDUP, BASELINES, check_request, option_types, option_value
 
 __all__ = [
     "ANTI_WINDUP",
@@ -52,6 +56,7 @@ __all__ = [
     "DEFAULTS",
     "MAX_DURATION",
     "MAX_SAMPLES",
+    "OWN_KEYWORDS",
     "PHYSICAL_DEFAULTS",
     "FieldError",
     "Inputs",
@@ -65,18 +70,6 @@ MAX_DURATION = 1000.0
 """Longest simulated time [s] the page accepts (bounds the work of one request)."""
 MAX_SAMPLES = 200_000
 """Most samples ``duration / Ts`` of one run the page accepts."""
-
-BASELINES: dict[str, str] = {
-    "zn": "ZN PID, each actuator",
-    "zn-pi": "ZN PI, each actuator",
-    "zn-split": "ZN PID, each actuator, halved",
-    "zn-fin": "ZN PID, fin alone",
-    "gpc-paper": "GPC-PID, paper's weights",
-    "none": "none",
-}
-"""Baselines (Ziegler–Nichols: the ultimate-gain rules on each actuator's full-order channel
-with its exact delay, :func:`gpcpid.tuning.ziegler_nichols.zn_gains`; ``gpc-paper``: the
-GPC-PID with the paper's Tables 3-4 weights, p = 30, m = 6)."""
 
 PHYSICAL_DEFAULTS = {"qbar": 1000.0, "S": 0.05, "d": 0.25, "V": 300.0, "Ixx": 10.0,
                      "Cl_omega": -2.0, "Cl_delta_a": 0.004, "arm": 0.35, "force_gain": 10.0}
@@ -95,13 +88,10 @@ DEFAULTS: dict[str, Any] = {
                  "disturbance": False, "noise_var": 0.0, "seed": 0, "uncertainty": False},
 }
 
-ANTI_WINDUP = ("design", "back-calculation", "conditional", "none")
-"""Anti-windup choices of the page; ``"design"``: the library's own (the design's: conditional
-integration with automatic weights, back-calculation with manual weights and for the
-Ziegler–Nichols baselines, as ``gpcpid simulate`` without ``controller.anti_windup``)."""
 # design keywords the page sets itself (never through design.options)
-_OWN = {"plant", "actuators", "p", "m", "Ts", "R_fin", "R_thruster", "q_integral", "kappa",
-        "ms", "weights", "allocation", "num", "den", "delay", "name", "R", "Q", "kw"}
+OWN_KEYWORDS = {"plant", "actuators", "p", "m", "Ts", "R_fin", "R_thruster", "q_integral",
+                "kappa", "ms", "weights", "allocation", "num", "den", "delay", "name", "R", "Q",
+                "kw"}
 
 
 class FieldError(Exception):
@@ -132,7 +122,11 @@ def field_errors(field: str, names: Mapping[str, str] | None = None) -> Iterator
 def design_params() -> dict[str, inspect.Parameter]:
     out: dict[str, inspect.Parameter] = {}
     for fn in (design_siso, design_autopilot):
-        for name, par in inspect.signature(fn).parameters.items():
+        try:  # the annotations as types (the options' checks read them)
+            sig = inspect.signature(fn, eval_str=True)
+        except (NameError, TypeError, SyntaxError):
+            sig = inspect.signature(fn)
+        for name, par in sig.parameters.items():
             if par.kind in (par.VAR_KEYWORD, par.VAR_POSITIONAL):
                 continue
             out[name] = par
@@ -146,7 +140,7 @@ def capabilities() -> dict[str, Any]:
     params = design_params()
     opts = {}
     for name, par in params.items():
-        if name in _OWN:
+        if name in OWN_KEYWORDS:
             continue
         d = par.default
         if d is inspect.Parameter.empty or isinstance(d, (str, bool, int, float)) or d is None:
@@ -288,6 +282,29 @@ def _plant(pl: dict[str, Any]) -> tuple[RollPlant, str, str]:
         return p0.replace(**top), base, mode
 
 
+def _check_size(plant: RollPlant, base: str, actuators: str, Ts: float) -> None:
+    """The command line's size rule (:func:`gpcpid.resources.check_design_size`: the
+    closed-loop order and the delay buffers at this ``Ts``), before any work. It names the
+    delay when the preset's delays would pass at this ``Ts`` (the delay is what is too
+    large), else ``design.Ts``."""
+    try:
+        check_design_size(plant, actuators, Ts, "Ts")
+    except InputError as err:
+        p0 = condition(base)
+        usual = plant.replace(fin=dataclasses.replace(plant.fin, delay=p0.fin.delay),
+                              thruster=dataclasses.replace(plant.thruster,
+                                                           delay=p0.thruster.delay))
+        try:
+            check_design_size(usual, actuators, Ts, "Ts")
+        except InputError:
+            raise FieldError("design.Ts", str(err)) from None
+        ch = max(ACTUATOR_SETS[actuators], key=lambda c: getattr(plant, c).delay)
+        delay = getattr(plant, ch).delay
+        raise FieldError(f"plant.{ch}.delay", str(InputError(
+            "delay", err.allowed.replace("; use a larger sample time", "; use a shorter "
+                                         "delay or a larger sample time"), delay))) from None
+
+
 def parse_inputs(req: Any) -> Inputs:
     """Check a request with the library's checks.
 
@@ -306,17 +323,21 @@ def parse_inputs(req: Any) -> Inputs:
     FieldError
         The first bad value: its page field and the library's one-line message.
     """
+    if not isinstance(req, dict):
+        raise FieldError("request", "request: must be a JSON object")
+    check_request(req)  # structure and types (gpcpid.web.schema); the ranges follow
     r = _merge(DEFAULTS, req, "")
     plant, base, mode = _plant(r["plant"])
     d = r["design"]
     caps = capabilities()
     actuators = _choice("design.actuators", d["actuators"], ACTUATOR_SETS)
-    p = _int("design.p", d["p"], 1, 2000)
-    m = _int("design.m", d["m"], 1, 2000)
+    p = _int("design.p", d["p"], 1, MAX_HORIZON)
+    m = _int("design.m", d["m"], 1, MAX_HORIZON)
     if m > p:
         raise FieldError("design.m", str(InputError(
             "m", f"control horizon must be <= prediction horizon p={p}", m)))
     Ts = _num("design.Ts", d["Ts"], check_positive)
+    _check_size(plant, base, actuators, Ts)
     kw: dict[str, Any] = {"p": p, "m": m, "Ts": Ts}
     if d["weights"] is not None:
         weights = _choice("design.weights", d["weights"], ("auto", "manual"))
@@ -361,12 +382,11 @@ def parse_inputs(req: Any) -> Inputs:
         raise FieldError("design.options", "options: must be a JSON object")
     for k, v in opts.items():
         f = f"design.options.{k}"
-        if k not in caps["options"]:
+        if k not in caps["options"] or k not in option_types():
             raise FieldError(f, f"{k}: unknown design option; allowed: "
                              f"{sorted(caps['options'])}")
-        if not isinstance(v, (str, int, float, bool)) or (isinstance(v, str) and len(v) > 64):
-            raise FieldError(f, f"{k}: must be a number, a short string or true/false")
-        kw[k] = v
+        with field_errors(f):
+            kw[k] = option_value(k, v)
     aw = _choice("controller.anti_windup", r["controller"]["anti_windup"], ANTI_WINDUP)
     bl = _choice("baseline.method", r["baseline"]["method"], BASELINES)
     s = r["scenario"]
@@ -375,12 +395,14 @@ def parse_inputs(req: Any) -> Inputs:
     if duration > MAX_DURATION:
         raise FieldError("scenario.duration", str(InputError(
             "duration", f"must be at most {MAX_DURATION:g} s in the web app", duration)))
-    if duration / Ts > MAX_SAMPLES:
-        raise FieldError("scenario.duration", str(InputError(
-            "duration", f"duration / Ts must be at most {MAX_SAMPLES} samples in the web app",
-            duration)))
+    with field_errors("scenario.duration"):  # the command line's rule, the page's bound
+        check_samples(duration, Ts, MAX_SAMPLES, "duration")
     noise = _num("scenario.noise_var", s["noise_var"], check_nonneg)
-    seed = _int("scenario.seed", s["seed"], 0, 2**63 - 1)
+    seed_v = s["seed"]
+    if isinstance(seed_v, str) and _INT.match(seed_v):
+        seed_v = int(seed_v)
+    with field_errors("scenario.seed"):
+        seed = check_seed(seed_v)
     return Inputs(plant=plant, base=base, plant_mode=mode, actuators=actuators,
                   design_kw=tuple(sorted(kw.items())), weights=weights, ms_target=ms,
                   anti_windup=aw, baseline=bl, step=step, duration=duration,

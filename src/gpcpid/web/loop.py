@@ -85,12 +85,14 @@ def loop_analysis(plant: RollPlant, ctl: PidSet, Ts: float, ms_target: float
     mt, _ = refine_peak_parabola(w, t_mag(Lg), lambda x: t_mag(L(x)))
     rho = float(spectral_radius(pr.closed_loop_poles(fb)))
     sl = slice(None, None, PLOT_STRIDE)
-    fr = frequency_data(w[sl], Lg[sl])  # the Bode data of `gpcpid analyze` (continuous phase)
-    Lp = fr.response
+    # the Bode data of `gpcpid analyze` (continuous phase, one convention for every curve),
+    # unwrapped on the full grid before it is thinned for the plot
+    fr = frequency_data(w, Lg)
+    Lp = fr.response[sl]
     return {
         "margins": mg.to_dict(), "ms": ms, "w_ms": w_ms, "mt": mt,
         "ms_ok": bool(ms <= ms_target), "spectral_radius": rho, "stable": bool(rho < 1.0),
-        "freq": {"w": encode_array(w[sl]), "mag_db": encode_array(fr.mag_db),
-                 "phase_deg": encode_array(fr.phase_deg),
+        "freq": {"w": encode_array(w[sl]), "mag_db": encode_array(fr.mag_db[sl]),
+                 "phase_deg": encode_array(fr.phase_deg[sl]),
                  "re": encode_array(Lp.real), "im": encode_array(Lp.imag)},
     }

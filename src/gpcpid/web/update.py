@@ -98,6 +98,7 @@ def update(inp: Inputs, check: Callable[[], None] = lambda: None) -> dict[str, A
                                       "thruster": inp.plant.thruster.limit,
                                       "on": inp.limits},
                            "step": inp.step, "duration": inp.duration,
+                           "disturbance": inp.disturbance,
                            "design_extras": design_extras(d, inp.step), "controllers": {}}
     for key, ctl in (("gpc", gpc), ("baseline", bl)):
         if ctl is None:

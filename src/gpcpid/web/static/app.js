@@ -36,7 +36,10 @@ function readForm() {
     const key = el.dataset.key;
     let v;
     if (el.type === "checkbox") v = el.checked;
-    else if (el.tagName === "SELECT") v = el.value === "" ? null : el.value;
+    else if (el.tagName === "SELECT") {
+      const opt = el.options[el.selectedIndex];
+      v = opt && opt.dataset.physical ? el.dataset.preset : (el.value === "" ? null : el.value);
+    }
     else v = el.value.trim();
     if (el.disabled && el.type !== "checkbox" && el.tagName !== "SELECT") continue;
     if (el.closest("[hidden]")) continue;
@@ -69,8 +72,35 @@ function fromSlider(sl) {
 
 function el(id) { return document.getElementById(id); }
 
+// in physical mode the coefficients come from the physical parameters: the preset box says
+// so (disabled) instead of keeping a preset's name; the preset chosen before is kept for the
+// request (its manual move weights) and comes back when the mode changes back
+function presetBox(physical) {
+  const sel = el("plant.condition");
+  let opt = sel.querySelector("option[data-physical]");
+  if (physical) {
+    if (!opt) {
+      opt = document.createElement("option");
+      opt.dataset.physical = "1";
+      opt.value = "(physical)";
+      opt.textContent = "— (from the physical parameters)";
+      sel.appendChild(opt);
+    }
+    if (!sel.disabled) sel.dataset.preset = sel.value;
+    sel.value = opt.value;
+    sel.disabled = true;
+  } else {
+    if (opt) {
+      if (sel.disabled) sel.value = sel.dataset.preset || sel.options[0].value;
+      opt.remove();
+    }
+    sel.disabled = false;
+  }
+}
+
 function applyMode() {
   const mode = el("plant.mode").value;
+  presetBox(mode === "physical");
   for (const k of ["A1", "A2", "KA3"]) el("plant." + k).disabled = mode !== "custom";
   el("physical").hidden = mode !== "physical";
   el("coef").hidden = mode === "physical";
@@ -242,6 +272,25 @@ function ctlRuns(data) {
   return ["gpc", "baseline"].filter((k) => data.controllers[k]).map((k) => [k, data.controllers[k]]);
 }
 
+// the time plots open on the transient: a few settling times of the slower controller (not a
+// 10-s transient in a 200-s axis); the whole run with the checkbox "full run", when a run does
+// not settle, or when the disturbance (later in the run) is on
+const SETTLING_TIMES_SHOWN = 4;
+
+function timeRange(data) {
+  const full = [0, data.duration];
+  if (el("view-full").checked || data.disturbance) return full;
+  let ts = 0;
+  for (const [, c] of ctlRuns(data)) {
+    const s = c.runs[0].metrics.settling_time;
+    if (s == null || !Number.isFinite(s)) return full;
+    ts = Math.max(ts, s);
+  }
+  const topt = timeOptimal();
+  const end = Math.max(SETTLING_TIMES_SHOWN * ts, topt != null ? 1.5 * topt : 0, 20 * data.Ts);
+  return end >= data.duration ? full : [0, end];
+}
+
 function drawRoll(data) {
   const traces = [{ x: [0, data.duration], y: [data.step, data.step], name: "reference",
     mode: "lines", line: { color: "#444", dash: "dash", width: 1 } }];
@@ -262,7 +311,8 @@ function drawRoll(data) {
     line: { color: "#2ca02c", dash: "dash", width: 1 } });
   return Plotly.react("plot-roll", traces, { ...BASE_LAYOUT, shapes,
     title: { text: "roll φ [deg]", font: { size: 12 }, x: 0.01, xanchor: "left" },
-    xaxis: { title: { text: "time [s]" } }, yaxis: { zeroline: true } }, CONFIG);
+    xaxis: { title: { text: "time [s]" }, range: timeRange(data) }, yaxis: { zeroline: true } },
+    CONFIG);
 }
 
 function drawCommands(data) {
@@ -288,7 +338,8 @@ function drawCommands(data) {
   return Plotly.react("plot-cmd", traces, { ...BASE_LAYOUT, shapes,
     title: { text: "saturated commands [deg]: fin (top), thruster (bottom)", font: { size: 12 }, x: 0.01, xanchor: "left" },
     grid: { rows: 2, columns: 1, pattern: "independent" },
-    xaxis: { matches: "x2", showticklabels: false }, xaxis2: { title: { text: "time [s]" } },
+    xaxis: { matches: "x2", showticklabels: false },
+    xaxis2: { title: { text: "time [s]" }, range: timeRange(data) },
     yaxis: { title: { text: "u fin" } }, yaxis2: { title: { text: "u thruster" } } }, CONFIG);
 }
 
@@ -507,6 +558,9 @@ async function start() {
   for (const sl of document.querySelectorAll("[data-lin-for]")) {
     sl.addEventListener("input", () => { el(sl.dataset.linFor).value = sl.value; schedule(); });
   }
+  el("view-full").addEventListener("change", () => {
+    if (last) Promise.all([drawRoll(last), drawCommands(last)]);
+  });
   el("export-design").addEventListener("click", () => download("/api/export/design", "design.json"));
   el("export-scenario").addEventListener("click", () => download("/api/export/scenario?which=gpc", "scenario.toml"));
   el("export-baseline").addEventListener("click", () => download("/api/export/scenario?which=baseline", "baseline.toml"));
