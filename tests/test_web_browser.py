@@ -6,6 +6,7 @@ set)."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -239,3 +240,46 @@ def test_exports_round_trip_through_gpcpid_simulate(page, tmp_path, shots):
     dl.value.save_as(str(p))
     d = design_autopilot(condition("high"), "both", p=30, m=6, R_fin=125.0, R_thruster=250.0)
     assert json.loads(p.read_text()) == json.loads(json.dumps(jsonable(d.to_dict())))
+
+
+def _phase_traces(pg) -> dict[str, list[float]]:
+    return pg.evaluate("""Object.fromEntries(document.getElementById('plot-bode').data
+        .filter((t) => (t.name || '').endsWith(' phase'))
+        .map((t) => [t.name, Array.from(t.y)]))""")
+
+
+def test_bode_phase_time_axis_and_physical_preset(page, shots):
+    """The Bode phase of every curve is continuous and on one convention (starts in
+    (-360, 0]); the time plots open on the transient and show the full run on request; the
+    preset box says "physical" in physical mode and gives back the preset after."""
+    drawn = int(page.evaluate("Number(document.body.dataset.drawn)"))
+    phases = _phase_traces(page)
+    assert len(phases) == 2, phases.keys()  # the GPC-PID's and the baseline's
+    starts = []
+    for name, y in phases.items():
+        fin = [v for v in y if v is not None and math.isfinite(v)]
+        assert max(abs(b - a) for a, b in itertools.pairwise(fin)) < 90.0, name  # no wrap
+        assert -360.0 < fin[0] <= 0.0, (name, fin[0])
+        starts.append(fin[0])
+    assert abs(starts[0] - starts[1]) < 90.0, starts  # the same branch for both curves
+    # the time axis: a few settling times, not the 200-s run
+    xr = page.evaluate("document.getElementById('plot-roll').layout.xaxis.range")
+    settle = max(_cell(page, "settling_time", w) for w in ("gpc", "baseline"))
+    assert xr[0] == 0 and settle < xr[1] < 200.0, (xr, settle)
+    assert page.evaluate("document.getElementById('plot-cmd').layout.xaxis2.range")[1] == xr[1]
+    shots(page, "tuner_transient_axis")
+    page.locator("#view-full").check()
+    page.wait_for_function("document.getElementById('plot-roll').layout.xaxis.range[1] === 200")
+    page.locator("#view-full").uncheck()
+    # physical mode: the preset box does not claim a preset
+    _field(page, "plant.mode").select_option("physical")
+    drawn = _wait_drawn(page, drawn)
+    box = _field(page, "plant.condition")
+    assert box.is_disabled()
+    assert "physical" in page.evaluate(
+        "(() => { const s = document.getElementById('plant.condition');"
+        " return s.options[s.selectedIndex].textContent; })()")
+    shots(page, "tuner_physical_mode")
+    _field(page, "plant.mode").select_option("preset")
+    _wait_drawn(page, drawn)
+    assert not box.is_disabled() and box.input_value() == "high"

@@ -49,6 +49,7 @@ from starlette.routing import Route
 
 from gpcpid.defaults import DEFAULT_R, DEFAULT_SERVE_GRACE, DEFAULT_SERVE_TIMEOUT
 from gpcpid.errors import InputError
+from gpcpid.gpc.law import MAX_HORIZON
 from gpcpid.plant import CONDITIONS
 from gpcpid.resources import MAX_NESTING
 from gpcpid.version import VERSION
@@ -136,8 +137,11 @@ class Jobs:
             if key is not None and not self.current(key, seq):  # type: ignore[arg-type]
                 raise update.SupersededError()
 
+        started: list[float] = []
+
         def job() -> Any:
             try:
+                started.append(time.monotonic())
                 check()
                 t0 = time.thread_time()
                 out = fn(check)
@@ -153,15 +157,21 @@ class Jobs:
         except RuntimeError:  # the pool is shut down: the server is stopping
             self._done()
             raise TimeLimitError("server: stopping") from None
+        # the limit runs from the start of the computation; the wait for a worker is bounded
+        # by the same time (so an answer comes within twice the limit)
+        wait = self.timeout
         try:
-            # the limit runs from the acceptance: the wait for a worker (at most max_pending
-            # requests ahead) and the computation
-            return await asyncio.wait_for(asyncio.shield(fut), self.timeout)
-        except asyncio.TimeoutError:
-            expired.set()
-            fut.add_done_callback(_consume)
-            raise TimeLimitError(self.limit_message()) from None
-        except asyncio.CancelledError:  # the server's shutdown cancelled the request
+            while True:
+                try:
+                    return await asyncio.wait_for(asyncio.shield(fut), wait)
+                except asyncio.TimeoutError:
+                    if not started:
+                        raise BusyError() from None
+                    wait = started[0] + self.timeout - time.monotonic()
+                    if wait <= 0:
+                        raise TimeLimitError(self.limit_message()) from None
+        except (BusyError, TimeLimitError, asyncio.CancelledError):
+            # (cancelled: the server's shutdown cancelled the request)
             expired.set()
             fut.add_done_callback(_consume)
             raise
@@ -192,7 +202,8 @@ def _consume(fut: Any) -> None:
 
 
 class BusyError(Exception):
-    """The pool has :data:`MAX_PENDING` requests in hand already."""
+    """The pool has :data:`MAX_PENDING` requests in hand already, or no worker became free
+    within the time limit."""
 
 
 class TimeLimitError(Exception):
@@ -242,7 +253,11 @@ def _library_field(err: InputError, inp: inputs.Inputs | None) -> str:
            "actuators": "design.actuators", "R_fin": "design.R_fin",
            "R_thruster": "design.R_thruster", "duration": "scenario.duration",
            "noise_var": "scenario.noise_var", "seed": "scenario.seed"}
-    return own.get(err.field, "design")
+    if err.field in own:
+        return own[err.field]
+    # deeper in the library (a transfer function's coefficients, a model's order): the plant's
+    # own values when the request gave them, else the design's settings
+    return "plant" if inp is not None and inp.plant_mode != "preset" else "design"
 
 
 def _error(field: str, message: str, status: int = 422) -> JSONResponse:
@@ -291,7 +306,8 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
             "baselines": inputs.BASELINES, "anti_windup": list(inputs.ANTI_WINDUP),
             "limits": {"max_duration": inputs.MAX_DURATION, "max_samples":
                        inputs.MAX_SAMPLES, "max_body": MAX_BODY, "max_nesting": MAX_NESTING,
-                       "max_pending": jobs.max_pending, "timeout_s": jobs.timeout},
+                       "max_pending": jobs.max_pending, "timeout_s": jobs.timeout,
+                       "max_horizon": MAX_HORIZON},
             "version": _version()})
 
     def endpoint(kind: str, work: Callable[[inputs.Inputs, Callable[[], None],
@@ -301,8 +317,8 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
             inp = None
             try:
                 data = await _read_json(request)
+                inp = inputs.parse_inputs(data)  # (its types first: they name the field)
                 client, seq = _client(data)
-                inp = inputs.parse_inputs(data)
                 resp = await jobs.run(kind, client, seq,
                                       lambda check: work(inp, check, request),
                                       slow=kind != "update")
@@ -313,18 +329,24 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
             except update.SupersededError:
                 return JSONResponse({"superseded": True}, status_code=409)
             except BusyError:
-                return _error("server", "server: busy, too many requests in hand (at most "
-                              f"{jobs.max_pending}); try again", 503)
+                return _error("server", "server: busy (at most "
+                              f"{jobs.max_pending} requests in hand, and a request waits at most "
+                              f"{jobs.timeout:g} s for a worker); try again", 503)
             except TimeLimitError as err:
                 return _error("server", str(err), 503)
             except InputError as err:  # raised by the library outside a field's context
                 field = _library_field(err, inp)
-                return _error(field, str(err))
+                last = field.rsplit(".", 1)[-1]
+                return _error(field, str(err) if err.field == last else f"{field}: {err}")
             except _NUMERICAL as err:
                 field = "plant" if inp is not None and inp.plant_mode != "preset" else "design"
                 first = (str(err).splitlines() or [""])[0][:160]
                 return _error(field, f"{field}: cannot be computed for these values "
                                      f"({err.__class__.__name__}: {first})")
+            except Exception as err:  # a bug: one line, logged, never a traceback to the page
+                print(f"gpcpid serve: internal error: {err!r}", file=sys.stderr, flush=True)
+                return _error("server", f"server: internal error ({err.__class__.__name__})",
+                              500)
             resp.headers["X-Compute-Ms"] = f"{1000 * (time.perf_counter() - t0):.1f}"
             return resp
         return handler

@@ -38,7 +38,8 @@ def design_of(inp: Inputs) -> AutopilotDesign:
     """The GPC-PID design of the request (cached: same inputs, same object)."""
     names = dict(_DESIGN_FIELDS)
     names.update({k: f"design.options.{k}" for k, _ in inp.design_kw if k not in names})
-    with field_errors("design", names):
+    # an error the library cannot tie to a setting is the plant's when the request gave it
+    with field_errors("plant" if inp.plant_mode != "preset" else "design", names):
         return _design(inp.plant, inp.actuators, inp.design_kw)
 
 

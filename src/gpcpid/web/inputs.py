@@ -37,18 +37,24 @@ import math
 import re
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from functools import lru_cache
 from typing import Any
 
 from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_R, DEFAULT_STEP, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
-from gpcpid.gpc.autopilot import design_autopilot
-from gpcpid.gpc.channel import design_siso
 from gpcpid.gpc.law import MAX_HORIZON
 from gpcpid.plant import ACTUATOR_SETS, CONDITIONS, RollPlant, condition, from_physical
 from gpcpid.resources import check_design_size, check_samples
 from gpcpid.sim.pack import check_seed
-from gpcpid.web.schema import ANTI_WINDUP, BASELINES, check_request, option_types, option_value
+from gpcpid.web.schema import (
+    ANTI_WINDUP,
+    BASELINES,
+    OWN_KEYWORDS,
+    FieldError,
+    check_request,
+    design_params,
+    option_types,
+    option_value,
+)
 
 __all__ = [
     "ANTI_WINDUP",
@@ -88,22 +94,6 @@ DEFAULTS: dict[str, Any] = {
                  "disturbance": False, "noise_var": 0.0, "seed": 0, "uncertainty": False},
 }
 
-# design keywords the page sets itself (never through design.options)
-OWN_KEYWORDS = {"plant", "actuators", "p", "m", "Ts", "R_fin", "R_thruster", "q_integral",
-                "kappa", "ms", "weights", "allocation", "num", "den", "delay", "name", "R", "Q",
-                "kw"}
-
-
-class FieldError(Exception):
-    """A bad value: ``field`` is the page field (request key path, e.g. ``"design.m"``),
-    ``message`` the library's one-line message."""
-
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(f"{field}: {message}")
-        self.field = field
-        self.message = message
-
-
 @contextmanager
 def field_errors(field: str, names: Mapping[str, str] | None = None) -> Iterator[None]:
     """Turn an :class:`InputError` raised inside into a :class:`FieldError` at ``field`` (or at
@@ -114,25 +104,14 @@ def field_errors(field: str, names: Mapping[str, str] | None = None) -> Iterator
         where = field
         if names:
             where = names.get(err.field, names.get(err.field.split(".")[-1], field))
-        raise FieldError(where, str(err)) from None
+        last = where.rsplit(".", 1)[-1]
+        msg = str(err)
+        if err.field.rsplit(".", 1)[-1] != last and "/" not in err.field:
+            msg = f"{where}: {msg}"  # the library's name is not the field's: both are shown
+        raise FieldError(where, msg) from None
 
 
 # ------------------------------------------------------------------ library capabilities
-@lru_cache(maxsize=1)
-def design_params() -> dict[str, inspect.Parameter]:
-    out: dict[str, inspect.Parameter] = {}
-    for fn in (design_siso, design_autopilot):
-        try:  # the annotations as types (the options' checks read them)
-            sig = inspect.signature(fn, eval_str=True)
-        except (NameError, TypeError, SyntaxError):
-            sig = inspect.signature(fn)
-        for name, par in sig.parameters.items():
-            if par.kind in (par.VAR_KEYWORD, par.VAR_POSITIONAL):
-                continue
-            out[name] = par
-    return out
-
-
 def capabilities() -> dict[str, Any]:
     """What this library's design accepts: ``auto_weights`` (an ``ms`` keyword),
     ``allocation``, the scalar ``options`` the page may pass through (with their defaults) and
@@ -265,7 +244,8 @@ def _plant(pl: dict[str, Any]) -> tuple[RollPlant, str, str]:
     elif mode == "physical":
         ph = pl["physical"]
         vals = {k: _num(f"plant.physical.{k}", ph[k]) for k in PHYSICAL_DEFAULTS}
-        with field_errors("plant.physical", {k: f"plant.physical.{k}" for k in PHYSICAL_DEFAULTS}):
+        with field_errors("plant.physical",
+                          {k: f"plant.physical.{k}" for k in PHYSICAL_DEFAULTS}):
             q = from_physical(**vals)
         top.update(A1=q.A1, A2=q.A2, KA3=q.KA3)
     for part in ("fin", "thruster"):

@@ -6,7 +6,7 @@ most :data:`MAX_INT_DIGITS` digits), :func:`check_request` checks it against
 (a number is a JSON number or the text typed in a field, finite; an integer an integer; a
 choice one of the library's names; a flag ``true``/``false``; a ``design.options`` value of the
 type the library's keyword is annotated with). The first bad value raises
-:class:`~gpcpid.web.inputs.FieldError` (its dotted path and what is allowed). The *ranges*
+:class:`~FieldError` (its dotted path and what is allowed). The *ranges*
 are not here: :func:`gpcpid.web.inputs.parse_inputs` applies the library's own checks (the
 same as the command line's) to the typed values.
 """
@@ -27,11 +27,14 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationError, cre
 from pydantic_core import PydanticCustomError
 
 from gpcpid.errors import InputError
+from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.gpc.channel import design_siso
 from gpcpid.plant import ACTUATOR_SETS, CONDITIONS
 from gpcpid.resources import MAX_NESTING
 
-__all__ = ["ANTI_WINDUP", "BASELINES", "MAX_INT_DIGITS", "MAX_TEXT", "BigInt", "BodyError",
-           "Request", "check_request", "option_types", "option_value", "read_body"]
+__all__ = ["ANTI_WINDUP", "BASELINES", "MAX_INT_DIGITS", "MAX_TEXT", "OWN_KEYWORDS", "BigInt",
+           "BodyError", "FieldError", "Request", "check_request", "design_params",
+           "option_types", "option_value", "read_body"]
 
 MAX_TEXT = 64
 """Longest text value of a request (a number typed in a field, a choice, an option)."""
@@ -138,6 +141,39 @@ ANTI_WINDUP = ("design", "back-calculation", "conditional", "none")
 """Anti-windup choices of the page; ``"design"``: the library's own (the design's: conditional
 integration with automatic weights, back-calculation with manual weights and for the
 Ziegler–Nichols baselines, as ``gpcpid simulate`` without ``controller.anti_windup``)."""
+
+
+# design keywords the page sets itself (never through design.options)
+OWN_KEYWORDS = {"plant", "actuators", "p", "m", "Ts", "R_fin", "R_thruster", "q_integral",
+                "kappa", "ms", "weights", "allocation", "num", "den", "delay", "name", "R", "Q",
+                "kw"}
+
+
+class FieldError(Exception):
+    """A bad value: ``field`` is the page field (request key path, e.g. ``"design.m"``),
+    ``message`` the library's one-line message."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.message = message
+
+
+
+@lru_cache(maxsize=1)
+def design_params() -> dict[str, inspect.Parameter]:
+    out: dict[str, inspect.Parameter] = {}
+    for fn in (design_siso, design_autopilot):
+        try:  # the annotations as types (the options' checks read them)
+            sig = inspect.signature(fn, eval_str=True)
+        except (NameError, TypeError, SyntaxError):
+            sig = inspect.signature(fn)
+        for name, par in sig.parameters.items():
+            if par.kind in (par.VAR_KEYWORD, par.VAR_POSITIONAL):
+                continue
+            out[name] = par
+    return out
+
 
 
 # ------------------------------------------------------------------ scalar types
@@ -386,10 +422,8 @@ def _describe(ann: Any) -> str:
 @lru_cache(maxsize=1)
 def option_types() -> dict[str, Callable[[Any], Any]]:
     """``design.options`` the page may pass: the library design's keywords (of
-    :func:`gpcpid.web.inputs.design_params`) the page does not set itself, each with the check
+    :func:`design_params`) the page does not set itself, each with the check
     of its annotation; keywords of a type a JSON value cannot be are left out."""
-    from gpcpid.web.inputs import OWN_KEYWORDS, design_params  # (inputs imports this module)
-
     out: dict[str, Callable[[Any], Any]] = {}
     for name, par in design_params().items():
         if name in OWN_KEYWORDS:
@@ -455,11 +489,9 @@ def check_request(data: dict[str, Any]) -> None:
 
     Raises
     ------
-    gpcpid.web.inputs.FieldError
+    FieldError
         The first bad value: its dotted path and ``"<key>: <allowed> (got <value>)"``.
     """
-    from gpcpid.web.inputs import FieldError  # (inputs imports this module)
-
     try:
         req = Request.model_validate(data)
     except ValidationError as e:
