@@ -36,19 +36,22 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _start(*flags: str) -> tuple[subprocess.Popen, str]:
+def _launch(*flags: str) -> tuple[subprocess.Popen, str]:
     port = _free_port()
     proc = subprocess.Popen([sys.executable, "-m", "gpcpid.cli", "serve", "--port", str(port),
                              *flags], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             env=dict(os.environ))
-    url = f"http://127.0.0.1:{port}"
+    return proc, f"http://127.0.0.1:{port}"
+
+
+def _wait_up(proc: subprocess.Popen, url: str) -> None:
     t0 = time.monotonic()
     while time.monotonic() - t0 < START_S:
         if proc.poll() is not None:
             pytest.fail(f"the server exited: {proc.stdout.read().decode()[-2000:]}")
         try:
             if httpx.get(url + "/api/defaults", timeout=2).status_code == 200:
-                return proc, url
+                return
         except httpx.HTTPError:
             pass
         time.sleep(0.2)
@@ -66,11 +69,22 @@ _PROCS: dict[str, subprocess.Popen] = {}
 
 
 @pytest.fixture(scope="module")
-def server():
-    proc, url = _start()
-    _PROCS[url] = proc
-    yield url
-    _stop(proc)
+def servers():
+    """Two servers started at once: the default one and one with a 3-s time limit."""
+    started = [_launch(), _launch("--timeout", "3")]
+    try:
+        for proc, url in started:
+            _wait_up(proc, url)
+            _PROCS[url] = proc
+        yield [url for _, url in started]
+    finally:
+        for proc, _ in started:
+            _stop(proc)
+
+
+@pytest.fixture(scope="module")
+def server(servers):
+    return servers[0]
 
 
 def _alive(url: str) -> None:
@@ -100,6 +114,14 @@ MALFORMED = [
     ({"design": {"options": {"noise_var": "1"}}}, "design.options.noise_var"),
     # absurd values
     ({"design": {"options": {"setpoint_weight": "x"}}}, "design.options.setpoint_weight"),
+    ({"design": {"options": {"setpoint_weight": -1e308}}}, "design.options.setpoint_weight"),
+    ({"design": {"options": {"setpoint_weight": 2}}}, "design.options.setpoint_weight"),
+    ({"design": {"options": {"mt": 0.5}}}, "design.options.mt"),
+    ({"design": {"options": {"w_max": -1}}}, "design.options.w_max"),
+    ({"design": {"options": {"tau_f": 1e308}, **MANUAL}}, "design"),
+    ({"design": {"options": {"tau_f": -1}}}, "design.options.tau_f"),
+    ({"design": {"options": {"reference_authority": 5}}}, "design.options.reference_authority"),
+    ({"design": {"options": {"noise_authority": 0}}}, "design.options.noise_authority"),
     ({"plant": {"fin": {"delay": 1e6}}}, "plant.fin.delay"),
     ({"plant": {"thruster": {"delay": 1e6}}}, "plant.thruster.delay"),
     ({"plant": {"fin": {"delay": -1}}}, "plant.fin.delay"),
@@ -275,10 +297,11 @@ def test_sigterm_stops_the_server_within_5_s_while_a_request_computes(server):
     _stops_within_5_s(_PROCS[server], signal.SIGTERM, *_computing(server))
 
 
-def test_time_limit_then_sigint_within_5_s_with_an_abandoned_computation():
+def test_time_limit_then_sigint_within_5_s_with_an_abandoned_computation(servers):
     """A request over its time limit answers 503 with the reason (its computation goes on in
     the background); then, while a second one computes, SIGINT stops the server in 5 s."""
-    proc, url = _start("--timeout", "3")
+    url = servers[1]
+    proc = _PROCS[url]
     try:
         t0 = time.monotonic()
         r = _send(url, HEAVY)

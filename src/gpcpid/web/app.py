@@ -239,9 +239,10 @@ def _client(data: dict[str, Any]) -> tuple[str | None, int | None]:
     return c, s
 
 
-_NUMERICAL = (ArithmeticError, ValueError, MemoryError, np.linalg.LinAlgError)
+_NUMERICAL = (ArithmeticError, ValueError, MemoryError, np.linalg.LinAlgError, AssertionError)
 """What a computation raises on values the library's checks let through but its numerics cannot
-handle (an overflow, a singular matrix): answered 422 naming the plant or the design."""
+handle (an overflow, a singular matrix, an internal invariant such as the realisation of a
+derivative filter of ``tau_f = 1e308``): answered 422 naming the plant or the design."""
 
 
 def _library_field(err: InputError, inp: inputs.Inputs | None) -> str:

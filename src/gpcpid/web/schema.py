@@ -32,9 +32,9 @@ from gpcpid.gpc.channel import design_siso
 from gpcpid.plant import ACTUATOR_SETS, CONDITIONS
 from gpcpid.resources import MAX_NESTING
 
-__all__ = ["ANTI_WINDUP", "BASELINES", "MAX_INT_DIGITS", "MAX_TEXT", "OWN_KEYWORDS", "BigInt",
-           "BodyError", "FieldError", "Request", "check_request", "design_params",
-           "option_types", "option_value", "read_body"]
+__all__ = ["ANTI_WINDUP", "BASELINES", "MAX_INT_DIGITS", "MAX_TEXT", "OPTION_BOUNDS",
+           "OWN_KEYWORDS", "BigInt", "BodyError", "FieldError", "Request", "check_request",
+           "design_params", "option_types", "option_value", "read_body"]
 
 MAX_TEXT = 64
 """Longest text value of a request (a number typed in a field, a choice, an option)."""
@@ -419,6 +419,33 @@ def _describe(ann: Any) -> str:
             str: "a string"}.get(ann, str(ann))
 
 
+OPTION_BOUNDS: dict[str, tuple[float, float, bool, str]] = {
+    "mt": (1.0, math.inf, False, "Mt >= 1 for every loop with integral action"),
+    "w_max": (0.0, math.inf, False, "a frequency [rad/s]"),
+    "setpoint_weight": (0.0, 1.0, True, "b in kp (b r - y)"),
+}
+"""Ranges of the numeric ``design.options`` that ``design_autopilot`` takes without a range
+check of its own (it checks only that they are finite; the command line does not offer them):
+``(lo, hi, closed, why)``, ``lo < x < hi`` (``lo <= x <= hi`` when closed). These are facts of
+the quantities, not tunings; they belong in :mod:`gpcpid.gpc.spec` beside the keywords' other
+checks, and are applied here until they are there."""
+
+
+def _bounded(name: str, check: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    lo, hi, closed, why = OPTION_BOUNDS[name]
+
+    def f(v: Any) -> Any:
+        v = check(v)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            ok = lo <= v <= hi if closed else lo < v < hi
+            if not ok:
+                rng = (f"in [{lo:g}, {hi:g}]" if closed else
+                       f"> {lo:g}" if math.isinf(hi) else f"in ({lo:g}, {hi:g})")
+                raise _fail(f"must be a finite number {rng} ({why})")
+        return v
+    return f
+
+
 @lru_cache(maxsize=1)
 def option_types() -> dict[str, Callable[[Any], Any]]:
     """``design.options`` the page may pass: the library design's keywords (of
@@ -434,7 +461,7 @@ def option_types() -> dict[str, Callable[[Any], Any]]:
             ann = type(d) if isinstance(d, (bool, int, float, str)) else None
         chk = None if ann is None else _annotation_check(ann)
         if chk is not None:
-            out[name] = chk
+            out[name] = _bounded(name, chk) if name in OPTION_BOUNDS else chk
     return out
 
 
