@@ -1,10 +1,11 @@
 """``gpcpid serve``: the interactive autopilot tuner, a local web page on the library.
 
-:mod:`gpcpid.web.inputs` checks the page's request, :mod:`gpcpid.web.update` computes what it
-shows (:mod:`~gpcpid.web.designs`: the GPC-PID and the baseline, :mod:`~gpcpid.web.loop`: the
-loop analysis, :mod:`~gpcpid.web.simulation`: the runs, :mod:`~gpcpid.web.exports`: the
-downloads; no web framework in these); :mod:`gpcpid.web.app` is the Starlette application and
-its uvicorn runner. The page's
+:mod:`gpcpid.web.schema` reads the request's body and checks its structure and types
+(pydantic), :mod:`gpcpid.web.inputs` its values (the library's checks),
+:mod:`gpcpid.web.update` computes what it shows (:mod:`~gpcpid.web.designs`: the GPC-PID and
+the baseline, :mod:`~gpcpid.web.loop`: the loop analysis, :mod:`~gpcpid.web.simulation`: the
+runs, :mod:`~gpcpid.web.exports`: the downloads; no web framework in these);
+:mod:`gpcpid.web.app` is the Starlette application and its uvicorn runner. The page's
 script and style ship in ``static/``; plotly.js is served from the installed ``plotly``
 package. Importing this package needs starlette (the app) only when :mod:`gpcpid.web.app` is
 used.

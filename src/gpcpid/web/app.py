@@ -15,14 +15,16 @@ Routes (JSON in and out; every POST body is a JSON object of at most :data:`MAX_
                            the baseline's)
 =========================  ==================================================================
 
-Answers: 200 with the result; 422 ``{"error": {"field", "message"}}`` for a bad value (the
-library's one-line message, the page field it belongs to); 400 for a body that is not a JSON
-object; 413 for a body over :data:`MAX_BODY`; 409 ``{"superseded": true}`` when a newer
-request of the same kind from the same page (same ``client``, larger ``seq``) arrived first;
-503 when the worker pool's queue is full.
+Answers: 200 with the result; else ``{"error": {"field", "message"}}`` (one line): 422 for a
+bad value (the library's one-line message, the request field it belongs to), 400 for a body
+that is not a JSON object within the bounds (:mod:`gpcpid.web.schema`), 413 for a body over
+:data:`MAX_BODY`, 503 when busy, over the time limit or stopping; 409 ``{"superseded": true}``
+when a newer request of the same kind from the same page (same ``client``, larger ``seq``)
+arrived first (docs/serve.md, "Bounds and errors").
 
 The computation runs on a bounded pool of worker threads (:class:`Jobs`), never on the event
-loop; a request waits for a free slot up to :data:`MAX_PENDING` deep, beyond that it is refused.
+loop; at most :data:`MAX_PENDING` requests are in hand, each waits for a worker and computes
+within the time limit (``timeout``).
 """
 
 from __future__ import annotations

@@ -16,14 +16,17 @@ The request (what the page sends, every key optional, unknown keys refused)::
      "scenario": {"step": 20, "duration": 200, "limits": true, "disturbance": false,
                   "noise_var": 0, "seed": 0, "uncertainty": false}}
 
-Numbers may be sent as JSON numbers or as the text typed in a field; every value is checked
-by the library's own checks (:mod:`gpcpid.errors`, the plant's and the design's validation),
-and a bad one raises :class:`FieldError`: the page field it belongs to and the library's
-one-line message. ``design.weights = "auto"``, ``design.allocation`` and the keys of
-``design.options`` are passed to :func:`gpcpid.gpc.autopilot.design_autopilot` only when its
-signature (or that of :func:`gpcpid.gpc.channel.design_siso`, which receives its extra keywords)
-accepts them; the design's extra report keys (``tuning``, ``allocation``, ``time_optimal_s``,
-``loop.ms``) are shown whenever the library provides them.
+Numbers may be sent as JSON numbers or as the text typed in a field (``design.options``
+values: as their library keyword is typed). The request's structure and types are checked
+first (:func:`gpcpid.web.schema.check_request`), then every value by the library's own checks
+(:mod:`gpcpid.errors`, the plant's and the design's validation, the command line's size rule
+:func:`gpcpid.resources.check_design_size` before any work), and a bad one raises
+:class:`FieldError`: the page field it belongs to and the library's one-line message.
+``design.weights = "auto"``, ``design.allocation`` and the keys of ``design.options`` are
+passed to :func:`gpcpid.gpc.autopilot.design_autopilot` only when its signature (or that of
+:func:`gpcpid.gpc.channel.design_siso`, which receives its extra keywords) accepts them; the
+design's extra report keys (``tuning``, ``allocation``, ``time_optimal_s``, ``loop.ms``) are
+shown whenever the library provides them.
 
 No request can name a file: the reference is always a step built from numbers, and nothing
 here reads or writes files.
@@ -39,7 +42,14 @@ from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
-from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_R, DEFAULT_STEP, DEFAULT_TS
+from gpcpid.defaults import (
+    DEFAULT_DURATION,
+    DEFAULT_MS,
+    DEFAULT_R,
+    DEFAULT_STEP,
+    DEFAULT_TS,
+    PAPER_HORIZONS,
+)
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 from gpcpid.gpc.law import MAX_HORIZON
 from gpcpid.plant import ACTUATOR_SETS, CONDITIONS, RollPlant, condition, from_physical
@@ -80,11 +90,15 @@ MAX_SAMPLES = 200_000
 PHYSICAL_DEFAULTS = {"qbar": 1000.0, "S": 0.05, "d": 0.25, "V": 300.0, "Ixx": 10.0,
                      "Cl_omega": -2.0, "Cl_delta_a": 0.004, "arm": 0.35, "force_gain": 10.0}
 
+_P0 = condition("high")  # the actuators' defaults (gpcpid.plant)
+
 DEFAULTS: dict[str, Any] = {
     "plant": {"mode": "preset", "condition": "high", "A1": None, "A2": None, "KA3": None,
               "physical": dict(PHYSICAL_DEFAULTS),
-              "fin": {"limit": 10.0, "delay": 0.01}, "thruster": {"limit": 3.0, "delay": 0.01}},
-    "design": {"actuators": "both", "p": 30, "m": 6, "Ts": DEFAULT_TS, "weights": None,
+              "fin": {"limit": _P0.fin.limit, "delay": _P0.fin.delay},
+              "thruster": {"limit": _P0.thruster.limit, "delay": _P0.thruster.delay}},
+    "design": {"actuators": "both", "p": PAPER_HORIZONS[0], "m": PAPER_HORIZONS[1],
+               "Ts": DEFAULT_TS, "weights": None,
                "ms": DEFAULT_MS,
                "R_fin": None, "R_thruster": None, "q_integral": None, "kappa": None,
                "allocation": None, "options": {}},
