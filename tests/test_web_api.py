@@ -10,6 +10,7 @@ import asyncio
 import json
 import math
 import threading
+import time
 import warnings
 
 import numpy as np
@@ -25,7 +26,7 @@ from gpcpid.analysis.freqresp import RollPlantResponse
 from gpcpid.cli import main
 from gpcpid.files.jsonio import jsonable
 from gpcpid.web import arrays, inputs, loop, simulation, update
-from gpcpid.web.app import MAX_BODY, BusyError, Jobs, create_app
+from gpcpid.web.app import MAX_BODY, BusyError, Jobs, TimeLimitError, create_app
 
 warnings.filterwarnings("ignore", message=".*httpx.*", category=DeprecationWarning)
 
@@ -389,6 +390,37 @@ def test_jobs_supersede_running_work_and_bound_the_queue():
     asyncio.run(scenario())
 
 
+def test_jobs_time_limit_answers_at_once_and_the_work_stops_at_its_next_check():
+    async def scenario():
+        jobs = Jobs(workers=1, max_pending=4, timeout=0.3)
+        stages: list[int] = []
+        gate = threading.Event()
+
+        def long(check):
+            for i in range(50):  # 50 stages of 0.1 s, checked between them
+                stages.append(i)
+                gate.wait(0.1)
+                check()
+            return "done"
+
+        t0 = time.monotonic()
+        first = asyncio.ensure_future(jobs.run("update", None, None, long))
+        queued = asyncio.ensure_future(jobs.run("update", None, None, lambda check: "late"))
+        with pytest.raises(TimeLimitError, match=r"time limit of 0\.3 s"):
+            await first
+        assert time.monotonic() - t0 < 0.3 + 0.25  # answered when the limit passed
+        with pytest.raises(BusyError):  # waited the limit for the one worker, then refused
+            await queued
+        await asyncio.sleep(0.3)
+        assert len(stages) <= 6 and jobs.busy() == 0  # the computation stopped at a check
+        assert await jobs.run("update", None, None, lambda check: "next") == "next"
+        jobs.close()
+        with pytest.raises(TimeLimitError, match="stopping"):
+            await jobs.run("update", None, None, lambda check: "after close")
+
+    asyncio.run(scenario())
+
+
 # ---------------------------------------------------------------- exports
 def test_export_design_is_the_design_json(client):
     r = _post(client, "/api/export/design", {"design": {"R_thruster": 400}})
@@ -459,6 +491,11 @@ def test_cli_serve_checks_its_flags(tmp_path):
     assert r.exit_code == 2 and "port: must be an integer in [1, 65535]" in r.output
     r = CliRunner().invoke(main, ["serve", "--host", "no such host.invalid"])
     assert r.exit_code == 2 and "host:" in r.output
+    for bad in ("0", "nan", "-1", "1e9"):
+        r = CliRunner().invoke(main, ["serve", "--timeout", bad])
+        assert r.exit_code == 2 and r.output.startswith("gpcpid: error: --timeout: must be"), \
+            (bad, r.output)
+        assert len(r.output.strip().splitlines()) == 1
 
 
 def test_cli_serve_warns_on_a_public_host_and_prints_its_url():
