@@ -297,9 +297,9 @@ def test_sigterm_stops_the_server_within_5_s_while_a_request_computes(server):
     _stops_within_5_s(_PROCS[server], signal.SIGTERM, *_computing(server))
 
 
-def test_time_limit_then_sigint_within_5_s_with_an_abandoned_computation(servers):
-    """A request over its time limit answers 503 with the reason (its computation goes on in
-    the background); then, while a second one computes, SIGINT stops the server in 5 s."""
+def test_time_limit_interrupts_the_work_then_sigint_stops_within_5_s(servers):
+    """A request over its time limit answers 503 with the reason and its computation is
+    interrupted; then, while a second one computes, SIGINT stops the server in 5 s."""
     url = servers[1]
     proc = _PROCS[url]
     try:
@@ -310,6 +310,11 @@ def test_time_limit_then_sigint_within_5_s_with_an_abandoned_computation(servers
         assert err["field"] == "server" and "time limit of 3 s" in err["message"], err
         assert "\n" not in err["message"] and time.monotonic() - t0 < 3 + 3
         _alive(url)
+        # the computation itself was interrupted (within one library call), not left running
+        t1 = time.monotonic()
+        while httpx.get(url + "/api/status", timeout=10).json()["busy"]:
+            assert time.monotonic() - t1 < 10.0, "the computation went on after its limit"
+            time.sleep(0.1)
         _stops_within_5_s(proc, signal.SIGINT, *_computing(url))
     finally:
         _stop(proc)

@@ -7,6 +7,7 @@ Routes (JSON in and out; every POST body is a JSON object of at most :data:`MAX_
 ``GET /static/<name>``     the page's script, style and plotly.js (a fixed list of files that
                            ship with the package; no path from the request reaches the disk)
 ``GET /api/defaults``      defaults, presets, baselines and what this library's design accepts
+``GET /api/status``        ``{"busy": computations in hand, "closing", "version"}``
 ``POST /api/update``       design + simulations of both controllers + frequency responses
                            (:func:`gpcpid.web.update.update`)
 ``POST /api/report``       the design's JSON (``gpcpid design --json`` shape)
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ctypes
 import json
 import os
 import sys
@@ -81,9 +83,8 @@ class Jobs:
     raises :class:`~gpcpid.web.update.SupersededError` once a request of the same ``kind`` from
     the same ``client`` with a larger ``seq`` has arrived, and :class:`TimeLimitError` once the
     request's time limit has passed or the server is stopping (the computation checks it
-    between its stages and before it starts). The answer is given when the limit passes,
-    whether or not the computation has reached its next check: a stage already running (one
-    weight search) finishes in the background, its worker counted as busy until then."""
+    between its stages and before it starts). The answer is given when the limit passes, and
+    the computation is interrupted then, inside a stage too (:class:`_Run`)."""
 
     def __init__(self, workers: int = 2, max_pending: int = MAX_PENDING,
                  timeout: float = DEFAULT_SERVE_TIMEOUT) -> None:
@@ -97,6 +98,7 @@ class Jobs:
         self.closing = False
         self._latest: OrderedDict[tuple[str, str], int] = OrderedDict()
         self._lock = threading.Lock()
+        self._runs: set[_Run] = set()
 
     def _note(self, key: tuple[str, str], seq: int) -> bool:
         with self._lock:
@@ -131,34 +133,42 @@ class Jobs:
         if key is not None and not self._note(key, seq):  # type: ignore[arg-type]
             raise update.SupersededError()
         self._take()
-        expired = threading.Event()
+        run = _Run()
 
         def check() -> None:
-            if expired.is_set() or self.closing:
+            if run.expired or self.closing:
                 raise TimeLimitError(self.limit_message())
             if key is not None and not self.current(key, seq):  # type: ignore[arg-type]
                 raise update.SupersededError()
 
-        started: list[float] = []
-
         def job() -> Any:
             try:
-                started.append(time.monotonic())
-                check()
-                t0 = time.thread_time()
-                out = fn(check)
-                if isinstance(out, Response):  # CPU time of this thread (load-independent)
-                    out.headers["X-Compute-CPU-Ms"] = f"{1000 * (time.thread_time() - t0):.1f}"
-                return out
+                try:
+                    run.begin()
+                    check()
+                    t0 = time.thread_time()
+                    out = fn(check)
+                    if isinstance(out, Response):  # CPU time of this thread (load-independent)
+                        ms = 1000 * (time.thread_time() - t0)
+                        out.headers["X-Compute-CPU-Ms"] = f"{ms:.1f}"
+                    return out
+                except Interrupted:
+                    raise TimeLimitError(self.limit_message()) from None
             finally:
-                self._done()  # when the work ends, not when the answer is given
+                run.finish()
 
         pool = self.slow if slow else self.pool
         try:
-            fut = asyncio.get_running_loop().run_in_executor(pool, job)
+            cf = pool.submit(job)
         except RuntimeError:  # the pool is shut down: the server is stopping
             self._done()
             raise TimeLimitError("server: stopping") from None
+        # counted until the work ends (or is dropped from the queue), not until the answer
+        cf.add_done_callback(lambda _f: self._done())
+        with self._lock:
+            self._runs.add(run)
+        cf.add_done_callback(lambda _f: self._forget(run))
+        fut = asyncio.wrap_future(cf)
         # the limit runs from the start of the computation; the wait for a worker is bounded
         # by the same time (so an answer comes within twice the limit)
         wait = self.timeout
@@ -167,16 +177,20 @@ class Jobs:
                 try:
                     return await asyncio.wait_for(asyncio.shield(fut), wait)
                 except asyncio.TimeoutError:
-                    if not started:
+                    if run.started is None:
                         raise BusyError() from None
-                    wait = started[0] + self.timeout - time.monotonic()
+                    wait = run.started + self.timeout - time.monotonic()
                     if wait <= 0:
                         raise TimeLimitError(self.limit_message()) from None
         except (BusyError, TimeLimitError, asyncio.CancelledError):
             # (cancelled: the server's shutdown cancelled the request)
-            expired.set()
+            run.expire()
             fut.add_done_callback(_consume)
             raise
+
+    def _forget(self, run: _Run) -> None:
+        with self._lock:
+            self._runs.discard(run)
 
     def limit_message(self) -> str:
         if self.closing:
@@ -190,11 +204,76 @@ class Jobs:
         with self._lock:
             return self.pending
 
-    def close(self) -> None:
-        """Stop: queued work is dropped, running work stops at its next check."""
+    def close(self, wait: float = 0.0) -> int:
+        """Stop: queued work is dropped, running work is interrupted (:class:`_Run`); waits up
+        to ``wait`` seconds for it to end and returns how many computations are still busy."""
         self.closing = True
         self.pool.shutdown(wait=False, cancel_futures=True)
         self.slow.shutdown(wait=False, cancel_futures=True)
+        with self._lock:
+            runs = list(self._runs)
+        for run in runs:
+            run.expire()
+        end = time.monotonic() + wait
+        while self.busy() and time.monotonic() < end:
+            time.sleep(0.02)
+        return self.busy()
+
+
+class Interrupted(BaseException):
+    """Raised inside a worker thread whose request ran out of time (or whose server is
+    stopping), at the next Python instruction of its computation (:class:`_Run`). A
+    ``BaseException``: the library's ``except Exception`` handlers let it through."""
+
+
+class _Run:
+    """One computation on a worker thread, interruptible from another thread.
+
+    :meth:`expire` marks it out of time (its ``check()`` raises at the next stage) and, while
+    it runs, raises :class:`Interrupted` in its thread (CPython's
+    ``PyThreadState_SetAsyncExc``: delivered at the thread's next Python instruction, i.e.
+    within one library call such as an eigenvalue decomposition; compiled numba kernels finish
+    their call first). At most one is raised, and :meth:`finish` cancels it if not yet
+    delivered, so it never reaches the pool's idle thread."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.tid: int | None = None
+        self.started: float | None = None
+        self.expired = False
+        self.raised = False
+        self.done = False
+
+    def begin(self) -> None:
+        with self.lock:
+            self.tid = threading.get_ident()
+            self.started = time.monotonic()
+            if self.expired:
+                self._raise()
+
+    def expire(self) -> None:
+        with self.lock:
+            self.expired = True
+            if self.tid is not None and not self.done:
+                self._raise()
+
+    def _raise(self) -> None:
+        if not self.raised:
+            self.raised = True
+            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.tid),
+                                                       ctypes.py_object(Interrupted))
+
+    def finish(self) -> None:
+        while True:  # the interruption may arrive in here: retry until marked done
+            try:
+                with self.lock:
+                    self.done = True
+                    if self.raised and self.tid is not None:  # cancel one not yet delivered
+                        ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.tid),
+                                                                   None)
+                return
+            except Interrupted:
+                continue
 
 
 def _consume(fut: Any) -> None:
@@ -267,6 +346,34 @@ def _error(field: str, message: str, status: int = 422) -> JSONResponse:
     return JSONResponse({"error": {"field": field, "message": message}}, status_code=status)
 
 
+def _failure(err: Exception, inp: inputs.Inputs | None, jobs: Jobs) -> Response:
+    """The one-line JSON answer to a request that failed (module docstring)."""
+    if isinstance(err, schema.BodyError):
+        return _error(err.field, err.message, err.status)
+    if isinstance(err, inputs.FieldError):
+        return _error(err.field, err.message)
+    if isinstance(err, update.SupersededError):
+        return JSONResponse({"superseded": True}, status_code=409)
+    if isinstance(err, BusyError):
+        return _error("server", f"server: busy (at most {jobs.max_pending} requests in hand, "
+                      f"and a request waits at most {jobs.timeout:g} s for a worker); try "
+                      "again", 503)
+    if isinstance(err, TimeLimitError):
+        return _error("server", str(err), 503)
+    if isinstance(err, InputError):  # raised by the library outside a field's context
+        field = _library_field(err, inp)
+        last = field.rsplit(".", 1)[-1]
+        return _error(field, str(err) if err.field == last else f"{field}: {err}")
+    if isinstance(err, _NUMERICAL):
+        field = "plant" if inp is not None and inp.plant_mode != "preset" else "design"
+        first = (str(err).splitlines() or [""])[0][:160]
+        return _error(field, f"{field}: cannot be computed for these values "
+                             f"({err.__class__.__name__}: {first})")
+    # a bug: one line, logged, never a traceback to the page
+    print(f"gpcpid serve: internal error: {err!r}", file=sys.stderr, flush=True)
+    return _error("server", f"server: internal error ({err.__class__.__name__})", 500)
+
+
 def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
                timeout: float = DEFAULT_SERVE_TIMEOUT) -> Starlette:
     """The application: the routes of the module docstring on one :class:`Jobs` pool.
@@ -325,31 +432,8 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
                 resp = await jobs.run(kind, client, seq,
                                       lambda check: work(inp, check, request),
                                       slow=kind != "update")
-            except schema.BodyError as err:
-                return _error(err.field, err.message, err.status)
-            except inputs.FieldError as err:
-                return _error(err.field, err.message)
-            except update.SupersededError:
-                return JSONResponse({"superseded": True}, status_code=409)
-            except BusyError:
-                return _error("server", "server: busy (at most "
-                              f"{jobs.max_pending} requests in hand, and a request waits at most "
-                              f"{jobs.timeout:g} s for a worker); try again", 503)
-            except TimeLimitError as err:
-                return _error("server", str(err), 503)
-            except InputError as err:  # raised by the library outside a field's context
-                field = _library_field(err, inp)
-                last = field.rsplit(".", 1)[-1]
-                return _error(field, str(err) if err.field == last else f"{field}: {err}")
-            except _NUMERICAL as err:
-                field = "plant" if inp is not None and inp.plant_mode != "preset" else "design"
-                first = (str(err).splitlines() or [""])[0][:160]
-                return _error(field, f"{field}: cannot be computed for these values "
-                                     f"({err.__class__.__name__}: {first})")
-            except Exception as err:  # a bug: one line, logged, never a traceback to the page
-                print(f"gpcpid serve: internal error: {err!r}", file=sys.stderr, flush=True)
-                return _error("server", f"server: internal error ({err.__class__.__name__})",
-                              500)
+            except Exception as err:  # every failure is answered in one line (_failure)
+                return _failure(err, inp, jobs)
             resp.headers["X-Compute-Ms"] = f"{1000 * (time.perf_counter() - t0):.1f}"
             return resp
         return handler
@@ -377,8 +461,13 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
         return Response(text, media_type="application/toml; charset=utf-8", headers={
             "Content-Disposition": f'attachment; filename="{name}"'})
 
+    async def status(request: Request) -> Response:
+        return JSONResponse({"busy": jobs.busy(), "closing": jobs.closing,
+                             "version": _version()}, headers={"Cache-Control": "no-store"})
+
     routes = [
         Route("/", index),
+        Route("/api/status", status),
         Route("/static/{name}", static),
         Route("/api/defaults", defaults),
         Route("/api/update", endpoint("update", do_update), methods=["POST"]),
@@ -426,8 +515,8 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
         Where the URL and the warning go (default: stderr).
 
     On SIGINT or SIGTERM the server stops accepting, gives the requests in hand
-    :data:`~gpcpid.defaults.DEFAULT_SERVE_GRACE` seconds, then cancels them; a computation
-    still running then (a stage of the library cannot be interrupted from outside) is
+    :data:`~gpcpid.defaults.DEFAULT_SERVE_GRACE` seconds, then cancels them and interrupts
+    their computations (:class:`_Run`); one still inside a long compiled call a second later is
     abandoned: the process exits without waiting for its thread.
     """
     import scipy.linalg  # noqa: F401 - load scipy's BLAS so the limit below reaches it too
@@ -458,12 +547,10 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        jobs = app.state.jobs
-        jobs.close()
-        left = jobs.busy()
+        left = app.state.jobs.close(wait=1.0)  # interrupts the computations in hand
         if left:
-            # the interpreter would join the pool's threads at exit, i.e. wait for a weight
-            # search whose answer nobody will read: leave now
+            # one still inside a long compiled call: the interpreter would join the pool's
+            # threads at exit, i.e. wait for an answer nobody will read: leave now
             say(f"gpcpid serve: stopped ({left} computation(s) abandoned)")
             sys.stdout.flush()
             sys.stderr.flush()
