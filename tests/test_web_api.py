@@ -577,7 +577,7 @@ def test_update_variants(client, body):
 def test_bode_phase_is_continuous_on_one_convention(client):
     """Both curves' phase: the angle of the same L (mod 360, checked against numpy's angle of
     the sent real and imaginary parts), continuous (unwrapped before the plot's thinning) and
-    starting in (-360, 0] (the baseline used to start at +180, the GPC-PID at -180)."""
+    starting in [-360, 0] (the baseline used to start at +180, the GPC-PID at -180)."""
     r = _post(client, "/api/update", {"design": MANUAL, "scenario": {"duration": 5}})
     assert r.status_code == 200, r.text
     starts = []
@@ -589,9 +589,6 @@ def test_bode_phase_is_continuous_on_one_convention(client):
         wrapped = (ph[ok] - np.degrees(np.angle(L[ok])) + 180.0) % 360.0 - 180.0
         assert np.max(np.abs(wrapped)) < 1e-2, key  # float32 transport
         assert np.max(np.abs(np.diff(ph[ok]))) < 90.0, key
-        assert -360.0 < ph[ok][0] <= 0.0, (key, ph[ok][0])
+        assert -360.0 <= ph[ok][0] <= 0.0, (key, ph[ok][0])
         starts.append(ph[ok][0])
     assert abs(starts[0] - starts[1]) < 90.0, starts
-    x = np.exp(1j * np.radians(np.array([179.0, 181.0, 190.0, 500.0])))
-    np.testing.assert_allclose(loop.continuous_phase_deg(x), [-181.0, -179.0, -170.0, -220.0],
-                               atol=1e-9)

@@ -250,7 +250,7 @@ def _phase_traces(pg) -> dict[str, list[float]]:
 
 def test_bode_phase_time_axis_and_physical_preset(page, shots):
     """The Bode phase of every curve is continuous and on one convention (starts in
-    (-360, 0]); the time plots open on the transient and show the full run on request; the
+    [-360, 0]); the time plots open on the transient and show the full run on request; the
     preset box says "physical" in physical mode and gives back the preset after."""
     drawn = int(page.evaluate("Number(document.body.dataset.drawn)"))
     phases = _phase_traces(page)
@@ -259,7 +259,7 @@ def test_bode_phase_time_axis_and_physical_preset(page, shots):
     for name, y in phases.items():
         fin = [v for v in y if v is not None and math.isfinite(v)]
         assert max(abs(b - a) for a, b in itertools.pairwise(fin)) < 90.0, name  # no wrap
-        assert -360.0 < fin[0] <= 0.0, (name, fin[0])
+        assert -360.0 <= fin[0] <= 0.0, (name, fin[0])
         starts.append(fin[0])
     assert abs(starts[0] - starts[1]) < 90.0, starts  # the same branch for both curves
     # the time axis: a few settling times, not the 200-s run

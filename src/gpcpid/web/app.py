@@ -35,6 +35,7 @@ import contextlib
 import ctypes
 import json
 import os
+import signal
 import sys
 import threading
 import time
@@ -434,6 +435,8 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
                                       slow=kind != "update")
             except Exception as err:  # every failure is answered in one line (_failure)
                 return _failure(err, inp, jobs)
+            except asyncio.CancelledError:  # the server stops: answered, not a traceback
+                return _error("server", "server: stopping", 503)
             resp.headers["X-Compute-Ms"] = f"{1000 * (time.perf_counter() - t0):.1f}"
             return resp
         return handler
@@ -541,19 +544,26 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
     say(f"gpcpid serve: {url}  (Ctrl+C to stop)")
     if open_browser:
         threading.Timer(0.5, lambda: webbrowser.open(url)).start()
-    interrupted = False
+    signum: int | None = None
+    failure: BaseException | None = None
     try:
         server.run()  # (uvicorn re-raises the SIGINT/SIGTERM it caught once it has stopped)
     except KeyboardInterrupt:
-        interrupted = True
+        signum = signal.SIGINT
+        raise
+    except BaseException as exc:  # the signal, as the command line's handler raises it
+        signum = getattr(exc, "signum", None)
+        failure = None if signum is not None else exc
+        raise
     finally:
         left = app.state.jobs.close(wait=1.0)  # interrupts the computations in hand
-        if left:
-            # one still inside a long compiled call: the interpreter would join the pool's
-            # threads at exit, i.e. wait for an answer nobody will read: leave now
-            say(f"gpcpid serve: stopped ({left} computation(s) abandoned)")
+        if signum is not None or left:
+            # leave now: the interpreter's teardown (joining a pool thread still inside a
+            # compiled call, unloading numba and scipy) takes seconds nobody waits for
+            why = signal.Signals(signum).name if signum is not None else (
+                f"{failure.__class__.__name__}: {failure}" if failure is not None else "done")
+            say(f"gpcpid serve: stopped ({why})"
+                + (f", {left} computation(s) left behind" if left else ""))
             sys.stdout.flush()
             sys.stderr.flush()
-            os._exit(130 if interrupted else 0)
-    if interrupted:
-        raise KeyboardInterrupt
+            os._exit(128 + signum if signum is not None else int(failure is not None))
