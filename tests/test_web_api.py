@@ -10,6 +10,7 @@ import asyncio
 import json
 import math
 import threading
+import time
 import warnings
 
 import numpy as np
@@ -25,7 +26,7 @@ from gpcpid.analysis.freqresp import RollPlantResponse
 from gpcpid.cli import main
 from gpcpid.files.jsonio import jsonable
 from gpcpid.web import arrays, inputs, loop, simulation, update
-from gpcpid.web.app import MAX_BODY, BusyError, Jobs, create_app
+from gpcpid.web.app import MAX_BODY, BusyError, Jobs, TimeLimitError, create_app
 
 warnings.filterwarnings("ignore", message=".*httpx.*", category=DeprecationWarning)
 
@@ -45,7 +46,7 @@ def _one_blas_thread():
 def client():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        with TestClient(create_app()) as c:
+        with TestClient(create_app(timeout=900)) as c:  # (cold numba compiles inside)
             yield c
 
 
@@ -389,6 +390,37 @@ def test_jobs_supersede_running_work_and_bound_the_queue():
     asyncio.run(scenario())
 
 
+def test_jobs_time_limit_answers_at_once_and_the_work_stops_at_its_next_check():
+    async def scenario():
+        jobs = Jobs(workers=1, max_pending=4, timeout=0.3)
+        stages: list[int] = []
+        gate = threading.Event()
+
+        def long(check):
+            for i in range(50):  # 50 stages of 0.1 s, checked between them
+                stages.append(i)
+                gate.wait(0.1)
+                check()
+            return "done"
+
+        t0 = time.monotonic()
+        first = asyncio.ensure_future(jobs.run("update", None, None, long))
+        queued = asyncio.ensure_future(jobs.run("update", None, None, lambda check: "late"))
+        with pytest.raises(TimeLimitError, match=r"time limit of 0\.3 s"):
+            await first
+        assert time.monotonic() - t0 < 0.3 + 0.25  # answered when the limit passed
+        with pytest.raises(BusyError):  # waited the limit for the one worker, then refused
+            await queued
+        await asyncio.sleep(0.3)
+        assert len(stages) <= 6 and jobs.busy() == 0  # the computation stopped at a check
+        assert await jobs.run("update", None, None, lambda check: "next") == "next"
+        jobs.close()
+        with pytest.raises(TimeLimitError, match="stopping"):
+            await jobs.run("update", None, None, lambda check: "after close")
+
+    asyncio.run(scenario())
+
+
 # ---------------------------------------------------------------- exports
 def test_export_design_is_the_design_json(client):
     r = _post(client, "/api/export/design", {"design": {"R_thruster": 400}})
@@ -459,6 +491,11 @@ def test_cli_serve_checks_its_flags(tmp_path):
     assert r.exit_code == 2 and "port: must be an integer in [1, 65535]" in r.output
     r = CliRunner().invoke(main, ["serve", "--host", "no such host.invalid"])
     assert r.exit_code == 2 and "host:" in r.output
+    for bad in ("0", "nan", "-1", "1e9"):
+        r = CliRunner().invoke(main, ["serve", "--timeout", bad])
+        assert r.exit_code == 2 and r.output.startswith("gpcpid: error: --timeout: must be"), \
+            (bad, r.output)
+        assert len(r.output.strip().splitlines()) == 1
 
 
 def test_cli_serve_warns_on_a_public_host_and_prints_its_url():
@@ -535,3 +572,23 @@ def test_update_variants(client, body):
         assert m["overshoot"] is None  # no step: no step-response metrics (null, not NaN)
     # the exported scenario of every variant is accepted by the scenario schema
     assert _post(client, "/api/export/scenario", body).status_code == 200
+
+
+def test_bode_phase_is_continuous_on_one_convention(client):
+    """Both curves' phase: the angle of the same L (mod 360, checked against numpy's angle of
+    the sent real and imaginary parts), continuous (unwrapped before the plot's thinning) and
+    starting in [-360, 0] (the baseline used to start at +180, the GPC-PID at -180)."""
+    r = _post(client, "/api/update", {"design": MANUAL, "scenario": {"duration": 5}})
+    assert r.status_code == 200, r.text
+    starts = []
+    for key in ("gpc", "baseline"):
+        f = r.json()["controllers"][key]["freq"]
+        ph = arrays.decode_array(f["phase_deg"]).astype(float)
+        L = arrays.decode_array(f["re"]).astype(float) + 1j * arrays.decode_array(f["im"])
+        ok = np.isfinite(ph)
+        wrapped = (ph[ok] - np.degrees(np.angle(L[ok])) + 180.0) % 360.0 - 180.0
+        assert np.max(np.abs(wrapped)) < 1e-2, key  # float32 transport
+        assert np.max(np.abs(np.diff(ph[ok]))) < 90.0, key
+        assert -360.0 <= ph[ok][0] <= 0.0, (key, ph[ok][0])
+        starts.append(ph[ok][0])
+    assert abs(starts[0] - starts[1]) < 90.0, starts
