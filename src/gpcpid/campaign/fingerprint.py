@@ -27,6 +27,8 @@ from types import ModuleType
 import gpcpid.campaign.arrow
 import gpcpid.campaign.run
 import gpcpid.campaign.seeding
+import gpcpid.control.feedforward
+import gpcpid.control.measurement_filter
 import gpcpid.control.pid
 import gpcpid.control.pwpf
 import gpcpid.control.reference_model
@@ -51,6 +53,8 @@ def package_modules(package: ModuleType) -> tuple[ModuleType, ...]:
 
 
 NUMERIC_EXTRA: tuple[ModuleType, ...] = (
+    gpcpid.control.feedforward,       # the model-following feedforward (what r_seen, u_ff are)
+    gpcpid.control.measurement_filter,  # the measurement filter inlined in the kernel
     gpcpid.control.pid,               # the discrete PID update inlined in the kernel
     gpcpid.control.pwpf,              # the PWPF modulator (on/off valve)
     gpcpid.control.reference_model,   # what the controllers see as the reference

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.feedforward import Feedforward, build_feedforward, reference_plan
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
 from gpcpid.control.reference_model import ReferenceModel
@@ -59,7 +60,10 @@ class CampaignSpec:
     disperses ``A1`` and ``A2`` uniformly by ``+-uncertainty`` (relative) around it.
     ``reference_model`` is the design's (:class:`gpcpid.control.reference_model.ReferenceModel`,
     ``AutopilotDesign.reference_model``; the controllers see its trajectory, the metrics the
-    raw reference), None for none.
+    raw reference), None for none; ``feedforward`` the design's model-following feedforward
+    (:class:`gpcpid.control.feedforward.Feedforward`, ``AutopilotDesign.feedforward``; needs the
+    reference model), None for none. Stored in the definition as what rebuilds it (the
+    channels, ``Ts`` and the filter's ``Tf``, with the nominal plant): the same numbers.
     """
 
     plant: RollPlant
@@ -77,6 +81,7 @@ class CampaignSpec:
     thruster: str = "continuous"
     pwpf: Any = None
     reference_model: Any = None
+    feedforward: Any = None
 
     def __post_init__(self) -> None:
         check_int_range("runs", self.runs, 1, MAX_RUNS)
@@ -95,6 +100,10 @@ class CampaignSpec:
                                                                ReferenceModel):
             raise InputError("reference_model", "must be a ReferenceModel or None",
                              type(self.reference_model).__name__)
+        if self.feedforward is not None and (not isinstance(self.feedforward, Feedforward)
+                                             or self.reference_model is None):
+            raise InputError("feedforward", "must be a Feedforward (with a reference model) "
+                             "or None", type(self.feedforward).__name__)
         object.__setattr__(self, "reference", parse_reference(self.reference))
         if self.thruster not in THRUSTER_MODELS:
             raise InputError("thruster", f"must be one of {list(THRUSTER_MODELS)}",
@@ -148,6 +157,11 @@ class CampaignSpec:
             d["pwpf"] = self.pwpf.to_dict()
         if self.reference_model is not None:  # (absent without one: older definitions)
             d["reference_model"] = self.reference_model.to_dict()
+        if self.feedforward is not None:  # (absent without one: older definitions)
+            ff = self.feedforward
+            d["feedforward"] = {"channels": [ch for ch, s in zip(("fin", "thruster"), ff.shares,
+                                                                 strict=True) if s != 0.0],
+                                "Ts": ff.Ts, "filter_tf": ff.filter_tf}
         return d
 
     @classmethod
@@ -185,7 +199,14 @@ class CampaignSpec:
                    divergence_bound=d["divergence_bound"],
                    thruster=d.get("thruster", "continuous"),
                    pwpf=_pwpf_from(d.get("pwpf")),
-                   reference_model=_reference_model_from(d.get("reference_model")))
+                   reference_model=_reference_model_from(d.get("reference_model")),
+                   feedforward=_feedforward_from(d.get("feedforward"), plant))
+
+
+def _feedforward_from(d: dict[str, Any] | None, plant: RollPlant) -> Any:
+    if d is None:
+        return None
+    return build_feedforward(plant, d["channels"], d["Ts"], d["filter_tf"])
 
 
 def _reference_model_from(d: dict[str, Any] | None) -> Any:
@@ -237,8 +258,8 @@ def run_chunk_columns(spec: CampaignSpec | dict[str, Any], i0: int, i1: int
                        noise_var=spec.noise_var, seed=seeds, limits=spec.limits,
                        record=False, metric_options=spec.metric_options,
                        divergence_bound=spec.divergence_bound,
-                       reference_model=(False if spec.reference_model is None
-                                        else spec.reference_model), **spec._sim_thruster())
+                       reference_model=reference_plan(spec.reference_model, spec.feedforward),
+                       **spec._sim_thruster())
         cols.update(res.metrics.columns())
     else:
         cols.update({name: np.zeros(0, dtype=bool if name == "diverged" else float)

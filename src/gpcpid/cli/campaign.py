@@ -96,6 +96,7 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                         reference=ref, noise_var=noise,
                         disturbances=Disturbances.paper() if disturbance else Disturbances(),
                         limits=not no_limits, reference_model=design.reference_model,
+                        feedforward=design.feedforward,
                         **thruster_from_flags(thruster, km=km, tm=tm, u_on=u_on, u_off=u_off,
                                               min_on=min_on, substeps=substeps))
     check_campaign(spec, out)  # one run in-process: whatever a worker would refuse

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.feedforward import reference_plan
 from gpcpid.control.pid import DiscretePid, PidGains, loop_controller
 from gpcpid.control.statespace import StateSpaceController
 from gpcpid.controllers.full_gpc import design_full_gpc
@@ -165,7 +166,8 @@ def build(name: str, plant: RollPlant, *, Ts: float = DEFAULT_TS, actuators: str
         # the joint autopilot runs as gpcpid simulate runs it (its reference model, as for the
         # preset conditions above); the independent pair sees the raw reference, like the
         # other baselines
-        rm = (d.reference_model or False) if name == "gpc-pid-joint" else False
+        rm = reference_plan(d.reference_model, d.feedforward) if name == "gpc-pid-joint" \
+            else False
         return Built(name, pids, lin, d.to_dict(), pids=pids, sim_kwargs={"reference_model": rm})
     if name in ("zn", "simc", "amigo"):
         pids, info = _baseline(plant, name, Ts, chans)

@@ -39,7 +39,7 @@ from gpcpid.errors import InputError
 from gpcpid.lti.zoh import delayed_ss_mimo
 from gpcpid.plant.roll import RollPlant
 
-__all__ = ["Feedforward", "build_feedforward", "model_output"]
+__all__ = ["Feedforward", "build_feedforward", "model_output", "reference_plan"]
 
 
 @nb.njit(cache=True, fastmath=False, error_model="numpy")
@@ -146,3 +146,12 @@ def build_feedforward(plant: RollPlant, channels: Sequence[str], Ts: float,
                        Ad=np.ascontiguousarray(Ad), Bd=np.ascontiguousarray(Bd),
                        Cd=np.ascontiguousarray(Cd), rest=rest, filter_tf=float(filter_tf),
                        Ts=float(Ts))
+
+
+def reference_plan(reference_model: object, feedforward: Feedforward | None) -> object:
+    """What :func:`gpcpid.sim.simulate.simulate`'s ``reference_model`` takes for a design with
+    this reference model and feedforward: ``False`` (none: the raw reference), the model, or
+    ``(model, feedforward)``."""
+    if reference_model is None:
+        return False
+    return reference_model if feedforward is None else (reference_model, feedforward)

@@ -442,8 +442,10 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
               "limits": s.limits, "metric_options": opts,
               "divergence_bound": s.divergence_bound}
     kwargs.update(_thruster_kwargs(sc))
-    kwargs["reference_model"] = (False if design is None or design.reference_model is None
-                                 else design.reference_model)
+    from gpcpid.control.feedforward import reference_plan  # numba: deferred, as above
+
+    kwargs["reference_model"] = (False if design is None else
+                                 reference_plan(design.reference_model, design.feedforward))
     return {"design_plant": dp, "plant": pl, "design": design, "controllers": ctl,
             "kwargs": kwargs, "design_dict": design_dict}
 

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.feedforward import Feedforward
 from gpcpid.control.measurement_filter import measurement_filter_coefficients, shared_filter_tf
 from gpcpid.control.pid import P_LEN, DiscretePid
 from gpcpid.control.pwpf import PW_LEN, THRUSTER_MODELS, PwpfSettings
@@ -149,8 +150,11 @@ def reference_models(spec: Any, ctl_list: list[Any]) -> list[Any]:
             ff = getattr(c, "feedforward", None)
             out.append(spec if ff is None else (spec, ff))
         return out
-    raise InputError("reference_model", "must be a ReferenceModel, False or None",
-                     type(spec).__name__)
+    if (isinstance(spec, tuple) and len(spec) == 2 and isinstance(spec[0], ReferenceModel)
+            and isinstance(spec[1], Feedforward)):
+        return [spec] * len(ctl_list)
+    raise InputError("reference_model", "must be a ReferenceModel, (ReferenceModel, "
+                     "Feedforward), False or None", type(spec).__name__)
 
 
 def _signals(rm: Any, ref: np.ndarray, Ts: float, s0: float

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.feedforward import reference_plan
 from gpcpid.control.pid import DiscretePid, PidGains, pid_tf_coefficients
 from gpcpid.defaults import DEFAULT_R
 from gpcpid.errors import InputError
@@ -50,7 +51,7 @@ class PidSet:
     name: str
     pids: dict[str, DiscretePid]
     info: dict[str, Any]
-    reference_model: Any = None  # the design's (gpcpid.control.reference_model), None for none
+    reference_model: Any = None  # the design's reference plan (model, or (model, feedforward))
 
     def feedback(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """``Cy(z)`` of each channel (``u = Cr r - Cy y``), descending powers of z."""
@@ -79,8 +80,9 @@ def gpc_controller(inp: Inputs) -> tuple[PidSet, AutopilotDesign]:
     """The GPC-PID as the library runs it: the design's PIDs and its reference model (the
     2-DOF autopilot of the automatic weights; none with manual weights)."""
     d = design_of(inp)
+    plan = reference_plan(getattr(d, "reference_model", None), getattr(d, "feedforward", None))
     return PidSet("GPC-PID", _design_pids(d, inp.anti_windup), {"weights": inp.weights},
-                      getattr(d, "reference_model", None)), d
+                  plan or None), d
 
 
 @lru_cache(maxsize=64)
@@ -104,8 +106,10 @@ def baseline_controller(inp: Inputs) -> PidSet | None:
             if capabilities()["weights_keyword"]:
                 kw["weights"] = "manual"
             d = _design(inp.plant, inp.actuators, tuple(sorted(kw.items())))
+            plan = reference_plan(getattr(d, "reference_model", None),
+                                  getattr(d, "feedforward", None))
             return PidSet("GPC-PID (paper weights)", _design_pids(d, inp.anti_windup),
-                              {"R": Rd, "design_kw": kw}, getattr(d, "reference_model", None))
+                          {"R": Rd, "design_kw": kw}, plan or None)
         chans = ("fin",) if method == "zn-fin" else inp.channels
         kind = "pi" if method == "zn-pi" else "pid"
         scale = 0.5 if method == "zn-split" else 1.0

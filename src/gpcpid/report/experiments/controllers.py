@@ -14,6 +14,7 @@ import numpy as np
 
 from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.margins import margins_from_function
+from gpcpid.control.feedforward import reference_plan
 from gpcpid.control.pid import DiscretePid, PidGains, pid_tf_coefficients
 from gpcpid.defaults import DEFAULT_R
 from gpcpid.gpc.autopilot import AutopilotDesign, design_autopilot
@@ -140,7 +141,8 @@ def controller_from_design(d: AutopilotDesign, opt: ReproduceOptions, name: str 
     for ch, cd in d.channels.items():
         info[ch] = {"R": cd.R, "setpoint_weight": cd.setpoint_weight,
                     "overflow": cd.overflow, **cd.gains.to_dict()}
-    return Controller(name, pids, info, _tfs(d.controllers()), d.reference_model, d)
+    return Controller(name, pids, info, _tfs(d.controllers()),
+                      reference_plan(d.reference_model, d.feedforward) or None, d)
 
 
 def gpc_controller(plant: RollPlant, opt: ReproduceOptions, channels: tuple[str, ...], *,

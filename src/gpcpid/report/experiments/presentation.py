@@ -61,9 +61,14 @@ def roll_panel(title: str, runs: list[tuple[str, Run, str | None]],
         if rm is None or rm in seen:
             continue
         seen.add(rm)
-        ser.append(Series("reference model (what the GPC-PID sees)", r0.t,
-                          rm.shape(np.asarray(r0["reference"], dtype=float),
-                                   float(r0.t[1] - r0.t[0]) if len(r0.t) > 1 else 0.01),
+        raw = np.asarray(r0["reference"], dtype=float)
+        Ts = float(r0.t[1] - r0.t[0]) if len(r0.t) > 1 else 0.01
+        if isinstance(rm, tuple):  # with the feedforward: the nominal plant's response to it
+            model, ff = rm
+            seen_ref, label = ff.signals(model.trajectory(raw, Ts))[0], "model response"
+        else:
+            seen_ref, label = rm.shape(raw, Ts), "reference model"
+        ser.append(Series(f"{label} (what the GPC-PID sees)", r0.t, seen_ref,
                           color=RM_COLOR, style=":", width=1.0))
     ser += [Series(f"roll, {lab}", r.t, r["roll"], color=c) for lab, r, c in runs]
     pn = Panel(title, T_LABEL, "roll angle φ [deg]", ser)

@@ -39,7 +39,10 @@ def _pair(opt: ReproduceOptions, plant: RollPlant | None = None
           ) -> tuple[RollPlant, Controller, Controller]:
     plant = plant or condition(opt.condition)
     gpc = gpc_controller(plant, opt, ("fin", "thruster"), p=opt.p_compare, m=opt.m_compare)
-    zn = zn_controller(plant, opt, gpc.reference_model if opt.zn_reference_model else None)
+    # (the variant with the reference model gives ZN the GPC-PID's trajectory, not its
+    # feedforward: that is part of the GPC-PID's design, built on its measurement filter)
+    zn = zn_controller(plant, opt, (gpc.design.reference_model if gpc.design is not None
+                                    else None) if opt.zn_reference_model else None)
     return plant, gpc, zn
 
 
