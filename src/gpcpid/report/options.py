@@ -21,7 +21,7 @@ from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_TS, DEFAULT_UN
 from gpcpid.errors import InputError, check_finite, check_int_range, check_nonneg, check_positive
 
 __all__ = ["ALLOCATION_CHOICES", "CONDITION_CHOICES", "ENERGY_DEFINITIONS", "NOISE_ENTRIES",
-           "WEIGHT_CHOICES", "ZN_MODES", "ReproduceOptions"]
+           "SPECIFICATIONS", "WEIGHT_CHOICES", "ZN_MODES", "ReproduceOptions"]
 
 ENERGY_DEFINITIONS = ("integral", "mean", "sum", "integral_rad")
 NOISE_ENTRIES = ("sensor",)
@@ -29,6 +29,11 @@ ZN_MODES = ("both", "fin", "split")
 CONDITION_CHOICES = ("high", "middle", "low")
 WEIGHT_CHOICES = ("auto", "manual")
 ALLOCATION_CHOICES = ("joint", "independent")
+SPECIFICATIONS = ("noise", "noise-free")
+"""The GPC-PID's specification with automatic weights: ``"noise"``, the library's default (the
+paper's sensor noise, the noise cap, MIL margins, the designed measurement filter, the
+model-following feedforward: docs/specification.md), or ``"noise-free"``, issue 8's (``Ms``
+only, no measurement filter, the reference model without feedforward)."""
 
 
 @dataclass(frozen=True)
@@ -108,6 +113,9 @@ class ReproduceOptions:
         sits at the ZN fraction of the joint ultimate gain).
     zn_kind : {"p", "pi", "pid"}
         Row of the ZN table.
+    specification : {"noise", "noise-free"}
+        The GPC-PID's specification with automatic weights (:data:`SPECIFICATIONS`); the
+        noise-free one is a sensitivity reading.
     zn_reference_model : bool
         Feed the ZN-PID the GPC design's reference model too (what its controllers see; the
         metrics use the raw reference). Default off: the textbook ZN loop on the raw step.
@@ -156,6 +164,7 @@ class ReproduceOptions:
     zn_mode: str = "both"
     zn_kind: str = "pid"
     zn_reference_model: bool = False
+    specification: str = "noise"
     anti_windup: str = "conditional"
     sensitivity: bool = True
     settle_band: float = 0.02
@@ -188,6 +197,9 @@ class ReproduceOptions:
                                              for w in self.move_weight_sweep):
             raise InputError("move_weight_sweep", "must be a non-empty list of finite numbers "
                              "> 0", self.move_weight_sweep)
+        if self.specification not in SPECIFICATIONS:
+            raise InputError("specification", f"must be one of {list(SPECIFICATIONS)}",
+                             self.specification)
         if not isinstance(self.zn_reference_model, bool):
             raise InputError("zn_reference_model", "must be true or false",
                              self.zn_reference_model)

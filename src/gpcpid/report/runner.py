@@ -96,6 +96,11 @@ def _sensitivity_space(res: ExperimentResult, opt: ReproduceOptions
          "manual: the previous default weights (kappa = q_integral = 1e-5, R per condition) "
          "in the paper's literal loop (independent allocation, separate integrals, no "
          "reference model, set-point weight 1)")]
+    if opt.weights == "auto":
+        space.append(("specification", ("noise", "noise-free"),
+                      "noise-free: issue 8's specification (Ms <= 1.6 only: no sensor noise, "
+                      "no measurement filter, no margins, the reference model without the "
+                      "feedforward)"))
     if res.id != "E1" and opt.weights == "auto":
         space.append(("allocation", ("joint", "independent"),
                       "independent: two SISO GPC designs summed (the paper's structure), "

@@ -103,7 +103,8 @@ _ACTS = {("fin",): "fin", ("thruster",): "thruster", ("fin", "thruster"): "both"
 def _design(plant: RollPlant, channels: tuple[str, ...], p: int, m: int, Ts: float,
             weights: str, allocation: str | None, ms: float, R_fin: float | None,
             R_thruster: float | None, q_integral: float, kappa: float,
-            move_weights: tuple[float, float] | None = None) -> AutopilotDesign:
+            move_weights: tuple[float, float] | None = None,
+            specification: str = "noise") -> AutopilotDesign:
     kw: dict[str, Any] = {"p": p, "m": m, "Ts": Ts, "allocation": allocation}
     if weights == "manual":
         Rd = DEFAULT_R.get(plant.name, DEFAULT_R["custom"])
@@ -112,6 +113,9 @@ def _design(plant: RollPlant, channels: tuple[str, ...], p: int, m: int, Ts: flo
                   R_thruster=Rd["thruster"] if R_thruster is None else R_thruster)
     else:
         kw.update(weights="auto", ms=ms, move_weights=move_weights)
+        if specification == "noise-free":  # issue 8's: Ms only, no filter, no feedforward
+            kw.update(sensor_noise=0.0, margins="none", overshoot="none", filter_tf=0.0,
+                      feedforward=False)
     return design_autopilot(plant, _ACTS[channels], **kw)
 
 
@@ -125,7 +129,7 @@ def design_for(plant: RollPlant, opt: ReproduceOptions, channels: tuple[str, ...
     mw = None if move_weights in (None, (1.0, 1.0)) else tuple(float(w) for w in move_weights)
     return _design(plant, tuple(channels), int(p), int(m), float(opt.Ts), opt.weights, alloc,
                    float(opt.ms), R.get("fin"), R.get("thruster"), float(opt.q_integral),
-                   float(opt.kappa), mw)
+                   float(opt.kappa), mw, opt.specification)
 
 
 def controller_from_design(d: AutopilotDesign, opt: ReproduceOptions, name: str = "GPC-PID"

@@ -275,9 +275,13 @@ def experiment_e7(opt: ReproduceOptions) -> ExperimentResult:
             "see a mean offset: mean of r - φ over the window "
             f"{fmt(vg['mean_tracking_error_deg'])} (GPC) vs {fmt(vz['mean_tracking_error_deg'])}"
             f" (ZN) deg; mean commands fin {fmt(vg['u_fin_mean'])} vs {fmt(vz['u_fin_mean'])}, "
-            f"thruster {fmt(vg['u_thruster_mean'])} vs {fmt(vz['u_thruster_mean'])} deg. Both "
-            "designs are the defaults, made without knowledge of the noise. "
-            f"{_compare_words(gpc, zn, robg, robz)}. "
+            f"thruster {fmt(vg['u_thruster_mean'])} vs {fmt(vz['u_thruster_mean'])} deg. "
+            + ("The GPC-PID is the library's default design, specified for this sensor noise "
+               "(noise cap, measurement filter: docs/specification.md); ZN is textbook. "
+               if opt.specification == "noise" else
+               "Both designs are made without knowledge of the noise (the noise-free "
+               "specification). ")
+            + f"{_compare_words(gpc, zn, robg, robz)}. "
             f"{_zn_words(opt, measured['linear_spectral_radius_zn'])}.")
     runs = [("GPC-PID", rg, GPC_COLOR), (zn.name, rz, ZN_COLOR)]
     figs = [Figure("fig09_e7_noise", f"E7: measurement noise, variance {opt.noise_variance:g} "
