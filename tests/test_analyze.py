@@ -26,6 +26,19 @@ from gpcpid.gpc.autopilot import design_autopilot  # noqa: E402
 from gpcpid.plant import condition  # noqa: E402
 
 
+# python-control's reference loop goes through ss(tf(...)) of the design's controller, whose
+# second-order measurement filter puts poles near z = 1: that polynomial form limits the
+# agreement to about 1e-8 relative (the design's own responses are exact to rounding)
+RTOL = 1e-6
+
+
+def _close(actual, desired):
+    """Agreement to RTOL, and to 1e-12 of the largest value where the response vanishes (the
+    measurement filter's double zero at the Nyquist frequency)."""
+    d = np.asarray(desired)
+    np.testing.assert_allclose(actual, d, rtol=RTOL, atol=1e-12 * np.max(np.abs(d)))
+
+
 @pytest.fixture(scope="module")
 def design():
     return design_autopilot(condition("high"), "both")
@@ -73,13 +86,15 @@ def w(design):
 def test_bode_matches_python_control(design, w, where):
     fr = r.loop_frequency_response(design, where, w)
     ref = _ref_loop(design, where, w)
-    np.testing.assert_allclose(fr.response, ref, rtol=1e-9)
-    np.testing.assert_allclose(fr.mag_db, 20 * np.log10(np.abs(ref)), rtol=0, atol=1e-8)
+    _close(fr.response, ref)
+    live = np.abs(ref) > 1e-9 * np.max(np.abs(ref))  # (not the filter's zero at Nyquist)
+    np.testing.assert_allclose(fr.mag_db[live], 20 * np.log10(np.abs(ref[live])), rtol=0,
+                               atol=1e-6)
     # continuous phase: no jump of half a turn between neighbours, first value in [-360, 0]
     assert np.max(np.abs(np.diff(fr.phase_deg))) < 180.0
     assert -360.0 <= fr.phase_deg[0] <= 0.0
-    np.testing.assert_allclose(np.angle(np.exp(1j * np.radians(fr.phase_deg)) / ref), 0.0,
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        np.angle(np.exp(1j * np.radians(fr.phase_deg[live])) / ref[live]), 0.0, atol=1e-6)
 
 
 def test_bode_phase_is_python_controls_plotted_phase(design, w):
@@ -92,7 +107,7 @@ def test_bode_phase_is_python_controls_plotted_phase(design, w):
 
     plt.close("all")
     fr = r.loop_frequency_response(design, "sensor", w)
-    np.testing.assert_allclose(fr.phase_deg, phase, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(fr.phase_deg, phase, rtol=0, atol=1e-6)
 
 
 def test_continuous_phase_starts_near_minus_180():
@@ -108,7 +123,7 @@ def test_nyquist_matches_python_control(design, w):
         warnings.simplefilter("ignore")  # its warnings about the contour near z = 1
         ref = control.nyquist_response(_sensor_ss(design), omega=w)
     np.testing.assert_allclose(np.asarray(ref.contour), np.exp(1j * w * design.Ts), rtol=1e-12)
-    np.testing.assert_allclose(ny.response, np.asarray(ref.response), rtol=1e-9)
+    _close(ny.response, np.asarray(ref.response))
     # Ms: the design's own (refined) Ms and the minimum distance of the curve to -1
     assert math.isclose(ny.ms, design.loop_evaluation().ms, rel_tol=1e-6)
     assert ny.ms >= 1.0 / np.min(np.abs(1.0 + np.asarray(ref.response))) * (1 - 1e-12)
@@ -118,8 +133,8 @@ def test_nyquist_matches_python_control(design, w):
 def test_sensitivity(design, w):
     sr = r.sensitivity_response(design, "sensor", w)
     ref = control.frequency_response(_sensor_ss(design), w).complex
-    np.testing.assert_allclose(sr.S, 1.0 / (1.0 + ref), rtol=1e-9)
-    np.testing.assert_allclose(sr.T, ref / (1.0 + ref), rtol=1e-9)
+    _close(sr.S, 1.0 / (1.0 + ref))
+    _close(sr.T, ref / (1.0 + ref))
     assert sr.ms >= np.max(np.abs(sr.S)) and sr.mt >= np.max(np.abs(sr.T))
     ev = design.loop_evaluation()
     assert math.isclose(sr.ms, ev.ms, rel_tol=1e-6) and math.isclose(sr.mt, ev.mt, rel_tol=1e-5)
@@ -138,7 +153,7 @@ def test_disk_margins_match_python_control(design, w, where):
         one = control.ss([], [], [], [[1.0]], design.Ts)
         L = b[where][0] * control.feedback(one, b[other][0])
     DM, DGM, DPM = control.disk_margins(L, w, skew=0.0, returnall=True)
-    tol = 1e-9 if where == "sensor" else 1e-5  # the state-space feedback costs digits
+    tol = 1e-6 if where == "sensor" else 1e-5  # the state-space forms cost digits (RTOL)
     np.testing.assert_allclose(dm.alpha, DM, rtol=tol)
     np.testing.assert_allclose(dm.phase_deg, DPM, rtol=tol)
     fin = np.isfinite(DGM)
@@ -168,14 +183,14 @@ def test_step_matches_python_control(design):
     L = _sensor_ss(design)
     T = sum(v[1] for v in b.values()) * control.feedback(one, L)
     ref = control.step_response(T, T=st.t)
-    np.testing.assert_allclose(st.y, np.asarray(ref.outputs).ravel(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(st.y, np.asarray(ref.outputs).ravel(), rtol=0, atol=1e-6)
     assert st.t[1] == pytest.approx(design.Ts) and st.t[-1] == pytest.approx(3.0)
     for ch, cd in design.channels.items():
         (nr, dr), (ny, dy) = cd.controller_coefficients()
         u = (control.ss(control.tf(nr, dr, design.Ts))
              - control.ss(control.tf(ny, dy, design.Ts)) * T)
         ref_u = np.asarray(control.step_response(u, T=st.t).outputs).ravel()
-        np.testing.assert_allclose(st.u[ch], ref_u, rtol=1e-8, atol=1e-8 * np.max(abs(ref_u)))
+        np.testing.assert_allclose(st.u[ch], ref_u, rtol=1e-6, atol=1e-6 * np.max(abs(ref_u)))
 
 
 def test_single_actuator(fin_design):
@@ -184,7 +199,7 @@ def test_single_actuator(fin_design):
     a = r.loop_frequency_response(fin_design, "sensor", w)
     b = r.loop_frequency_response(fin_design, "fin", w)
     np.testing.assert_allclose(a.response, b.response, rtol=1e-14)
-    np.testing.assert_allclose(a.response, _ref_loop(fin_design, "sensor", w), rtol=1e-9)
+    _close(a.response, _ref_loop(fin_design, "sensor", w))
     assert set(r.step_response(fin_design, 1.0).u) == {"fin"}
     with pytest.raises(InputError, match="where"):
         r.loop_frequency_response(fin_design, "thruster")
@@ -282,15 +297,17 @@ def test_a_measurement_filter_flows_in(design):
     fr = r.loop_frequency_response(fd, "sensor", w)
     ref_l = _ref_loop(fd, "sensor", w)
     # (the Tustin filter's zeros at z = -1: |L| ~ 1e-21 at the Nyquist frequency, rounding)
-    np.testing.assert_allclose(fr.response, ref_l, rtol=1e-9, atol=1e-15 * np.max(abs(ref_l)))
-    plain = r.loop_frequency_response(design, "sensor", w)
+    np.testing.assert_allclose(fr.response, ref_l, rtol=RTOL, atol=1e-15 * np.max(abs(ref_l)))
+    plain = r.loop_frequency_response(dataclasses.replace(design, channels={
+        ch: dataclasses.replace(cd, filter_tf=0.0) for ch, cd in design.channels.items()}),
+        "sensor", w)
     assert np.abs(fr.response[-1]) < 0.5 * np.abs(plain.response[-1])  # the filter acts
     st = r.step_response(fd, 2.0)
     one = control.ss([], [], [], [[1.0]], fd.Ts)
     b = _branches(fd)
     T = sum(v[1] for v in b.values()) * control.feedback(one, _sensor_ss(fd))
     ref = np.asarray(control.step_response(T, T=st.t).outputs).ravel()
-    np.testing.assert_allclose(st.y, ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(st.y, ref, rtol=0, atol=1e-6)
 
 
 def test_cli_second_run_on_one_out_is_refused_at_once(capsys, tmp_path):
@@ -349,5 +366,5 @@ def test_bode_with_a_two_sample_delay():
     w = r.analysis_grid(d, n=300)
     for where in ("sensor", "thruster"):
         fr = r.loop_frequency_response(d, where, w)
-        np.testing.assert_allclose(fr.response, _ref_loop(d, where, w), rtol=1e-9)
+        _close(fr.response, _ref_loop(d, where, w))
     assert w[-1] == pytest.approx(math.pi / 0.005, rel=1e-15)
