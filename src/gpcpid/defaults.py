@@ -77,3 +77,22 @@ DEFAULT_SERVE_TIMEOUT = 60.0
 """Time limit [s] of one request of the page's API (``gpcpid serve --timeout``)."""
 DEFAULT_SERVE_GRACE = 2.0
 """Seconds a stopping server (SIGTERM, SIGINT) waits for the requests in hand."""
+
+# --- size bounds of a design, checked before any computation -----------------------------------
+# Shared by the command line, the library's validation (gpcpid.gpc.law.check_gpc_settings, the
+# controllers of gpcpid.controllers) and the HTTP API. Chosen from what a 2-core machine does in
+# a few seconds (measured on the high-altitude plant; docs/reliability.md): the automatic design
+# with p = 2000, m = 50 takes ~3 s, m = 100 up to ~10 s and m = 200 ~13 s (p = m = 2000 ran for
+# minutes and ran out of memory); the full-order GPC takes ~4-6 s at 36-56 states (Ts = 1 ms,
+# 0.5 ms), 14 s at 116 states (Ts = 0.2 ms) and over a minute at 216 (Ts = 0.1 ms).
+MAX_PREDICTION_HORIZON = 2000
+"""Largest prediction horizon ``p`` [samples] of every GPC design."""
+MAX_CONTROL_HORIZON = 50
+"""Largest control horizon ``m`` [samples] of every GPC design (its cost grows with ``m``)."""
+MAX_FULL_ORDER_STATES = 64
+"""Largest closed-loop order (:func:`gpcpid.resources.closed_loop_order`) of the full-order
+GPC and the MPC, whose model holds every delay sample: bounds their sample time from below
+(0.5 ms for the preset conditions' 10 ms delays)."""
+MAX_PWPF_MIN_ON = 1000.0
+"""Largest minimum on-time [s] of the PWPF valve (a run's duration bounds it further); keeps
+its count of modulator samples an exact machine integer."""

@@ -19,6 +19,7 @@ __all__ = [
     "check_nonneg",
     "check_positive",
     "check_psd",
+    "strict_int",
 ]
 
 
@@ -79,6 +80,15 @@ def check_int_range(field: str, value: Any, lo: int, hi: int) -> int:
     if not lo <= v <= hi:
         raise InputError(field, f"must be an integer in [{lo}, {hi}]", value)
     return v
+
+
+def strict_int(field: str, value: Any, lo: int, hi: int) -> int:
+    """An integer (``int`` or numpy integer; not a bool, not a float such as ``30.0``) in
+    ``[lo, hi]``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(field, f"must be an integer in [{lo}, {hi}] (not a "
+                         f"{type(value).__name__})", value)
+    return check_int_range(field, value, lo, hi)
 
 
 def check_psd(field: str, M: Any, n: int, *, definite: bool = False) -> np.ndarray:

@@ -52,6 +52,7 @@ __all__ = [
     "TRACE_CSV_BYTES_PER_SAMPLE",
     "check_design_size",
     "check_free_space",
+    "check_full_order_size",
     "check_nesting",
     "check_samples",
     "check_siso_size",
@@ -129,6 +130,27 @@ def check_design_size(plant: Any, actuators: str, Ts: Any, field: str = "Ts") ->
         raise InputError(field, f"closed-loop order would be {n} states (at most "
                          f"{MAX_CLOSED_LOOP_ORDER}: delays {', '.join(f'{d:g}' for d in delays)}"
                          f" s); use a sample time >= {smallest:.3g} s", Ts)
+
+
+def check_full_order_size(plant: Any, actuators: str, Ts: Any, field: str, limit: int) -> None:
+    """Refuse a full-order GPC or MPC design (their model holds every delay sample) whose
+    closed-loop order would exceed ``limit`` states (the callers pass
+    :data:`gpcpid.defaults.MAX_FULL_ORDER_STATES`): too small a ``Ts`` for the plant's delays.
+    Checked before any computation."""
+    check_design_size(plant, actuators, Ts, field)
+    ts = _num(Ts)
+    chans = {"both": ("fin", "thruster"), "fin": ("fin",),
+             "thruster": ("thruster",)}.get(actuators, ("fin", "thruster"))
+    delays = [getattr(plant, ch).delay for ch in chans]
+    n = closed_loop_order(delays, ts, channels=len(chans))
+    if n > limit:
+        budget = limit - _PLANT_STATES - (_CONTROLLER_STATES + 2) * len(chans)
+        total = sum(max(d, 0.0) for d in delays)
+        smallest = total / budget if budget > 0 and total > 0 else math.inf
+        raise InputError(field, f"the full-order GPC / MPC model would have {n} states at this "
+                         f"sample time (at most {limit}: delays "
+                         f"{', '.join(f'{d:g}' for d in delays)} s); use a sample time >= "
+                         f"{smallest:.3g} s", Ts)
 
 
 def _smallest_ts(delays: list[float], channels: int) -> float:

@@ -29,9 +29,12 @@ from gpcpid.cli.validate import (
     DESIGN_FLAGS,
     check_actuators,
     check_controller,
+    check_controller_design,
     check_design,
+    check_design_flags,
     flag_names,
     plant_condition,
+    unread_flags_line,
 )
 from gpcpid.defaults import DEFAULT_KAPPA, DEFAULT_MS, DEFAULT_Q_INTEGRAL, DEFAULT_TS
 from gpcpid.files.jsonio import dumps
@@ -122,7 +125,16 @@ def design_cmd(condition: str, actuators: str, p: int | None, m: int | None, ts:
     """Design the GPC-based PID of each actuator for a flight condition."""
     kind = check_controller(controller)
     if kind != "gpc-pid":
-        _design_controller(kind, condition, actuators, ts, as_json)
+        opts = {"p": p, "m": m, "r_fin": r_fin, "r_thruster": r_thruster,
+                "reduction": reduction, "numerator": numerator, "weights": weights, "ms": ms,
+                "allocation": allocation, "integral": integral, "q_integral": q_integral,
+                "kappa": kappa, "q_scale": q_scale, "reference_model": reference_model}
+        check_design_flags(opts)  # the GPC-PID's checks, whichever controller runs
+        ctx = click.get_current_context()
+        given = {k: v for k, v in opts.items()
+                 if (src := ctx.get_parameter_source(k)) is not None
+                 and src.name in ("COMMANDLINE", "ENVIRONMENT")}
+        _design_controller(kind, condition, actuators, ts, as_json, given)
         return
     with flag_names(DESIGN_FLAGS):
         d = build_design(condition=condition, actuators=actuators, p=p, m=m, ts=ts,
@@ -141,6 +153,7 @@ def build_design(**opts: Any) -> Any:
     from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition as make_condition
 
+    check_design_flags(opts)
     check_design(opts["condition"], opts["actuators"], opts["ts"], opts.get("r_fin"),
                  opts.get("r_thruster"))
     extra = {k: opts[k] for k in ("q_integral", "kappa", "q_scale") if opts.get(k) is not None}
@@ -156,14 +169,20 @@ def build_design(**opts: Any) -> Any:
 
 
 def _design_controller(kind: str, condition: str | None, actuators: str | None,
-                       ts: float | None, as_json: bool) -> None:
+                       ts: float | None, as_json: bool, given: dict[str, Any]) -> None:
     """``gpcpid design --controller KIND`` for a controller other than the GPC-PID."""
     from gpcpid.compare.registry import build
 
     plant = plant_condition(condition or "high")
     act = actuators or "both"
     check_actuators(act)
-    b = build(kind, plant, Ts=ts or DEFAULT_TS, actuators=act)
+    Ts = DEFAULT_TS if ts is None else ts
+    check_controller_design(kind, plant, act, Ts)  # size bounds, before any computation
+    warn = unread_flags_line(kind, given)
+    if warn:
+        click.echo(warn, err=True)
+    with flag_names(DESIGN_FLAGS):
+        b = build(kind, plant, Ts=Ts, actuators=act)
     d = b.design
     if as_json:
         click.echo(dumps(d))

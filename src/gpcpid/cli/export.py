@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import copy
+import shutil
 import sys
 from typing import Any
 
@@ -14,7 +15,7 @@ from click.core import ParameterSource
 from gpcpid.cli.design import build_design, design_cmd
 from gpcpid.cli.root import guarded
 from gpcpid.errors import InputError
-from gpcpid.files.outputs import check_out
+from gpcpid.files.outputs import check_out, locked_out
 
 # (the exporter and the design (numba) are imported inside the command, so that gpcpid --help
 # stays fast)
@@ -54,17 +55,9 @@ def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
 
     Give --condition C [design flags] (the design of `gpcpid design`) or --schedule
     schedule.csv (the gain schedule of `gpcpid sweep`). See docs/flight-code.md."""
-    from gpcpid.export.c import (
-        FILES,
-        controllers_for,
-        design_export,
-        reference_model_for,
-        schedule_export,
-        verify_export,
-        write_export,
-    )
+    from gpcpid.export.c import FILES, write_export
+    from gpcpid.export.harness import write_verified_export
     from gpcpid.export.replay import read_trace
-    from gpcpid.export.schedule import read_schedule
 
     if fmt != "c":
         raise InputError("--format", "must be 'c' (C99)", fmt)
@@ -73,6 +66,36 @@ def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
              if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE]
     flag = {name: max(p.opts, key=len) for name, p in opts.items()}
     check_out(out, "export")  # the output rule, before any work
+    if verify is not None and shutil.which(cc) is None:
+        raise InputError("--cc", "C compiler not found (--verify compiles the export)", cc)
+    # the lock before the work, held to the end of --verify: a second export on --out is
+    # refused at once and cannot replace the files this one verifies
+    with locked_out(out, "export"):
+        ex = _build_export(schedule, allow_unstable, no_limits, design_opts, given, opts, flag)
+        if verify is None:
+            write_export(ex, out)
+            click.echo(f"gpcpid export: wrote {out}/{{{','.join(FILES)}}}  ({ex.kind}, mode "
+                       f"{ex.mode}, {ex.hash[:19]})")
+            return
+        read_trace(verify, ex.trace_columns)  # a bad trace fails before anything is written
+        rep = write_verified_export(ex, out, verify, cc=cc)  # staged: an error leaves nothing
+    click.echo(f"gpcpid export: wrote {out}/{{{','.join(FILES)}}}  ({ex.kind}, mode "
+               f"{ex.mode}, {ex.hash[:19]})")
+    _report_verify(rep, verify)
+
+
+def _build_export(schedule: str | None, allow_unstable: bool, no_limits: bool,
+                  design_opts: dict[str, Any], given: list[str], opts: dict[str, Any],
+                  flag: dict[str, str]) -> Any:
+    """The export of the schedule (``--schedule``) or of the design of ``--condition``."""
+    from gpcpid.export.c import (
+        controllers_for,
+        design_export,
+        reference_model_for,
+        schedule_export,
+    )
+    from gpcpid.export.schedule import read_schedule
+
     if schedule is not None:
         extra = [flag[n] for n in given if n not in ("ts", "actuators")]
         if extra:
@@ -98,19 +121,11 @@ def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
             info["plant"] = f"A1={pl.A1!r} A2={pl.A2!r} KA3={pl.KA3!r}"
         info["limits"] = "off (--no-limits)" if no_limits else "actuator limits"
         ex = design_export(ctl, reference_model=reference_model_for(design), info=info)
-    if verify is not None:
-        read_trace(verify, ex.trace_columns)  # a bad trace fails before anything is written
-    write_export(ex, out)
-    click.echo(f"gpcpid export: wrote {out}/{{{','.join(FILES)}}}  ({ex.kind}, mode "
-               f"{ex.mode}, {ex.hash[:19]})")
-    if verify is None:
-        return
-    _report_verify(ex, out, verify, cc, verify_export)
+    return ex
 
 
-def _report_verify(ex: Any, out: str, verify: str, cc: str, verify_export: Any) -> None:
-    """``--verify``: compile, replay, compare; print the comparison (exit 1 if it fails)."""
-    rep = verify_export(ex, out, verify, cc=cc)
+def _report_verify(rep: dict[str, Any], verify: str) -> None:
+    """``--verify``: print the comparison (exit 1 if it fails)."""
     py = rep["python"]
     click.echo(f"verify {verify}: {rep['samples']} samples; C vs Python controller (strict "
                "IEEE): " + ", ".join(f"{ch} max rel {d['max_rel']:.3g} ({d['exact']} exact)"

@@ -19,10 +19,17 @@ import numpy as np
 from gpcpid.cli.options import CONTROLLER, HORIZONS_SEARCHED
 from gpcpid.cli.root import guarded
 from gpcpid.cli.thruster_flags import SCENARIO_FLAGS, thruster_options, thruster_overrides
-from gpcpid.cli.validate import check_controller, check_simulate, flag_names
-from gpcpid.defaults import PAPER_HORIZONS
+from gpcpid.cli.validate import (
+    check_controller,
+    check_horizons,
+    check_simulate,
+    flag_names,
+    unread_flags_line,
+)
+from gpcpid.defaults import MAX_FULL_ORDER_STATES, PAPER_HORIZONS
 from gpcpid.errors import InputError
-from gpcpid.files.outputs import check_out, staged_dir
+from gpcpid.files.outputs import locked_out, staged_dir
+from gpcpid.resources import check_full_order_size
 
 # (the scenarios (pydantic), the design and the simulator (numba) are imported inside the
 # functions, so that gpcpid --help stays fast)
@@ -95,13 +102,16 @@ def simulate_cmd(scenario: str | None, condition: str | None, actuators: str | N
     kind = check_controller(controller)
     pw = {"km": km, "tm": tm, "u_on": u_on, "u_off": u_off, "min_on": min_on,
           "substeps": substeps}
+    check_horizons(p, m)  # the GPC-PID's checks, whichever controller runs
     if kind != "gpc-pid":
-        _simulate_controller(kind, scenario, condition=condition, actuators=actuators,
-                             duration=duration, reference=reference, no_limits=no_limits,
-                             noise=noise, disturbance=disturbance, seed=seed, out=out,
-                             thruster=thruster, **pw)
+        unread = unread_flags_line(kind, {"p": p, "m": m})
+        with flag_names({"out": "--out"}):
+            _simulate_controller(kind, scenario, condition=condition, actuators=actuators,
+                                 duration=duration, reference=reference, no_limits=no_limits,
+                                 noise=noise, disturbance=disturbance, seed=seed, out=out,
+                                 thruster=thruster, unread=unread, **pw)
         return
-    with flag_names({"out": "--out"}):
+    with flag_names({"out": "--out"}), locked_out(out, "simulate"):
         _simulate_gpc_pid(scenario, condition=condition, actuators=actuators, p=p, m=m,
                           duration=duration, reference=reference, no_limits=no_limits,
                           noise=noise, disturbance=disturbance, seed=seed, out=out,
@@ -143,14 +153,10 @@ def _simulate_gpc_pid(scenario: str | None, *, condition: str | None, actuators:
 def _simulate_controller(kind: str, scenario: str | None, *, condition: str | None,
                          actuators: str | None, duration: float | None, reference: str | None,
                          no_limits: bool, noise: float | None, disturbance: bool,
-                         seed: int | None, out: str, thruster: str | None, **pw: Any) -> None:
+                         seed: int | None, out: str, thruster: str | None,
+                         unread: str | None = None, **pw: Any) -> None:
     """``gpcpid simulate --controller KIND`` for a controller other than the GPC-PID."""
-    from gpcpid.compare.registry import build
-    from gpcpid.files.tables import json_dumps, to_csv
-    from gpcpid.plotting import plot_result
-    from gpcpid.scenarios.schema import build_simulation
-    from gpcpid.sim.pyloop import simulate_mpc
-    from gpcpid.sim.simulate import simulate
+    from gpcpid.scenarios.schema import design_plant
 
     sc = _scenario(scenario)
     over: dict[str, Any] = {"plant.condition": condition, "design.actuators": actuators,
@@ -162,12 +168,33 @@ def _simulate_controller(kind: str, scenario: str | None, *, condition: str | No
         over.update({"disturbance.paper": True, "disturbance.fin": 0.0,
                      "disturbance.thruster": 0.0, "disturbance.moment": 0.0})
     over.update(thruster_overrides(thruster, **pw))
-    sc = sc.with_overrides(**over)
-    check_out(out, "simulate", "--out")
+    try:
+        sc = sc.with_overrides(**over)
+        check_simulate(sc, out, over)  # sizes, samples, disk, --out rule: before any work
+        if kind in ("full-gpc", "mpc"):
+            check_full_order_size(design_plant(sc), sc.design.actuators, sc.design.Ts,
+                                  "design.Ts", MAX_FULL_ORDER_STATES)
+        if kind == "mpc" and sc.thruster.model == "pwpf":
+            raise InputError("--thruster", "the MPC runs with the continuous valve only")
+    except InputError as err:
+        raise _flag_error(err, over) from None
+    if unread:
+        click.echo(unread, err=True)
+    with locked_out(out, "simulate"):
+        _run_controller(kind, sc, out)
+
+
+def _run_controller(kind: str, sc: Any, out: str) -> None:
+    """Build ``--controller KIND`` for the scenario, simulate it and write ``out`` (locked)."""
+    from gpcpid.compare.registry import build
+    from gpcpid.files.tables import json_dumps, to_csv
+    from gpcpid.plotting import plot_result
+    from gpcpid.scenarios.schema import build_simulation
+    from gpcpid.sim.pyloop import simulate_mpc
+    from gpcpid.sim.simulate import simulate
+
     built = build_simulation(sc)
     skw = built["kwargs"]
-    if kind == "mpc" and skw.get("thruster") == "pwpf":
-        raise InputError("--thruster", "the MPC runs with the continuous valve only")
     nv = float(skw.get("noise_var", 0.0))
     b = build(kind, built["design_plant"], Ts=sc.design.Ts, actuators=sc.design.actuators,
               noise_var=nv if nv > 0 else 0.09)

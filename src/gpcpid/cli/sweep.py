@@ -18,9 +18,10 @@ from gpcpid.cli.thruster_flags import (
     thruster_from_flags,
     thruster_options,
 )
-from gpcpid.cli.validate import DESIGN_FLAGS, check_sweep, flag_errors
+from gpcpid.cli.validate import DESIGN_FLAGS, check_sweep, check_workers, flag_errors
 from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_R, DEFAULT_STEP
 from gpcpid.errors import InputError
+from gpcpid.files.outputs import locked_out
 
 # (the sweeps (numba, pandas, matplotlib) are imported inside the functions, so that
 # gpcpid --help stays fast)
@@ -80,15 +81,20 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
     (--pwpf: a sweep over the PWPF modulator's settings instead)."""
     pw = {"km": km, "tm": tm, "u_on": u_on, "u_off": u_off, "min_on": min_on,
           "substeps": substeps}
+    check_workers(workers)
     if pwpf:
         if any(v is not None for v in (a1, a2, qbar, speed)):
             raise InputError("--pwpf", "sweeps the modulator's settings at one --condition; "
                              "--a1/--a2/--qbar/--speed are for the envelope sweep")
-        click.echo(pwpf_sweep_command(out, thruster=thruster, condition=condition or "high",
+        # the one validation path and output rule of the envelope sweep (its grid: one point)
+        check_sweep(out, ts, p, m, r_fin, r_thruster, ka3, duration, 1)
+        with locked_out(out, "sweep"):
+            line = pwpf_sweep_command(out, thruster=thruster, condition=condition or "high",
                                       actuators=actuators or "both", p=p, m=m, ts=ts,
                                       duration=duration, step=step,
                                       noise=0.0 if noise is None else noise,
-                                      plot=not no_plot, **pw))
+                                      plot=not no_plot, **pw)
+        click.echo(line)
         return
     for flag, v in (("--condition", condition), ("--actuators", actuators), ("--noise", noise)):
         if v is not None:
@@ -111,7 +117,9 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
     cfg = SweepConfig(grid="physical" if physical else "aero", x=x, y=y, KA3=ka3, p=p, m=m,
                       Ts=ts, R_fin=r_fin, R_thruster=r_thruster, duration=duration, step=step,
                       **thr)
-    df = run_sweep(out, cfg, workers=workers, progress=sys.stderr.isatty(), plot=not no_plot)
+    with locked_out(out, "sweep"):
+        df = run_sweep(out, cfg, workers=workers, progress=sys.stderr.isatty(),
+                       plot=not no_plot)
     n_fail = int(df["fin_fails"].sum())
     click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}); "
                f"fin alone cannot hold the loop at {n_fail}; two actuators fail at "

@@ -19,8 +19,19 @@ from typing import Any, TypeVar
 import click
 import numpy as np
 
-from gpcpid.defaults import DEFAULT_TS
-from gpcpid.errors import InputError, check_finite, check_int_range, check_positive
+from gpcpid.defaults import (
+    DEFAULT_TS,
+    MAX_CONTROL_HORIZON,
+    MAX_FULL_ORDER_STATES,
+    MAX_PREDICTION_HORIZON,
+)
+from gpcpid.errors import (
+    InputError,
+    check_finite,
+    check_int_range,
+    check_nonneg,
+    check_positive,
+)
 from gpcpid.files.outputs import check_out
 from gpcpid.resources import (
     MAX_GRID_POINTS,
@@ -29,6 +40,7 @@ from gpcpid.resources import (
     TRACE_CSV_BYTES_PER_SAMPLE,
     check_design_size,
     check_free_space,
+    check_full_order_size,
     check_samples,
     check_siso_size,
     samples,
@@ -40,6 +52,7 @@ from gpcpid.resources import (
 __all__ = [
     "DESIGN_CONTROLLERS",
     "DESIGN_FLAGS",
+    "GPC_PID_FLAGS",
     "TUNE_FLAGS",
     "TUNE_METHOD_FLAGS",
     "check_actuators",
@@ -47,15 +60,20 @@ __all__ = [
     "check_campaign_flags",
     "check_cluster",
     "check_controller",
+    "check_controller_design",
     "check_design",
+    "check_design_flags",
+    "check_horizons",
     "check_reference",
     "check_reproduce",
     "check_simulate",
     "check_sweep",
     "check_tune",
+    "check_workers",
     "flag_errors",
     "flag_names",
     "plant_condition",
+    "unread_flags_line",
     "usage_line",
 ]
 
@@ -167,6 +185,76 @@ def check_design(condition: str, actuators: str, ts: float, r_fin: Any = None,
     check_design_size(plant_condition(condition), actuators, ts, "--ts")
 
 
+#: ``gpcpid design`` flags that only the GPC-PID reads (another --controller designs with its
+#: own settings, docs/controllers.md): checked like the GPC-PID's, then reported as unread
+GPC_PID_FLAGS = {"p": "--p", "m": "--m", "r_fin": "--r-fin", "r_thruster": "--r-thruster",
+                 "reduction": "--reduction", "numerator": "--numerator", "weights": "--weights",
+                 "ms": "--ms", "allocation": "--allocation", "integral": "--integral",
+                 "q_integral": "--q-integral", "kappa": "--kappa", "q_scale": "--q-scale",
+                 "reference_model": "--reference-model"}
+
+
+def check_horizons(p: Any, m: Any) -> None:
+    """``--p`` / ``--m`` (``None``: the default) within the design's size bounds
+    (:data:`gpcpid.defaults.MAX_PREDICTION_HORIZON`, :data:`~gpcpid.defaults.MAX_CONTROL_HORIZON`)
+    and ``m <= p``."""
+    if p is not None:
+        check_int_range("--p", p, 1, MAX_PREDICTION_HORIZON)
+    if m is not None:
+        check_int_range("--m", m, 1, MAX_CONTROL_HORIZON)
+    if p is not None and m is not None and m > p:
+        raise InputError("--m", f"control horizon must be <= prediction horizon p={p}", m)
+
+
+def check_design_flags(opts: Mapping[str, Any]) -> None:
+    """Every value of ``gpcpid design``'s GPC-PID flags (:data:`GPC_PID_FLAGS`), whichever
+    ``--controller`` runs: horizons, move weights > 0, ``--ms`` > 1, the manual weights and
+    the choices."""
+    from gpcpid.control.reference_model import parse_reference_authority
+    from gpcpid.gpc.law import NUMERATOR_MODES
+    from gpcpid.gpc.spec import ALLOCATIONS, INTEGRAL_MODES, WEIGHT_MODES
+    from gpcpid.lti.reduction import REDUCTION_METHODS
+
+    check_horizons(opts.get("p"), opts.get("m"))
+    for name in ("r_fin", "r_thruster", "kappa"):
+        if opts.get(name) is not None:
+            check_positive(GPC_PID_FLAGS[name], opts[name])
+    if opts.get("q_integral") is not None:
+        check_nonneg("--q-integral", opts["q_integral"])
+    ms = opts.get("ms")
+    if ms is not None and not (isinstance(ms, (int, float)) and math.isfinite(ms) and ms > 1):
+        raise InputError("--ms", "must be a finite number > 1 (maximum sensitivity target)", ms)
+    for name, choices in (("reduction", REDUCTION_METHODS), ("numerator", NUMERATOR_MODES),
+                          ("weights", WEIGHT_MODES), ("allocation", ALLOCATIONS),
+                          ("integral", INTEGRAL_MODES),
+                          ("q_scale", ("normalized", "absolute"))):
+        v = opts.get(name)
+        if v is not None and v not in choices:
+            raise InputError(GPC_PID_FLAGS[name], f"must be one of {list(choices)}", v)
+    if opts.get("reference_model") is not None:
+        parse_reference_authority(opts["reference_model"], "--reference-model",
+                                  "must be auto, none or a number in (0, 1]")
+
+
+def check_controller_design(kind: str, plant: Any, actuators: str, ts: Any) -> None:
+    """The size bound of ``--controller KIND`` at sample time ``ts`` (``--ts``), before any
+    computation: the closed-loop order of every controller, and the full-order model of
+    ``full-gpc`` / ``mpc`` (:data:`gpcpid.defaults.MAX_FULL_ORDER_STATES`)."""
+    check_design_size(plant, actuators, ts, "--ts")
+    if kind in ("full-gpc", "mpc"):
+        check_full_order_size(plant, actuators, ts, "--ts", MAX_FULL_ORDER_STATES)
+
+
+def unread_flags_line(kind: str, given: Mapping[str, Any]) -> str | None:
+    """The one warning line for GPC-PID flags given on the command line that ``--controller
+    KIND`` does not read (``None`` when there are none)."""
+    names = [flag for name, flag in GPC_PID_FLAGS.items() if given.get(name) is not None]
+    if not names:
+        return None
+    return (f"gpcpid: warning: {', '.join(names)}: not read by --controller {kind} (it designs "
+            "with its own settings, docs/controllers.md)")
+
+
 def check_cluster(workers: Any, scheduler: Any) -> None:
     """``gpcpid campaign``: ``--workers`` / ``--scheduler`` (before the design is computed)."""
     if workers is not None:
@@ -219,6 +307,10 @@ def check_simulate(sc: Any, out: str, given: Mapping[str, Any]) -> None:
     dfield = "--duration" if given.get("simulation.duration") is not None \
         else "simulation.duration"
     n = check_samples(sc.simulation.duration, sc.design.Ts, MAX_TRACE_SAMPLES, dfield)
+    min_on = getattr(sc.thruster, "min_on", None)
+    if sc.thruster.model == "pwpf" and min_on is not None and min_on > sc.simulation.duration:
+        raise InputError("thruster.min_on", f"valve minimum on-time must be <= the run's "
+                         f"duration ({sc.simulation.duration:g} s)", min_on)
     rfield = "--reference" if given.get("simulation.reference") is not None \
         else "simulation.reference"
     check_reference(sc.simulation.reference, sc.simulation.duration, sc.design.Ts, rfield,
@@ -301,17 +393,11 @@ def check_sweep(out: str, ts: float, p: int | None, m: int | None, r_fin: float 
                 ka3: float, duration: float, npoints: int) -> None:
     """``gpcpid sweep``: output rule, design settings (refused once, not recorded as an error
     at every grid point), size bounds."""
-    from gpcpid.gpc.law import MAX_HORIZON
     from gpcpid.plant.roll import RollPlant
 
     check_out(out, "sweep")
     check_positive("--ts", ts)
-    if p is not None:  # (None: the design's default)
-        check_int_range("--p", p, 1, MAX_HORIZON)
-    if m is not None:
-        check_int_range("--m", m, 1, MAX_HORIZON)
-    if p is not None and m is not None and m > p:
-        raise InputError("--m", f"control horizon must be <= prediction horizon p={p}", m)
+    check_horizons(p, m)  # (None: the design's default)
     for flag, r in (("--r-fin", r_fin), ("--r-thruster", r_thruster)):
         if r is not None:
             check_positive(flag, r)
@@ -323,6 +409,11 @@ def check_sweep(out: str, ts: float, p: int | None, m: int | None, r_fin: float 
     if npoints > MAX_GRID_POINTS:
         raise InputError("grid", f"at most {MAX_GRID_POINTS} points", npoints)
     check_free_space(Path(out).absolute().parent, npoints * 4096 + (4 << 20), "--out")
+
+
+def check_workers(workers: Any) -> int:
+    """``gpcpid sweep --workers``: processes in [1, 256] (both sweeps)."""
+    return check_int_range("--workers", workers, 1, 256)
 
 
 def check_reproduce(out: str, duration: float | None) -> None:

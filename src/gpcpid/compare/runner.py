@@ -59,7 +59,7 @@ from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.controllers.linear import analyse
 from gpcpid.defaults import DEFAULT_COMPARE_RUNS, DEFAULT_DURATION, DEFAULT_STEP
 from gpcpid.errors import InputError, check_int_range
-from gpcpid.files.outputs import check_out, staged_dir
+from gpcpid.files.outputs import locked_out, staged_dir
 from gpcpid.plant import condition as make_condition
 from gpcpid.plant.roll import CONDITIONS
 from gpcpid.sim.pyloop import simulate_mpc
@@ -133,11 +133,13 @@ def run_compare(out: str | Path, options: CompareOptions | None = None, *,
                 progress: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
     """Run the comparison and write ``out`` (module docstring); returns the rows."""
     opt = (options or CompareOptions()).checked()
-    check_out(out, "compare")
     say = progress or (lambda _msg: None)
-    rows, figs = compute_comparison(opt, say)
-    with staged_dir(out, "compare") as tmp:
-        _write(tmp, rows, figs, opt)
+    # the output rule and the lock before the work: a second compare on ``out`` is refused
+    # at once, not after its own work
+    with locked_out(out, "compare"):
+        rows, figs = compute_comparison(opt, say)
+        with staged_dir(out, "compare") as tmp:
+            _write(tmp, rows, figs, opt)
     say(f"compare: wrote {out}/{{{','.join(COMPARE_FILES[:3])}, figures}}")
     return rows
 

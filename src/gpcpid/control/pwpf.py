@@ -65,6 +65,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 
+from gpcpid.defaults import MAX_PWPF_MIN_ON
 from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
 
 __all__ = [
@@ -122,7 +123,10 @@ class PwpfSettings:
         if not self.u_on < self.km:
             raise InputError("pwpf.u_on", "must be < km (else the valve fires only when the "
                              "command is saturated)", self.u_on)
-        check_nonneg("pwpf.min_on", self.min_on)
+        if check_nonneg("pwpf.min_on", self.min_on) > MAX_PWPF_MIN_ON:
+            raise InputError("pwpf.min_on", f"must be a number of seconds in [0, "
+                             f"{MAX_PWPF_MIN_ON:g}] (and at most the run's duration)",
+                             self.min_on)
         n = check_int_range("pwpf.substeps", self.substeps, 1, MAX_SUBSTEPS)
         for name in ("km", "tm", "u_on", "u_off", "min_on"):
             object.__setattr__(self, name, float(getattr(self, name)))

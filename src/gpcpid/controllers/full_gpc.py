@@ -45,11 +45,19 @@ from gpcpid.analysis.time_optimal import time_optimal
 from gpcpid.control.reference_model import ReferenceModel
 from gpcpid.control.statespace import StateSpaceController, embed_channels
 from gpcpid.controllers.linear import low_frequency_gain
-from gpcpid.defaults import DEFAULT_FULL_HORIZONS, DEFAULT_MS, DEFAULT_TS
-from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
+from gpcpid.defaults import (
+    DEFAULT_FULL_HORIZONS,
+    DEFAULT_MS,
+    DEFAULT_TS,
+    MAX_CONTROL_HORIZON,
+    MAX_FULL_ORDER_STATES,
+    MAX_PREDICTION_HORIZON,
+)
+from gpcpid.errors import InputError, check_nonneg, check_positive, strict_int
 from gpcpid.gpc.search import maximize
 from gpcpid.lti.zoh import delayed_ss_mimo, zoh
 from gpcpid.plant.roll import ACTUATOR_SETS, CHANNELS, RollPlant
+from gpcpid.resources import check_full_order_size
 
 __all__ = ["DEFAULT_FULL_HORIZONS", "FullGpc", "PredictionModel", "design_full_gpc",
            "prediction_model", "resolve_reference_model"]
@@ -300,9 +308,10 @@ def design_full_gpc(plant: RollPlant, actuators: str = "both", *, Ts: float = DE
         raise InputError("actuators", f"must be one of {list(ACTUATOR_SETS)}", actuators)
     chans = tuple(ACTUATOR_SETS[actuators])
     Ts = check_positive("Ts", Ts)
+    check_full_order_size(plant, actuators, Ts, "Ts", MAX_FULL_ORDER_STATES)  # before any work
     p0, m0 = DEFAULT_FULL_HORIZONS
-    p = check_int_range("p", p0 if p is None else p, 1, 2000)
-    m = check_int_range("m", m0 if m is None else m, 1, 2000)
+    p = strict_int("p", p0 if p is None else p, 1, MAX_PREDICTION_HORIZON)
+    m = strict_int("m", m0 if m is None else m, 1, MAX_CONTROL_HORIZON)
     if m > p:
         raise InputError("m", f"control horizon must be <= prediction horizon p={p}", m)
     if weights not in ("auto", "manual"):

@@ -63,8 +63,13 @@ from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.control.statespace import StateSpaceController, embed_channels
 from gpcpid.controllers.full_gpc import resolve_reference_model
 from gpcpid.controllers.linear import low_frequency_gain
-from gpcpid.defaults import DEFAULT_MS, DEFAULT_TS
-from gpcpid.errors import InputError, check_int_range, check_nonneg, check_positive
+from gpcpid.defaults import (
+    DEFAULT_MS,
+    DEFAULT_TS,
+    MAX_CONTROL_HORIZON,
+    MAX_PREDICTION_HORIZON,
+)
+from gpcpid.errors import InputError, check_nonneg, check_positive, strict_int
 from gpcpid.gpc.channel import DiscreteModel, reduce_and_discretize
 from gpcpid.gpc.search import maximize
 from gpcpid.plant.roll import ACTUATOR_SETS, RollPlant
@@ -339,8 +344,9 @@ def design_incremental(plant: RollPlant, actuators: str = "both", *, Ts: float =
         raise InputError("weights", "must be 'auto' or 'manual'", weights)
     if (p is None) != (m is None):
         raise InputError("p/m", "give both horizons or neither")
-    horizons = list(_HORIZONS) if p is None else [(check_int_range("p", p, 1, 2000),
-                                                   check_int_range("m", m, 1, 2000))]
+    horizons = list(_HORIZONS) if p is None else [
+        (strict_int("p", p, 1, MAX_PREDICTION_HORIZON),
+         strict_int("m", m, 1, MAX_CONTROL_HORIZON))]
     for hp, hm in horizons:
         if hm > hp:
             raise InputError("m", f"control horizon must be <= prediction horizon p={hp}", hm)

@@ -19,7 +19,7 @@ from gpcpid.files.outputs import staged_dir
 from gpcpid.plant.roll import CHANNELS
 
 __all__ = ["STRICT_CFLAGS", "TOLERANCE", "compile_replay", "run_replay", "verify_export",
-           "write_export"]
+           "write_export", "write_verified_export"]
 
 STRICT_CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2",
                  "-ffp-contract=off")
@@ -35,6 +35,19 @@ def write_export(export: CExport, out: str | Path) -> Path:
         for name, text in export.files.items():
             (tmp / name).write_text(text, encoding="ascii")
     return Path(out)
+
+
+def write_verified_export(export: CExport, out: str | Path, trace: str | Path, *,
+                          cc: str = "cc", tol: float = TOLERANCE) -> dict[str, Any]:
+    """:func:`write_export` and :func:`verify_export` in one staged step: the files are
+    written into the temporary directory beside ``out`` and verified there, so an error of the
+    verification (a truncated trace, a missing compiler) leaves ``out`` as it was; ``out`` is
+    locked from the first file to the end of the replay. Returns the verification's report
+    (the files are published whether the commands agree or not: ``report["ok"]``)."""
+    with staged_dir(out, "export") as tmp:
+        for name, text in export.files.items():
+            (tmp / name).write_text(text, encoding="ascii")
+        return verify_export(export, tmp, trace, cc=cc, tol=tol)
 
 
 def compile_replay(src_dir: str | Path, exe: str | Path, *, cc: str = "cc",

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.files.modes import public_mode
+
 __all__ = ["dumps", "jsonable", "replaced_atomically", "write_json"]
 
 
@@ -59,6 +61,7 @@ def replaced_atomically(path: str | os.PathLike[str]) -> Iterator[Path]:
         yield tmp
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
+        public_mode(tmp, directory=False)  # the umask's mode, whatever made the file
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -48,6 +48,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from gpcpid.errors import InputError
+from gpcpid.files.modes import public_mode
 from gpcpid.resources import MAX_COMPONENT_BYTES, MAX_PATH_BYTES
 
 __all__ = [
@@ -60,6 +61,7 @@ __all__ = [
     "cli_guard",
     "fault_line",
     "is_own_output",
+    "locked_out",
     "remove_stale_temps",
     "staged_dir",
 ]
@@ -76,6 +78,10 @@ COMMAND_FILES: dict[str, frozenset[str]] = {
     "analyze": frozenset({f"{name}.{ext}" for name in ("bode", "nyquist", "sensitivity",
                                                        "disk_margins", "step")
                           for ext in ("png", "svg", "csv")} | {"margins.json", "analysis.json"}),
+    # gpcpid.compare.runner.COMPARE_FILES (+ a figures directory)
+    "compare": frozenset({"compare.csv", "compare.md", "compare.html", "figures",
+                          *(f"compare_{f}.{e}" for f in ("step", "disturbance", "noise")
+                            for e in ("png", "svg"))}),
 }
 
 # the outputs among COMMAND_FILES that are directories (of regular files); every other output
@@ -276,6 +282,18 @@ def _read_lock(fd: int) -> dict[str, Any]:
         return {}
 
 
+@contextlib.contextmanager
+def locked_out(out: Any, command: str, field: str = "--out") -> Iterator[Path]:
+    """The output rule (:func:`check_out`) and the target's :class:`OutputLock`, taken before
+    the command starts working and held until the block ends (a second command on the same
+    target is refused at once, not after its work); yields the checked path. The
+    :func:`staged_dir` inside shares the lock (it is re-entrant)."""
+    target = check_out(out, command, field)
+    with OutputLock(target, command, field):
+        remove_stale_temps(target)
+        yield target
+
+
 # ---------------------------------------------------------------------------------------
 # staged outputs
 
@@ -371,9 +389,12 @@ def staged_dir(out: str | os.PathLike[str], command: str, field: str = "--out",
 def _apply_umask(tmp: Path) -> None:
     """``mkdtemp``-style private modes would survive the rename: give the staged directory
     the umask's normal directory mode (files are created with the normal mode already)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o777 & ~mask)
+    public_mode(tmp, directory=True)
+    for root, dirs, files in os.walk(tmp):
+        for name in dirs:
+            public_mode(os.path.join(root, name), directory=True)
+        for name in files:
+            public_mode(os.path.join(root, name), directory=False)
 
 
 # ---------------------------------------------------------------------------------------

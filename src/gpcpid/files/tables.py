@@ -20,6 +20,7 @@ import numpy as np
 
 from gpcpid.errors import InputError
 from gpcpid.files.jsonio import dumps
+from gpcpid.files.modes import public_mode
 
 __all__ = ["json_dumps", "to_csv", "to_dataframe"]
 
@@ -73,6 +74,7 @@ def _atomic_file(path: Path) -> Iterator[str]:
     os.close(fd)
     try:
         yield tmp
+        public_mode(tmp, directory=False)  # mkstemp's 0600 would survive the rename
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

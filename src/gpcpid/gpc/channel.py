@@ -229,7 +229,7 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
                 kappa: float | None = None, reduction: str = "dominant",
                 w_max: float | None = None, numerator: str = "lump", tail: str = "hold",
                 tau_f: float = DEFAULT_TAU_F, delay_rule: str = "round",
-                derivative_on: str = "measurement") -> ChannelDesign:
+                derivative_on: str = "measurement", **unknown: Any) -> ChannelDesign:
     """GPC-based PID for any proper continuous plant ``num/den e^{-delay s}``.
 
     With ``weights="auto"`` (the default unless ``R``, ``Q``, ``q_integral`` or ``kappa`` is
@@ -246,6 +246,10 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
     >>> cd.tuning.ms <= 1.6 * 1.02, cd.gains.ki > 0.2
     (True, True)
     """
+    if unknown:  # an InputError naming it, not Python's TypeError
+        raise InputError(sorted(unknown)[0], "unknown keyword of design_siso; allowed: "
+                         "name, Ts, p, m, weights, ms, R, Q, q_scale, q_integral, kappa, "
+                         "reduction, w_max, numerator, tail, tau_f, delay_rule, derivative_on")
     mode = weight_mode(weights, {"R": R, "Q": Q, "q_integral": q_integral, "kappa": kappa,
                                   "q_scale": q_scale})
     q_scale = "normalized" if q_scale is None else q_scale

@@ -34,8 +34,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpcpid.control.pid import PidGains, discrete_to_continuous
-from gpcpid.defaults import DEFAULT_TAU_F
-from gpcpid.errors import InputError, check_finite, check_int_range, check_positive, check_psd
+from gpcpid.defaults import DEFAULT_TAU_F, MAX_CONTROL_HORIZON, MAX_PREDICTION_HORIZON
+from gpcpid.errors import (
+    InputError,
+    check_finite,
+    check_int_range,
+    check_positive,
+    check_psd,
+    strict_int,
+)
 
 __all__ = [
     "NUMERATOR_MODES",
@@ -51,7 +58,7 @@ __all__ = [
 
 NUMERATOR_MODES = ("lump", "filter")
 TAIL_MODES = ("hold", "zero")
-MAX_HORIZON = 2000
+MAX_HORIZON = MAX_PREDICTION_HORIZON
 
 
 def gpc_matrices(a1: float, a2: float, b1: float, p: int, m: int, tail: str = "hold"
@@ -132,8 +139,8 @@ def check_gpc_settings(*, Ts: float, p: int, m: int, R: float, numerator: str, t
     """Validate the design settings shared by :func:`gpc_pid` and its callers; returns
     ``(Ts, p, m, R, tau_f)`` as checked numbers."""
     Ts = check_positive("Ts", Ts)
-    p = check_int_range("p", p, 1, MAX_HORIZON)
-    m = check_int_range("m", m, 1, MAX_HORIZON)
+    p = strict_int("p", p, 1, MAX_HORIZON)
+    m = strict_int("m", m, 1, MAX_CONTROL_HORIZON)
     if m > p:
         raise InputError("m", f"control horizon must be <= prediction horizon p={p}", m)
     R = check_positive("R", R)

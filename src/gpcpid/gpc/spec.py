@@ -28,6 +28,7 @@ from gpcpid.plant.roll import ACTUATOR_SETS, RollPlant
 __all__ = [
     "ALLOCATIONS",
     "CHANNEL_DEFAULTS",
+    "CHANNEL_KEYWORDS",
     "DELAY_RULES",
     "INTEGRAL_MODES",
     "WEIGHT_MODES",
@@ -51,6 +52,10 @@ CHANNEL_DEFAULTS: dict[str, Any] = {"tau_f": DEFAULT_TAU_F, "numerator": "lump",
                                     "delay_rule": "round"}
 """The defaults of the channel design's keywords that the autopilot reads too (the signature
 of :func:`gpcpid.gpc.channel.design_siso` states the same values)."""
+CHANNEL_KEYWORDS = ("Q", "q_scale", "q_integral", "kappa", "reduction", "numerator", "tail",
+                    "tau_f", "delay_rule", "derivative_on", "w_max")
+"""The keywords :func:`gpcpid.gpc.autopilot.design_autopilot` forwards to the channel designs
+(any other unnamed keyword is an :class:`InputError`)."""
 
 
 def weight_mode(weights: str | None, given: dict[str, Any]) -> str:
@@ -218,6 +223,12 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
                                                            "q_scale")}})
     if "R" in kw:
         raise InputError("R", "use R_fin / R_thruster for the autopilot's move weights")
+    unknown = sorted(k for k in kw if k not in CHANNEL_KEYWORDS)
+    if unknown:
+        raise InputError(unknown[0], "unknown keyword of design_autopilot; the channel "
+                         f"keywords are {list(CHANNEL_KEYWORDS)} (besides its named "
+                         "parameters: p, m, Ts, weights, ms, allocation, integral, R_fin, "
+                         "R_thruster, ...)")
     allocation, integral = _structure(mode, len(names), allocation, integral)
     if move_weights is not None:
         if mode != "auto" or len(move_weights) != 2:

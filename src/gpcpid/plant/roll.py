@@ -222,7 +222,7 @@ CONDITIONS: dict[str, tuple[float, float, float]] = {
 
 def condition(name: str) -> RollPlant:
     """Preset flight condition ``"high"``, ``"middle"`` or ``"low"`` (paper eq. 26-28)."""
-    if name not in CONDITIONS:
+    if not isinstance(name, str) or name not in CONDITIONS:
         raise InputError("condition", f"must be one of {list(CONDITIONS)}", name)
     A1, A2, KA3 = CONDITIONS[name]
     return RollPlant(A1=A1, A2=A2, KA3=KA3, name=name)

@@ -79,6 +79,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import sys
 from pathlib import Path
 from typing import Any, Literal
@@ -316,7 +317,10 @@ def load_scenario(path: str | Path) -> Scenario:
         if p.stat().st_size > MAX_SCENARIO_BYTES:
             raise InputError("scenario", f"file larger than {MAX_SCENARIO_BYTES} bytes",
                              str(path))
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
+        data = tomllib.loads(text)
+    except InputError:
+        raise
     except RecursionError:
         raise InputError("scenario", "tables and arrays nested too deeply", str(path)) from None
     except (OSError, UnicodeDecodeError) as err:
@@ -325,7 +329,27 @@ def load_scenario(path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as err:
         raise InputError("scenario", f"invalid TOML: {str(err).splitlines()[0]}",
                          str(path)) from None
+    except ValueError:  # tomllib's int() of an integer past Python's digit limit
+        raise InputError(_long_integer_key(text), "integers must have at most "
+                         f"{sys.get_int_max_str_digits() or 4300} digits", str(path)) from None
     return parse_scenario(data, source=str(path))
+
+
+def _long_integer_key(text: str) -> str:
+    """The dotted key (``table.key``) of the first integer in ``text`` longer than Python
+    converts (``"scenario"`` when it is not on a ``key = value`` line)."""
+    limit = sys.get_int_max_str_digits() or 4300
+    table = ""
+    for line in text.splitlines():
+        head = re.match(r"^\s*\[+\s*([^\]]+?)\s*\]+", line)
+        if head:
+            table = head.group(1).replace('"', "").replace(" ", "")
+            continue
+        m = re.match(r"^\s*([A-Za-z0-9_.\-\"' ]+?)\s*=\s*[+-]?([0-9_]+)", line)
+        if m and len(m.group(2).replace("_", "")) > limit:
+            key = m.group(1).replace('"', "").replace("'", "").replace(" ", "")
+            return f"{table}.{key}" if table else key
+    return "scenario"
 
 
 def design_plant(sc: Scenario):

@@ -95,7 +95,14 @@ class PwpfSweepConfig:
 
     def __post_init__(self) -> None:
         check_nonneg("--min-on", self.min_on)
-        PwpfSettings(min_on=self.min_on, substeps=self.substeps)  # validates both
+        if self.min_on > check_positive("--duration", self.duration):
+            raise InputError("--min-on", f"valve minimum on-time must be <= the run's "
+                             f"duration ({self.duration:g} s)", self.min_on)
+        try:
+            PwpfSettings(min_on=self.min_on, substeps=self.substeps)  # validates both
+        except InputError as err:
+            flag = {"pwpf.min_on": "--min-on", "pwpf.substeps": "--substeps"}.get(err.field)
+            raise InputError(flag or err.field, err.allowed, err.got) from None
         check_positive("--ts", self.Ts)
         check_positive("--duration", self.duration)
         if self.duration / self.Ts > 1e6:
