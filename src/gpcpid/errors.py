@@ -32,7 +32,11 @@ class InputError(ValueError):
         self.got = got
         msg = f"{field}: {allowed}"
         if got is not None:
-            shown = repr(got)
+            try:
+                shown = repr(got)
+            except ValueError:  # an int past Python's digit limit cannot be printed
+                shown = (f"an integer of about {int(got.bit_length() * 0.30103) + 1} digits"
+                         if isinstance(got, int) else "a value holding a huge integer")
             if len(shown) > 200:  # a hostile 1 MB value stays a readable one-line message
                 shown = f"{shown[:120]}... ({len(shown)} characters)"
             msg += f" (got {shown})"

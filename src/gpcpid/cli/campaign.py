@@ -88,6 +88,8 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
     click.get_current_context().call_on_close(OutputLock(out, "campaign", "--out").acquire()
                                               .release)
     plant = plant_condition(condition)
+    thr = thruster_from_flags(thruster, km=km, tm=tm, u_on=u_on, u_off=u_off, min_on=min_on,
+                              substeps=substeps)  # before the design (seconds)
     with flag_names(DESIGN_FLAGS):
         design = design_autopilot(plant, actuators, p=p, m=m)
     spec = CampaignSpec(plant=plant, controllers={ch: cd.pid() for ch, cd in
@@ -95,9 +97,7 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                         runs=runs, seed=seed, uncertainty=uncertainty, duration=duration,
                         reference=ref, noise_var=noise,
                         disturbances=Disturbances.paper() if disturbance else Disturbances(),
-                        limits=not no_limits, reference_model=design.reference_model,
-                        **thruster_from_flags(thruster, km=km, tm=tm, u_on=u_on, u_off=u_off,
-                                              min_on=min_on, substeps=substeps))
+                        limits=not no_limits, reference_model=design.reference_model, **thr)
     check_campaign(spec, out)  # one run in-process: whatever a worker would refuse
     gains = {ch: cd.gains.to_dict() for ch, cd in design.channels.items()}
     rm = None if design.reference_model is None else design.reference_model.to_dict()

@@ -7,6 +7,7 @@ from __future__ import annotations
 import copy
 import shutil
 import sys
+from pathlib import Path
 from typing import Any
 
 import click
@@ -66,6 +67,9 @@ def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
              if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE]
     flag = {name: max(p.opts, key=len) for name, p in opts.items()}
     check_out(out, "export")  # the output rule, before any work
+    if verify is not None and not Path(verify).is_file():
+        raise InputError("--verify", "trace file not found (a trace.csv of gpcpid simulate)",
+                         verify)
     if verify is not None and shutil.which(cc) is None:
         raise InputError("--cc", "C compiler not found (--verify compiles the export)", cc)
     # the lock before the work, held to the end of --verify: a second export on --out is

@@ -18,7 +18,14 @@ from gpcpid.cli.thruster_flags import (
     thruster_from_flags,
     thruster_options,
 )
-from gpcpid.cli.validate import DESIGN_FLAGS, check_sweep, check_workers, flag_errors
+from gpcpid.cli.validate import (
+    DESIGN_FLAGS,
+    check_actuators,
+    check_sweep,
+    check_workers,
+    flag_errors,
+    plant_condition,
+)
 from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_R, DEFAULT_STEP
 from gpcpid.errors import InputError
 from gpcpid.files.outputs import locked_out
@@ -87,6 +94,10 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
             raise InputError("--pwpf", "sweeps the modulator's settings at one --condition; "
                              "--a1/--a2/--qbar/--speed are for the envelope sweep")
         # the one validation path and output rule of the envelope sweep (its grid: one point)
+        condition = "high" if condition is None else condition
+        actuators = "both" if actuators is None else actuators
+        plant_condition(condition)
+        check_actuators(actuators)
         check_sweep(out, ts, p, m, r_fin, r_thruster, ka3, duration, 1)
         with locked_out(out, "sweep"):
             line = pwpf_sweep_command(out, thruster=thruster, condition=condition or "high",

@@ -142,11 +142,18 @@ def usage_line(err: Any) -> str:
     if isinstance(err, click.MissingParameter) and flag:
         return f"{flag}: is required"
     if isinstance(err, click.BadParameter) and flag:
-        detail = " ".join(str(err.message).split())
+        detail = _shorten(" ".join(str(err.message).split()))
         return f"{flag}: {detail}"
     if isinstance(err, click.NoSuchOption):
         return f"usage: no such option {err.option_name} (see gpcpid COMMAND --help)"
     return f"usage: {msg}"
+
+
+def _shorten(text: str, keep: int = 40) -> str:
+    """A message quoting a huge value (a 5000-digit integer) as a readable line: each word
+    longer than ``2 * keep`` characters is cut to its first ``keep`` and its length."""
+    return " ".join(w if len(w) <= 2 * keep else f"{w[:keep]}...({len(w)} characters)"
+                    for w in text.split(" "))
 
 
 def plant_condition(condition: str) -> Any:

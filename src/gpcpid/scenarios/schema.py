@@ -91,6 +91,8 @@ from gpcpid.defaults import (
     DEFAULT_MS,
     DEFAULT_REFERENCE,
     DEFAULT_TS,
+    MAX_CONTROL_HORIZON,
+    MAX_PREDICTION_HORIZON,
     PAPER_HORIZONS,
 )
 from gpcpid.errors import InputError
@@ -164,8 +166,8 @@ class PerturbSpec(_Base):
 
 class DesignSpec(_Base):
     actuators: Literal["both", "fin", "thruster"] = "both"
-    p: int | None = Field(None, ge=1, le=2000)  # gpcpid.gpc.law.MAX_HORIZON
-    m: int | None = Field(None, ge=1, le=2000)
+    p: int | None = Field(None, ge=1, le=MAX_PREDICTION_HORIZON)
+    m: int | None = Field(None, ge=1, le=MAX_CONTROL_HORIZON)
     Ts: float = Field(DEFAULT_TS, gt=0, allow_inf_nan=False)
     R_fin: float | None = Field(None, gt=0, allow_inf_nan=False)
     R_thruster: float | None = Field(None, gt=0, allow_inf_nan=False)
