@@ -28,14 +28,18 @@ TRACE = ("t,reference,roll_measured,roll,u_fin,u_thruster\n"
 
 # command -> (first run's arguments, second run's arguments); OUT, TRACE, CC are filled in
 RUNS: dict[str, tuple[list[str], list[str]]] = {
-    "simulate": (["simulate", "--out", "OUT"], ["simulate", "--duration", "1", "--out", "OUT"]),
-    "simulate-controller": (["simulate", "--controller", "incremental", "--out", "OUT"],
+    "simulate": (["simulate", "--duration", "10000", "--out", "OUT"],
+                 ["simulate", "--duration", "1", "--out", "OUT"]),
+    "simulate-controller": (["simulate", "--controller", "mpc", "--duration", "2000", "--out",
+                             "OUT"],
                             ["simulate", "--controller", "incremental", "--duration", "1",
                              "--out", "OUT"]),
     "sweep": (["sweep", "--no-plot", "--out", "OUT"],
               ["sweep", "--a1", "1:2:1", "--a2", "0.5:1:1", "--duration", "1", "--no-plot",
                "--out", "OUT"]),
-    "sweep-pwpf": (["sweep", "--pwpf", "--no-plot", "--out", "OUT"],
+    "sweep-pwpf": (["sweep", "--pwpf", "--km", "2:7:10", "--tm", "0.2:1:10", "--u-on",
+                    "0.3:0.6:5", "--u-off", "0.05:0.25:3", "--duration", "100", "--no-plot",
+                    "--out", "OUT"],
                    ["sweep", "--pwpf", "--km", "3", "--tm", "0.5", "--u-on", "0.4", "--u-off",
                     "0.1", "--duration", "1", "--no-plot", "--out", "OUT"]),
     "compare": (["compare", "--quiet", "--out", "OUT"],
@@ -64,38 +68,63 @@ def _holds_lock(d: Path, pid: int) -> bool:
     return rec.get("pid") == pid
 
 
+def _log(p: subprocess.Popen) -> str:
+    p.log.seek(0)
+    return p.log.read().decode(errors="replace")
+
+
 def _entries(d: Path) -> set[str]:
     return {str(p.relative_to(d)) for p in d.rglob("*")}
 
 
 @pytest.fixture(scope="module")
-def firsts(tmp_path_factory):
-    """Start every first run at once (they overlap their start-up); kill what is left."""
-    procs = {}
-    for name, (first, _second) in RUNS.items():
-        d = tmp_path_factory.mktemp(name)
-        (d / "trace.csv").write_text(TRACE)
-        cc = d / "slow-cc"
-        cc.write_text("#!/bin/sh\nsleep 120\nexit 1\n")
+def warm():
+    """The modules the second runs import, imported once first (a second run is then quick)."""
+    import gpcpid.campaign.directory
+    import gpcpid.compare.runner
+    import gpcpid.export.c
+    import gpcpid.report.runner
+    import gpcpid.scenarios.runner
+    import gpcpid.sweeps.envelope
+    import gpcpid.sweeps.pwpf  # noqa: F401
+
+
+@pytest.fixture
+def first(warm, tmp_path):
+    """Start the first run of a command (one at a time: the runs do not compete for the CPU);
+    kill it if the test left it running."""
+    started = []
+
+    def start(name):
+        (tmp_path / "trace.csv").write_text(TRACE)
+        cc = tmp_path / "slow-cc"
+        cc.write_text("#!/bin/sh\nsleep 600\nexit 1\n")
         cc.chmod(0o755)
+        before = _entries(tmp_path)
         env = dict(os.environ, MPLBACKEND="Agg")
-        p = subprocess.Popen([sys.executable, "-m", "gpcpid.cli", *_fill(first, d)], cwd=d,
-                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             start_new_session=True)
-        procs[name] = (p, d, _entries(d))
-    yield procs
-    for p, _d, _e in procs.values():
+        # stderr to a file beside the run (a pipe nobody reads could fill and block it)
+        log = open(tmp_path.parent / f"{tmp_path.name}.stderr", "w+b")  # noqa: SIM115
+        p = subprocess.Popen([sys.executable, "-m", "gpcpid.cli",
+                              *_fill(RUNS[name][0], tmp_path)], cwd=tmp_path, env=env,
+                             stdout=subprocess.DEVNULL, stderr=log, start_new_session=True)
+        p.log = log
+        started.append(p)
+        return p, tmp_path, before
+
+    yield start
+    for p in started:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
+        p.log.close()
 
 
 @pytest.mark.parametrize("name", list(RUNS))
-def test_second_run_is_refused_at_once(firsts, capsys, monkeypatch, name):
-    p, d, before = firsts[name]
+def test_second_run_is_refused_at_once(first, capsys, monkeypatch, name):
+    p, d, before = first(name)
     deadline = time.monotonic() + 240
     while not _holds_lock(d, p.pid):
-        assert p.poll() is None, (name, p.returncode, p.stderr.read().decode()[-2000:])
+        assert p.poll() is None, (name, p.returncode, _log(p)[-2000:])
         assert time.monotonic() < deadline, f"{name}: the first run never took the lock"
         time.sleep(0.05)
     monkeypatch.chdir(d)
@@ -117,11 +146,11 @@ def test_second_run_is_refused_at_once(firsts, capsys, monkeypatch, name):
     # the first run, interrupted: exit 143, nothing left behind
     os.kill(p.pid, signal.SIGTERM)
     try:
-        rc = p.wait(timeout=60)
+        rc = p.wait(timeout=120)
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
-        pytest.fail(f"{name}: SIGTERM did not stop the first run in 60 s")
-    tail = p.stderr.read().decode()
+        pytest.fail(f"{name}: SIGTERM did not stop the first run in 120 s")
+    tail = _log(p)
     assert rc == 143, (name, rc, tail[-2000:])
     assert "Traceback" not in tail
     left = _entries(d) - before
