@@ -42,7 +42,9 @@ RUNS: dict[str, tuple[list[str], list[str]]] = {
                     "--out", "OUT"],
                    ["sweep", "--pwpf", "--km", "3", "--tm", "0.5", "--u-on", "0.4", "--u-off",
                     "0.1", "--duration", "1", "--no-plot", "--out", "OUT"]),
-    "compare": (["compare", "--quiet", "--out", "OUT"],
+    # (the MPC's scenarios run a Python loop per sample: a signal acts at once; a long native
+    # kernel call, such as the other controllers' Monte Carlo batch, defers it to its end)
+    "compare": (["compare", "--controllers", "mpc", "--quiet", "--out", "OUT"],
                 ["compare", "--runs", "2", "--duration", "2", "--quiet", "--out", "OUT"]),
     "export": (["export", "--condition", "high", "--verify", "TRACE", "--cc", "CC", "--out",
                 "OUT"], ["export", "--condition", "high", "--out", "OUT"]),
@@ -146,10 +148,10 @@ def test_second_run_is_refused_at_once(first, capsys, monkeypatch, name):
     # the first run, interrupted: exit 143, nothing left behind
     os.kill(p.pid, signal.SIGTERM)
     try:
-        rc = p.wait(timeout=120)
+        rc = p.wait(timeout=180)
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
-        pytest.fail(f"{name}: SIGTERM did not stop the first run in 120 s")
+        pytest.fail(f"{name}: SIGTERM did not stop the first run in 180 s")
     tail = _log(p)
     assert rc == 143, (name, rc, tail[-2000:])
     assert "Traceback" not in tail

@@ -440,18 +440,35 @@ def _one_line(s: str, limit: int = 500) -> str:
     return s if len(s) <= limit else s[: limit - 3] + "..."
 
 
+#: seconds after a signal whose :class:`Interrupted` has not reached the command's boundary
+#: (a library swallowed it: a bare ``except:`` or a finaliser) before it is raised once more
+RESEND_AFTER_S = 10.0
+
+
 @contextlib.contextmanager
 def _signals_raise() -> Iterator[None]:
     """SIGTERM/SIGHUP (and SIGINT) raise :class:`Interrupted` once; signals arriving during the
-    cleanup that follows are ignored so that the cleanup completes."""
+    cleanup that follows are ignored so that the cleanup completes. Should the exception not
+    reach the end of this block within :data:`RESEND_AFTER_S` (a library caught and dropped
+    it, and the command went on working), the signal is sent again and raises once more."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    fired = {"n": 0}
+    fired: dict[str, Any] = {"n": 0, "again": False, "over": threading.Event()}
+
+    def resend(signum: int) -> None:
+        if not fired["over"].wait(RESEND_AFTER_S):
+            fired["again"] = True
+            with contextlib.suppress(OSError):
+                os.kill(os.getpid(), signum)
 
     def handler(signum: int, frame: Any) -> None:
         fired["n"] += 1
         if fired["n"] == 1:
+            threading.Thread(target=resend, args=(signum,), daemon=True).start()
+            raise Interrupted(signum)
+        if fired["again"]:
+            fired["again"] = False
             raise Interrupted(signum)
 
     sigs = [signal.SIGINT, signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP")
@@ -463,6 +480,7 @@ def _signals_raise() -> Iterator[None]:
     try:
         yield
     finally:
+        fired["over"].set()
         for s, h in old.items():
             with contextlib.suppress(OSError, ValueError, TypeError):
                 signal.signal(s, h)
