@@ -38,9 +38,11 @@ def _load() -> str:
         return "load n/a"
 
 
-def capture(runs: int, duration: float, noise: bool):
+def capture(runs: int, duration: float, noise: bool, filter_tf: float = 0.0):
     """The ``KernelBatch`` of ``simulate(plants, ctl, record=False, reference_model=...)``
-    (the campaign's loop)."""
+    (the campaign's loop); ``filter_tf > 0``: the PIDs with that measurement filter."""
+    import dataclasses
+
     import gpcpid.sim.lanes as lanes
     from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition
@@ -51,6 +53,9 @@ def capture(runs: int, duration: float, noise: bool):
     plant = condition("high")
     design = design_autopilot(plant, "both", p=30, m=6)
     ctl = {ch: cd.pid() for ch, cd in design.channels.items()}
+    if filter_tf > 0:
+        ctl = {ch: pid.replace(gains=dataclasses.replace(pid.gains, filter_tf=filter_tf))
+               for ch, pid in ctl.items()}
     rng = np.random.default_rng(0)
     plants = [perturb(plant, A1=plant.A1 * f1, A2=plant.A2 * f2)
               for f1, f2 in rng.uniform(0.7, 1.3, size=(runs, 2))]
@@ -191,6 +196,8 @@ def main() -> None:
     ap.add_argument("--flops", action="store_true",
                     help="only count the flops per run-step in the kernel's source")
     ap.add_argument("--json", type=str, default=None)
+    ap.add_argument("--filter-tf", type=float, default=0.0,
+                    help="run the PIDs with this measurement filter Tf [s] (0: none)")
     a = ap.parse_args()
     import numba
 
@@ -199,14 +206,15 @@ def main() -> None:
     res: dict = {"machine": {"cpu": platform.processor() or platform.machine(),
                              "cores": os.cpu_count(), "numba_threads": numba.get_num_threads(),
                              "numba": numba.__version__, "python": platform.python_version()},
-                 "runs": a.runs, "duration": a.duration, "repeat": a.repeat}
+                 "runs": a.runs, "duration": a.duration, "repeat": a.repeat,
+                 "filter_tf": a.filter_tf}
     print(f"machine: {res['machine']}  {_load()}", flush=True)
     res["flops"] = count_flops()
     print(f"flops per run-step (kernel source): {res['flops']}", flush=True)
     if a.flops:
         return
     for noise in (False, True):
-        args = capture(a.runs, a.duration, noise)
+        args = capture(a.runs, a.duration, noise, a.filter_tf)
         r = bench(args, a.repeat)
         res["noise" if noise else "no_noise"] = r
         tag = "noise 0.09 + disturbance" if noise else "no noise (campaign default)"

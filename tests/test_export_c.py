@@ -605,3 +605,102 @@ def test_cli_schedule_verify(tmp_path, capsys, sweep_dir):
     code, _, err = _cli(capsys, "export", "--schedule", str(sweep_dir / "schedule.csv"),
                         "--out", str(tmp_path / "c2"), "--verify", str(bad))
     assert code == 2 and "A2" in err and not (tmp_path / "c2").exists()
+
+
+# ---- the measurement filter (gpcpid.control.measurement_filter) in the generated C -------
+
+
+def _filtered(d, filter_tf):
+    """``d`` with every channel's measurement filter at ``filter_tf`` (as the design sets it)."""
+    import dataclasses
+
+    chans = {k: dataclasses.replace(c, filter_tf=filter_tf) for k, c in d.channels.items()}
+    return dataclasses.replace(d, channels=chans)
+
+
+@pytest.mark.parametrize(("cond", "acts", "filter_tf"),
+                         [("high", "both", 0.2), ("low", "fin", 0.04),
+                          ("middle", "thruster", 0.16)])
+def test_filtered_design_replays_simulator(tmp_path, cond, acts, filter_tf):
+    """A design with a measurement filter (its reference model too): the simulator's PIDs act
+    on the filtered measurement, so do the C's; both replay the simulator's trace to 1e-12 of
+    each command's range, and the C equals the strict Python reference (filter included)."""
+    from gpcpid.control.measurement_filter import measurement_filter_coefficients
+    from gpcpid.export.c import reference_model_for
+    from gpcpid.export.literals import c_real
+
+    d = _filtered(design_autopilot(condition(cond), acts, **R), filter_tf)
+    ctl = controllers_for(d)
+    assert all(pid.gains.filter_tf == filter_tf for pid in ctl.values())
+    ex = design_export(ctl, reference_model=reference_model_for(d))
+    src, hdr = ex.files["gpcpid_autopilot.c"], ex.files["gpcpid_autopilot.h"]
+    assert "measurement_filter(s, y)" in src and "#define GPCPID_MEASUREMENT_FILTER 1" in hdr
+    for v in measurement_filter_coefficients(filter_tf, next(iter(ctl.values())).Ts):
+        assert c_real(float(v)) in src  # the coefficients the kernel runs, as literals
+    plain = design_export(controllers_for(_filtered(d, 0.0)),
+                          reference_model=reference_model_for(d))
+    assert plain.hash != ex.hash and "measurement_filter" not in plain.files[
+        "gpcpid_autopilot.c"]
+    b = Build(ex, tmp_path)
+    for path, tr in _traces(d.plant, d, tmp_path).values():
+        _check(b.run(path), tr, ex.reference(read_trace(path)))
+    # the filter matters: the unfiltered controller does not replay the trace
+    path, tr = _traces(d.plant, d, tmp_path)["disturbance_noise"]
+    un = plain.reference(read_trace(path))
+    ch = "fin" if "fin" in ctl else "thruster"
+    assert compare_commands(un[CH.index(ch)], tr[f"u_{ch}"])["max_rel_range"] > 1e-6
+
+
+def test_filtered_pair_design_replays_simulator(tmp_path):
+    plant, pids = _pair("high", "fin")
+    pids = {ch: p.replace(gains=PidGains(p.gains.kp, p.gains.ki, p.gains.kd, p.gains.tf,
+                                         filter_tf=0.3)) for ch, p in pids.items()}
+    ctl = controllers_for(pids, plant=plant)
+    ex = design_export(ctl)
+    assert ex.mode == "pair-fin" and "pair_update(&gpcpid_fin_params" in ex.files[
+        "gpcpid_autopilot.c"].replace("    ", "").replace("\n", "")
+    b = Build(ex, tmp_path)
+    for path, tr in _traces(plant, ctl, tmp_path).values():
+        _check(b.run(path), tr, ex.reference(read_trace(path)))
+
+
+def test_export_refuses_channels_with_different_filters():
+    d = design_autopilot(condition("high"), "both", **R)
+    ctl = controllers_for(d)
+    ctl["fin"] = ctl["fin"].replace(gains=PidGains(1.0, 0.1, 0.1, 0.01, filter_tf=0.1))
+    with pytest.raises(InputError) as e:
+        design_export(ctl)
+    assert e.value.field == "filter_tf"
+
+
+def test_filtered_schedule_replays_python_reference(tmp_path):
+    """A schedule with one measurement filter (columns {design}_{channel}_filter_tf): the C
+    replays the Python reference (filter, interpolation, PIDs); filters that differ over the
+    grid are refused."""
+    p = _synthetic_schedule(tmp_path)
+    df = pd.read_csv(p)
+    for ch in CH:
+        df[f"both_{ch}_filter_tf"] = 0.15
+    df.to_csv(p, index=False, float_format="%.17g")
+    sc = read_schedule(p, Ts=0.01)
+    assert sc.filter_tf == 0.15
+    ex = schedule_export(sc)
+    assert "measurement_filter(s, y)" in ex.files["gpcpid_autopilot.c"]
+    b = Build(ex, tmp_path)
+    tr_path = _sched_trace(tmp_path / "tr.csv", "qbar", "speed", sc.x, sc.y, n=3000)
+    c = b.run(tr_path)
+    ref = ex.reference(read_trace(tr_path, ("qbar", "speed")))
+    for i, ch in enumerate(CH):
+        d = compare_commands(c[f"u_{ch}"], ref[i])
+        assert d["nonfinite_mismatch"] == 0 and d["max_rel"] <= TOL, d
+    # the filter is in the reference: without it the commands differ
+    import dataclasses
+
+    ref0 = schedule_export(dataclasses.replace(sc, filter_tf=0.0)).reference(
+        read_trace(tr_path, ("qbar", "speed")))
+    assert compare_commands(ref0[0], ref[0])["max_rel_range"] > 1e-6
+    df.loc[0, "both_fin_filter_tf"] = 0.2
+    df.to_csv(p, index=False, float_format="%.17g")
+    with pytest.raises(InputError) as e:
+        read_schedule(p, Ts=0.01)
+    assert "filter_tf" in e.value.field

@@ -26,6 +26,7 @@ Pure numpy (and an inlined numba update); importing this module compiles nothing
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numba as nb
 import numpy as np
@@ -40,7 +41,9 @@ __all__ = [
     "measurement_filter_ss",
     "measurement_filter_step",
     "measurement_filter_tf",
+    "mfilter_rest",
     "mfilter_update",
+    "shared_filter_tf",
 ]
 
 MF_LEN = 5
@@ -53,6 +56,16 @@ def check_filter_tf(value: object) -> float:
     if not math.isfinite(tf):
         raise InputError("filter_tf", "must be a finite number >= 0 [s] (0: no filter)", value)
     return tf
+
+
+def shared_filter_tf(values: Iterable[float]) -> float:
+    """The one ``Tf`` of a loop's channels (``values``: their ``filter_tf``; one sensor, one
+    filter, so they must agree; 0 for no channel)."""
+    tfs = sorted({check_filter_tf(v) for v in values})
+    if len(tfs) > 1:
+        raise InputError("filter_tf", "the channels of one loop share one measurement filter "
+                         "(one sensor): give them the same filter_tf", tfs)
+    return tfs[0] if tfs else 0.0
 
 
 def measurement_filter_coefficients(filter_tf: float, Ts: float) -> np.ndarray:
@@ -95,7 +108,15 @@ def measurement_filter_init(coeffs: np.ndarray, y0: float) -> tuple[float, float
     """The states ``(w1, w2)`` at rest with the measurement at ``y0`` (``yf = y0``: no start
     transient)."""
     _, b1, b2, a1, a2 = (float(c) for c in coeffs)
-    return (b1 - a1 + b2 - a2) * y0, (b2 - a2) * y0
+    return mfilter_rest(b1, b2, a1, a2, float(y0))
+
+
+@nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def mfilter_rest(c1: float, c2: float, c3: float, c4: float, y0: float) -> tuple[float, float]:
+    """The states ``(w1, w2)`` at rest at ``y0`` from the coefficients ``(b1, b2, a1, a2)``
+    (:func:`measurement_filter_init` on scalars; the kernels and the exported C start the filter
+    with these expressions, in this order)."""
+    return (((c1 - c3) + c2) - c4) * y0, (c2 - c4) * y0
 
 
 @nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")

@@ -14,17 +14,19 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.measurement_filter import measurement_filter_coefficients
 from gpcpid.control.pid import DiscretePid
 from gpcpid.errors import InputError
-from gpcpid.export.literals import comment_block, double_array
+from gpcpid.export.literals import c_real, comment_block, double_array
 from gpcpid.export.replay import initial_reading, replay_controllers, replay_schedule
 from gpcpid.export.schedule import Schedule
-from gpcpid.export.templates import render
+from gpcpid.export.templates import render, template
 from gpcpid.plant.roll import CHANNELS
 from gpcpid.version import VERSION
 
 __all__ = ["FILES", "FORMAT", "MODES", "SELFTEST_SAMPLES", "CExport", "channel_starts",
-           "design_hash", "header", "info_lines", "mode_of", "mode_text", "package_version",
+           "design_hash", "filter_lines", "filter_parts", "filter_record", "header",
+           "info_lines", "mode_of", "mode_text", "package_version",
            "params_lines", "pid_record", "replay_harness", "step_calls", "with_selftest"]
 
 FILES = ("gpcpid_autopilot.h", "gpcpid_autopilot.c", "gpcpid_replay.c", "gpcpid_selftest.c")
@@ -166,21 +168,67 @@ def channel_starts(derivative_on_error: Mapping[str, int], r0: str = "r0") -> st
                      for ch in CHANNELS)
 
 
-def step_calls(mode: str, channels: Sequence[str], pf: str, pt: str, r: str = "r") -> str:
-    """Statements computing u.fin / u.thruster from the params expressions ``pf`` / ``pt``
-    and the reference the controllers see, ``r``."""
+def step_calls(mode: str, channels: Sequence[str], pf: str, pt: str, r: str = "r",
+               y: str = "y") -> str:
+    """Statements computing u.fin / u.thruster from the params expressions ``pf`` / ``pt``,
+    the reference the controllers see, ``r``, and the measurement they act on, ``y``."""
     if mode == "pair-fin":
-        return "\n".join([f"    pair_update({pf}, &s->fin, {pt}, &s->thruster, {r}, y,",
+        return "\n".join([f"    pair_update({pf}, &s->fin, {pt}, &s->thruster, {r}, {y},",
                           "                &u.fin, &u.thruster);"])
     if mode == "pair-thruster":
-        return "\n".join([f"    pair_update({pt}, &s->thruster, {pf}, &s->fin, {r}, y,",
+        return "\n".join([f"    pair_update({pt}, &s->thruster, {pf}, &s->fin, {r}, {y},",
                           "                &u.thruster, &u.fin);"])
     out = []
     if "fin" in channels:
-        out.append(f"    u.fin = pid_update({pf}, &s->fin, {r}, y);")
+        out.append(f"    u.fin = pid_update({pf}, &s->fin, {r}, {y});")
     if "thruster" in channels:
-        out.append(f"    u.thruster = pid_update({pt}, &s->thruster, {r}, y);")
+        out.append(f"    u.thruster = pid_update({pt}, &s->thruster, {r}, {y});")
     return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------------------
+# the measurement filter (gpcpid.control.measurement_filter), shared by both generators
+
+
+def filter_record(filter_tf: float, Ts: float) -> dict[str, Any] | None:
+    """The canonical record of the measurement filter that runs (None without one: the
+    record, hence the hash, of a loop without a filter is that of before the filter
+    existed)."""
+    if filter_tf <= 0.0:
+        return None
+    c = measurement_filter_coefficients(filter_tf, Ts)
+    return {"filter_tf": float(filter_tf),
+            "coefficients": dict(zip(("b0", "b1", "b2", "a1", "a2"),
+                                     (float(v) for v in c), strict=True))}
+
+
+def filter_parts(rec: Mapping[str, Any] | None) -> dict[str, str]:
+    """The template values of the measurement filter (all empty without one)."""
+    if rec is None:
+        return dict.fromkeys(("measurement_filter_macro", "measurement_filter_state",
+                              "measurement_filter", "measurement_filter_start",
+                              "measurement_filter_call"), "")
+    c = rec["coefficients"]
+    text = render("measurement_filter.c", filter_tf=repr(rec["filter_tf"]),
+                  **{k: c_real(v) for k, v in c.items()})
+    return {"measurement_filter_macro": template("measurement_filter_macro.h"),
+            "measurement_filter_state": template("measurement_filter_state.h"),
+            "measurement_filter": "\n\n" + text,
+            "measurement_filter_start": template("measurement_filter_start.c"),
+            "measurement_filter_call": template("measurement_filter_call.c")}
+
+
+def filter_lines(rec: Mapping[str, Any] | None) -> list[str]:
+    """The header comment's paragraph on the measurement filter (none without one)."""
+    if rec is None:
+        return []
+    c = rec["coefficients"]
+    return ["Measurement filter (gpcpid.control.measurement_filter): the PIDs act on",
+            f"  y_f = F(y), F(s) = 1/(1 + s Tf + (s Tf)^2/2), Tf = {rec['filter_tf']!r} s, "
+            "Tustin at Ts:",
+            f"  b0={c['b0']!r} b1={c['b1']!r} b2={c['b2']!r}",
+            f"  a1={c['a1']!r} a2={c['a2']!r}",
+            "  (started at rest at the sensor reading y0; the reference is not filtered).", ""]
 
 
 # ---------------------------------------------------------------------------------------

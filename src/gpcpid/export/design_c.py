@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from gpcpid.control.measurement_filter import shared_filter_tf
 from gpcpid.control.pid import DiscretePid
 from gpcpid.control.reference_model import ReferenceModel, smoothing_filter
 from gpcpid.errors import InputError
@@ -16,6 +17,9 @@ from gpcpid.export.artifact import (
     CExport,
     channel_starts,
     design_hash,
+    filter_lines,
+    filter_parts,
+    filter_record,
     header,
     info_lines,
     mode_of,
@@ -59,6 +63,11 @@ def reference_model_for(design: Any) -> Any:
     ``simulate(plant, design)`` takes it."""
     rm = getattr(design, "reference_model", None)
     return rm if isinstance(rm, ReferenceModel) else None
+
+
+def filter_tf_of(pids: Mapping[str, DiscretePid]) -> float:
+    """The measurement filter's ``Tf`` of the loop (its channels agree, or InputError)."""
+    return shared_filter_tf(pid.gains.filter_tf for pid in pids.values())
 
 
 def _top_lines(kind: str, version: str, h: str, mode: str, info: Mapping[str, Any],
@@ -127,6 +136,7 @@ def _resolved(controllers: Mapping[str, DiscretePid], reference_model: Any
     from gpcpid.sim.simulate import resolve_controllers
 
     pids = resolve_controllers(dict(controllers))
+    filter_tf_of(pids)  # one loop, one measurement filter (checked before any C is made)
     Ts_set = {pid.Ts for pid in pids.values()}
     if len(Ts_set) != 1:
         raise InputError("controllers", "all controllers must share one Ts", sorted(Ts_set))
@@ -160,6 +170,10 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
         reference_model, Ts)
     if rm_rec is not None:
         record["reference_model"] = rm_rec
+    mf_rec = filter_record(filter_tf_of(pids), Ts)
+    if mf_rec is not None:  # (a loop without a filter keeps the record of before the filter)
+        record["measurement_filter"] = mf_rec
+    mf = filter_parts(mf_rec)
     h = design_hash(record)
     version = package_version()
     info = dict(info or {})
@@ -174,12 +188,16 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
             f"/* the {ch} channel's parameters */\n"
             f"extern const gpcpid_pid_params gpcpid_{ch}_params;" for ch in chans),
         r0_note=(" (unused: the\n * reference model starts at rest at y0). */" if rm
-                 else ". */"))
+                 else ". */"),
+        measurement_filter_macro=mf["measurement_filter_macro"],
+        measurement_filter_state=mf["measurement_filter_state"])
     top = _top_lines("one design", version, h, mode, info,
                      {ch: recs.get(ch) for ch in CHANNELS})
     if rm_rec is not None:
         i = top.index(_PARAMETERS_LINE)
         top[i:i] = _reference_model_lines(rm_rec)
+    i = top.index(_PARAMETERS_LINE)
+    top[i:i] = filter_lines(mf_rec)
 
     derr = {ch: int(recs[ch]["derivative_on"] == "error") for ch in chans}
     src = render(
@@ -192,8 +210,11 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
         reference_model_start=template("reference_model_start.c") if rm else "",
         channel_starts=channel_starts(derr, r0="y0" if rm else "r0"),
         reference_model_call=template("reference_model_call.c") if rm else "",
+        measurement_filter=mf["measurement_filter"],
+        measurement_filter_start=mf["measurement_filter_start"],
+        measurement_filter_call=mf["measurement_filter_call"],
         update=step_calls(mode, chans, "&gpcpid_fin_params", "&gpcpid_thruster_params",
-                          "rc" if rm else "r"))
+                          "rc" if rm else "r", "yf" if mf_rec is not None else "y"))
     harness = replay_harness("gpcpid_step(&st, (gpcpid_real)r, (gpcpid_real)y)", ())
     files = {FILES[0]: header(top, interface), FILES[1]: src, FILES[2]: harness}
     return with_selftest(CExport(files=files, hash=h, mode=mode, channels=chans,

@@ -3,7 +3,8 @@
 The reference is the project's own controller step (:func:`gpcpid.control.pid.pid_step` and
 :func:`gpcpid.control.pid.pair_step`, compiled without floating-point contraction, i.e. strict IEEE
 double), called per sample as the simulator kernel calls it (:mod:`gpcpid.sim.kernel`):
-measurement -> controllers -> commands; an actuator not in use has command 0; pair mode when
+measurement -> measurement filter (when the PIDs' ``filter_tf > 0``, at rest at ``y0``) ->
+controllers -> commands; an actuator not in use has command 0; pair mode when
 both channels are in use and one has ``overflow > 0``; initial state: integral 0, derivative
 filter 0, previous sample = the initial sensor reading ``y0`` (no derivative kick).
 
@@ -22,13 +23,19 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.measurement_filter import (
+    measurement_filter_coefficients,
+    measurement_filter_init,
+    measurement_filter_step,
+    shared_filter_tf,
+)
 from gpcpid.control.pid import DiscretePid, pair_step, pid_init_state, pid_step
 from gpcpid.errors import InputError
 from gpcpid.export.schedule import Schedule
 from gpcpid.plant.roll import CHANNELS
 
-__all__ = ["compare_commands", "initial_reading", "read_trace", "replay_controllers",
-           "replay_schedule"]
+__all__ = ["compare_commands", "filtered_measurement", "initial_reading", "read_trace",
+           "replay_controllers", "replay_schedule"]
 
 
 def read_trace(path: str | Path, columns: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
@@ -80,12 +87,32 @@ def _pair_primary(pids: Mapping[str, DiscretePid]) -> str | None:
     return None
 
 
+def filtered_measurement(filter_tf: float, Ts: float, measured: np.ndarray, y0: float
+                         ) -> np.ndarray:
+    """What the PIDs act on: ``measured`` through the measurement filter of ``filter_tf``
+    (:func:`gpcpid.control.measurement_filter.measurement_filter_step`, strict IEEE, started
+    at rest at ``y0`` as the simulator starts it), or ``measured`` itself for no filter. The
+    filter is linear and the PIDs do not feed back into it, so filtering the whole sequence
+    first is the same as filtering sample by sample in the loop."""
+    y = np.asarray(measured, dtype=float)
+    if filter_tf <= 0.0:
+        return y
+    c = measurement_filter_coefficients(filter_tf, Ts)
+    st = np.array(measurement_filter_init(c, y0))
+    out = np.empty_like(y)
+    for k in range(y.size):
+        out[k], st = measurement_filter_step(c, st, float(y[k]))
+    return out
+
+
 def replay_controllers(pids: Mapping[str, DiscretePid], reference: np.ndarray,
                        measured: np.ndarray, y0: float) -> tuple[np.ndarray, np.ndarray]:
     """``(u_fin, u_thruster)`` of the controllers ``pids`` (as the simulator runs them: limits
     applied) over the samples ``reference[k], measured[k]``."""
     r = np.asarray(reference, dtype=float)
-    y = np.asarray(measured, dtype=float)
+    tf = shared_filter_tf(pid.gains.filter_tf for pid in pids.values())
+    Ts = next(iter(pids.values())).Ts
+    y = filtered_measurement(tf, Ts, measured, y0)
     n = r.size
     u = {ch: np.zeros(n) for ch in CHANNELS}
     prm = {ch: pid.params() for ch, pid in pids.items()}
@@ -113,7 +140,7 @@ def replay_schedule(schedule: Schedule, reference: np.ndarray, measured: np.ndar
     valid value, initially the lower edge of the axis) and one controller step runs with the
     state carried over from the previous sample."""
     r = np.asarray(reference, dtype=float)
-    y = np.asarray(measured, dtype=float)
+    y = filtered_measurement(schedule.filter_tf, schedule.Ts, measured, y0)
     n = r.size
     u = {ch: np.zeros(n) for ch in CHANNELS}
     lx, ly = float(schedule.x[0]), float(schedule.y[0])

@@ -9,7 +9,10 @@ design (``design = both``, channels ``fin`` and ``thruster``) and of the fin-alo
 (``design = fin``). Optional columns ``{design}_{channel}_b``, ``{design}_{channel}_post`` and
 ``{design}_{channel}_overflow`` carry the set-point weight, the post-filter coefficient and
 the pair mode's overflow factor (:class:`gpcpid.control.pid.DiscretePid`); absent, they are 1
-(``setpoint_weight``), 0 and 0.
+(``setpoint_weight``), 0 and 0. Optional columns ``{design}_{channel}_filter_tf`` carry the
+measurement filter's ``Tf`` (absent: no filter); the schedule runs ONE filter, so they must be
+the same at every grid point and for both channels (the generated C runs it with literal
+coefficients, as the simulator does; a grid whose filters differ is refused).
 
 Interpolation (the same operations, in the same order, as the generated C): for a value ``v``
 of a scheduling variable on an axis ``g[0] < ... < g[n-1]``, the cell is ``i`` with
@@ -41,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.measurement_filter import check_filter_tf
 from gpcpid.control.pid import ANTI_WINDUP_MODES, DiscretePid, PidGains
 from gpcpid.errors import InputError, check_finite, check_positive
 from gpcpid.plant.roll import RollPlant
@@ -49,7 +53,7 @@ __all__ = ["SCHEDULE_PARAMS", "Schedule", "cell", "constant_value", "lerp2", "re
 
 SCHEDULE_PARAMS = ("kp", "ki", "kd", "tf", "b", "post", "overflow")
 _REQUIRED_GAINS = ("kp", "ki", "kd", "tf")
-_OPTIONAL = ("b", "post", "overflow")
+_OPTIONAL = ("b", "post", "overflow", "filter_tf")
 DESIGN_CHANNELS = {"both": ("fin", "thruster"), "fin": ("fin",)}
 
 
@@ -102,6 +106,9 @@ class Schedule:
         The fixed (not scheduled) settings of every channel's :class:`DiscretePid`.
     source : dict
         Where it came from (file, design, sweep definition) for the generated header.
+    filter_tf : float
+        The measurement filter's ``Tf`` [s] (0: none), one for the whole schedule and both
+        channels: not scheduled (see the module docstring).
     """
 
     x_name: str
@@ -117,8 +124,10 @@ class Schedule:
     derivative_on: str = "measurement"
     rate_limit: dict[str, float] = field(default_factory=dict)
     source: dict[str, Any] = field(default_factory=dict)
+    filter_tf: float = 0.0
 
     def __post_init__(self) -> None:
+        check_filter_tf(self.filter_tf)
         if self.anti_windup not in ANTI_WINDUP_MODES:
             raise InputError("anti_windup", f"must be one of {sorted(ANTI_WINDUP_MODES)}",
                              self.anti_windup)
@@ -184,14 +193,17 @@ class Schedule:
         generated C's interpolation)."""
         out = {}
         for ch, v in self.values_at(sx, sy).items():
-            out[ch] = DiscretePid(PidGains(v["kp"], v["ki"], v["kd"], v["tf"]), self.Ts,
+            out[ch] = DiscretePid(PidGains(v["kp"], v["ki"], v["kd"], v["tf"],
+                                           filter_tf=self.filter_tf), self.Ts,
                                   setpoint_weight=v["b"], post=v["post"],
                                   overflow=v["overflow"], **self.pid_kwargs(ch))
         return out
 
     def record(self) -> dict[str, Any]:
-        """Canonical description (hashed into the generated header)."""
-        return {"x_name": self.x_name, "y_name": self.y_name,
+        """Canonical description (hashed into the generated header; ``filter_tf`` only for a
+        schedule with a measurement filter)."""
+        extra = {"filter_tf": float(self.filter_tf)} if self.filter_tf > 0 else {}
+        return {**extra, "x_name": self.x_name, "y_name": self.y_name,
                 "x": [float(v) for v in self.x], "y": [float(v) for v in self.y],
                 "Ts": float(self.Ts), "channels": list(self.channels),
                 "tables": {ch: {k: [[float(v) for v in row] for row in self.tables[ch][k]]
@@ -277,7 +289,7 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
     Ts, definition = _sample_time(p, Ts)
     lim, rate_d, kw = _fixed_settings(num, chans, limits, pid_kw)
     sched = Schedule(x_name=xn, y_name=yn, x=xg, y=yg, Ts=Ts, channels=chans, tables=tables,
-                     limits=lim, rate_limit=rate_d,
+                     limits=lim, rate_limit=rate_d, filter_tf=_filter_tf(num, actuators, chans),
                      source={"file": p.name, "design": actuators, "sweep": definition},
                      **kw)
     # every node must make a valid DiscretePid (same checks as the simulator's)
@@ -285,6 +297,23 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
         for jx in range(nx):
             sched.controllers_at(xg[jx], yg[jy])
     return sched
+
+
+def _filter_tf(num: Mapping[str, np.ndarray], actuators: str, chans: tuple[str, ...]
+               ) -> float:
+    """The schedule's one measurement filter ``Tf`` (optional columns
+    ``{design}_{channel}_filter_tf``; absent: 0): the same at every grid point and for every
+    channel, as the generated C runs one filter with literal coefficients."""
+    vals = [num[c] for c in (f"{actuators}_{ch}_filter_tf" for ch in chans) if c in num]
+    if not vals:
+        return 0.0
+    allv = np.concatenate(vals)
+    if np.any(allv != allv[0]):
+        raise InputError(f"schedule.{actuators}_<channel>_filter_tf", "must be the same at every "
+                         "grid point and for every channel (one measurement filter, not "
+                         "scheduled; see docs/flight-code.md)",
+                         sorted({float(v) for v in allv})[:4])
+    return check_filter_tf(float(allv[0]))
 
 
 def _columns(df: Any, actuators: str, chans: tuple[str, ...], p: Path

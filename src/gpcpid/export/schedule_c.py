@@ -16,6 +16,9 @@ from gpcpid.export.artifact import (
     CExport,
     channel_starts,
     design_hash,
+    filter_lines,
+    filter_parts,
+    filter_record,
     header,
     info_lines,
     mode_text,
@@ -70,6 +73,8 @@ def _top_lines(sc: Schedule, version: str, h: str, mode: str, info: Mapping[str,
                 *[f"  {k} = {v}" for k, v in sw.items() if not isinstance(v, dict)]]
     top += ["", "Fixed settings:", *["  " + fixed[ch] for ch in sc.channels]]
     top += [f"  {ch}: not used (command 0)" for ch in CHANNELS if ch not in sc.channels]
+    mf_lines = filter_lines(filter_record(sc.filter_tf, sc.Ts))
+    top += ["", *mf_lines[:-1]] if mf_lines else []
     top += ["",
             "Bumpless transfer: the gains move continuously with the scheduling variables",
             "  (bilinear, clamped); the integral and the derivative filter are stored in",
@@ -133,7 +138,8 @@ def _parameters_body(sc: Schedule, const: Mapping[str, Mapping[str, float | None
     return "\n".join(fill)
 
 
-def _source(sc: Schedule, version: str, h: str, mode: str, vx: str, vy: str) -> str:
+def _source(sc: Schedule, version: str, h: str, mode: str, vx: str, vy: str,
+            mf: Mapping[str, str]) -> str:
     """``gpcpid_autopilot.c`` of the schedule."""
     tables = [axis_literal("gpcpid_sched_x", sc.x, "GPCPID_SCHED_NX"),
               axis_literal("gpcpid_sched_y", sc.y, "GPCPID_SCHED_NY")]
@@ -161,7 +167,11 @@ def _source(sc: Schedule, version: str, h: str, mode: str, vx: str, vy: str) -> 
         channel_init=template("channel_init.c"),
         channel_starts=channel_starts(dict.fromkeys(sc.channels, derr)), vx=vx, vy=vy,
         unused_thruster="" if "thruster" in sc.channels else template("unused_thruster.c"),
-        update=step_calls(mode, sc.channels, "&pf", "&pt"))
+        measurement_filter=mf["measurement_filter"],
+        measurement_filter_start=mf["measurement_filter_start"],
+        measurement_filter_call=mf["measurement_filter_call"],
+        update=step_calls(mode, sc.channels, "&pf", "&pt",
+                          y="yf" if mf["measurement_filter"] else "y"))
 
 
 def schedule_export(schedule: Schedule, *, info: Mapping[str, Any] | None = None) -> CExport:
@@ -171,6 +181,10 @@ def schedule_export(schedule: Schedule, *, info: Mapping[str, Any] | None = None
     prim = sc.primary
     mode = f"pair-{prim}" if prim else "independent"
     record = {"format": FORMAT, "kind": "schedule", "mode": mode, "schedule": sc.record()}
+    mf_rec = filter_record(sc.filter_tf, sc.Ts)
+    if mf_rec is not None:  # (a schedule without a filter keeps the record of before)
+        record["measurement_filter"] = mf_rec
+    mf = filter_parts(mf_rec)
     h = design_hash(record)
     version = package_version()
     info = dict(info or {})
@@ -181,9 +195,11 @@ def schedule_export(schedule: Schedule, *, info: Mapping[str, Any] | None = None
         "schedule_interface.h", version=version, hash=h, ts=c_number(sc.Ts),
         mode=str(MODES[mode]), uses_fin=str(int("fin" in chans)),
         uses_thruster=str(int("thruster" in chans)), x_name=sc.x_name, y_name=sc.y_name,
-        nx=str(len(sc.x)), ny=str(len(sc.y)), vx=vx, vy=vy)
+        nx=str(len(sc.x)), ny=str(len(sc.y)), vx=vx, vy=vy,
+        measurement_filter_macro=mf["measurement_filter_macro"],
+        measurement_filter_state=mf["measurement_filter_state"])
     hdr = header(_top_lines(sc, version, h, mode, info), interface)
-    src = _source(sc, version, h, mode, vx, vy)
+    src = _source(sc, version, h, mode, vx, vy, mf)
     harness = replay_harness("gpcpid_step(&st, (gpcpid_real)r, (gpcpid_real)y, (gpcpid_real)s0, "
                              "(gpcpid_real)s1)", (sc.x_name, sc.y_name))
     files = {FILES[0]: hdr, FILES[1]: src, FILES[2]: harness}

@@ -12,10 +12,16 @@ Per run and per sample ``k`` (``t = k Ts``), in this order:
    stop and flag the run if either is non-finite or ``|phi| > bound``;
 2. measurement ``y_m = x[6] + sigma n[k]`` (``n[k]`` standard normal from the run's own
    counter-free splitmix64 stream and a ziggurat; bit-identical for any chunking/threading);
-3. each active channel: ``u_i = pid_step_inplace(p_i, s_i, r[k], y_m)`` (the project's single
-   PID implementation: saturation, rate limit, anti-windup, post filter); when both channels
-   are active and one has ``overflow > 0`` the two run as one pair with a shared integral
-   (:func:`gpcpid.control.pid.pair_update`);
+   with a measurement filter (``mf[i, 0] = 1``, the PIDs' ``gains.filter_tf > 0``) the PIDs
+   act on ``y_f = F(y_m)`` (:func:`gpcpid.control.measurement_filter.mfilter_update`, its
+   states at rest at the initial sensor reading ``x[6]``, as the PIDs' previous sample);
+   without one on ``y_m`` itself (the filter is skipped: the arithmetic of a loop without a
+   filter is the same as before the filter existed); the trace's ``roll_measured`` is
+   ``y_m``;
+3. each active channel: ``u_i = pid_step_inplace(p_i, s_i, r[k], y)``, ``y = y_f`` or
+   ``y_m`` (the project's single PID implementation: saturation, rate limit, anti-windup,
+   post filter); when both channels are active and one has ``overflow > 0`` the two run as
+   one pair with a shared integral (:func:`gpcpid.control.pid.pair_update`);
 4. streaming metric accumulators (error ``e = r[k] - phi``, commands ``u_i``);
 5. optional trace sample;
 6. actuator inputs ``v_i[k] = u_i + d_i[k]`` go into per-actuator ring buffers, and
@@ -54,6 +60,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from gpcpid.control.measurement_filter import mfilter_rest, mfilter_update
 from gpcpid.control.pid import pair_update, pid_update
 from gpcpid.control.pwpf import pwpf_sample
 from gpcpid.control.statespace import SS_COLS, SS_NMAX, SS_ROWS
@@ -98,7 +105,7 @@ __all__ = ["run", "run_batch", "run_one", "run_serial"]
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
 def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg,
-            record, traces, acc, pwp, G, dsub, ctrace, rctl, ssk, ssm):
+            record, traces, acc, pwp, G, dsub, ctrace, rctl, mfc, ssk, ssm):
     nk = ref.shape[0]
     ri = np.int64(i) if rctl.shape[0] > 1 else np.int64(0)  # (prange may give uint64)
     Ts = cfg[C_TS]
@@ -152,6 +159,11 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
     t0, t1, t3, t4 = 0.0, 0.0, 0.0, 0.0
     f2 = rctl[ri, 0] - x6 if q1[11] > 0.5 else x6
     t2 = rctl[ri, 0] - x6 if q2[11] > 0.5 else x6
+    # measurement filter (mfc[i, 0] = 1): states at rest at the first sensor reading
+    filt = mfc[i, 0] > 0.5 if mfc.shape[0] > i else False
+    qm = mfc[i] if filt else mfc[0]
+    m0, m1, m2, m3, m4 = qm[1], qm[2], qm[3], qm[4], qm[5]
+    mw1, mw2 = mfilter_rest(m1, m2, m3, m4, x6) if filt else (0.0, 0.0)
     # state-space controller (ssk[i] >= 0): packed block, state xs (module docstring)
     # (plain `x is None` tests: numba prunes them when the argument is omitted)
     sk = -1
@@ -235,6 +247,9 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
             if kb == 0:
                 st = fill_normals(st, nbuf, zx, zr)
             ym = ymc + sig * nbuf[kb]
+        yc = ym  # what the PIDs act on: the (filtered) measurement
+        if filt:
+            yc, mw1, mw2 = mfilter_update(m0, m1, m2, m3, m4, mw1, mw2, ym)
         r = ref[k]
         rc = rctl[ri, k]  # the reference the controllers see (reference model), ref otherwise
         u1 = 0.0
@@ -261,15 +276,15 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
                 xs[j] = xsn[j]
         elif pair == 1:
             u1, f0, f1, f2, f3, f4, u2, t0, t1, t2, t3, t4 = pair_update(
-                p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, ym)
+                p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, yc)
         elif pair == 2:
             u2, t0, t1, t2, t3, t4, u1, f0, f1, f2, f3, f4 = pair_update(
-                p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, ym)
+                p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, yc)
         else:
             if act1:
-                u1, f0, f1, f2, f3, f4 = pid_update(p1, f0, f1, f2, f3, f4, rc, ym)
+                u1, f0, f1, f2, f3, f4 = pid_update(p1, f0, f1, f2, f3, f4, rc, yc)
             if act2:
-                u2, t0, t1, t2, t3, t4 = pid_update(p2, t0, t1, t2, t3, t4, rc, ym)
+                u2, t0, t1, t2, t3, t4 = pid_update(p2, t0, t1, t2, t3, t4, rc, yc)
         if pw:
             # the valve command (+ input disturbance) relative to the full opening, held
             # over the control interval; N modulator samples into the sub-grid buffer
@@ -369,16 +384,16 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
 
 @nb.njit(cache=True, error_model="numpy")
 def run_serial(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg,
-               record, traces, acc, pwp, G, dsub, ctrace, rctl, ssk=None, ssm=None):
+               record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, ssk=None, ssm=None):
     """:func:`run_batch` on the calling thread (no thread wake-up: for a single run)."""
     for i in range(W.shape[0]):
         run_one(i, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, ssk, ssm)
+                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, ssk, ssm)
 
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
 def run_batch(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr, cfg,
-              record, traces, acc, pwp, G, dsub, ctrace, rctl, ssk=None, ssm=None):
+              record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, ssk=None, ssm=None):
     """Run every case of a batch (``prange`` over runs): the arrays of a
     :class:`gpcpid.sim.layout.KernelBatch` (:meth:`~gpcpid.sim.layout.KernelBatch.arrays`,
     or :func:`run` with the batch itself). All arrays are written in place:
@@ -392,12 +407,13 @@ def run_batch(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx,
     ``record``: the thruster command before the modulator); :func:`gpcpid.sim.pack.no_pwpf`
     gives the continuous-valve placeholders. ``rctl`` (``(1, nk)`` or ``(nrun, nk)``): the reference
     the controllers see (the autopilot's reference model, :mod:`gpcpid.control.reference_model`;
-    ``ref[None]`` without one); the metrics are always on ``ref``. ``ssk`` (``(nrun,)``
-    int64, -1 for a PID run) and ``ssm`` (``(nctl, SS_ROWS, SS_COLS)``): the state-space
-    controllers (module docstring); omitted (None): every run is a PID run."""
+    ``ref[None]`` without one); the metrics are always on ``ref``. ``mf`` (``(nrun,
+    MF_COLS)`` or one row of zeros): the measurement filters (module docstring). ``ssk``
+    (``(nrun,)`` int64, -1 for a PID run) and ``ssm`` (``(nctl, SS_ROWS, SS_COLS)``): the
+    state-space controllers (module docstring); omitted (None): every run is a PID run."""
     for i in nb.prange(W.shape[0]):
         run_one(i, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, ssk, ssm)
+                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, mf, ssk, ssm)
 
 
 def run(batch: KernelBatch) -> None:

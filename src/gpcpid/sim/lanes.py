@@ -32,7 +32,12 @@ Equations and exactness:
 * the measurement noise comes from each run's own stream (:func:`gpcpid.sim.rng.fill_normals`,
   the same numbers in the same order as ``run_one``), :data:`_B` normals at a time;
 * the pair mode (which channel holds the shared integral) is per group, compiled as three
-  branch-free variants of the lane loop.
+  branch-free variants of the lane loop;
+* the measurement filter (:func:`gpcpid.control.measurement_filter.mfilter_update`) is per
+  group too (runs are grouped by whether they have one): it runs in the small copy-in loop
+  that brings each lane's measurement in, so the big lane loop is the same code with or
+  without it, and a group without a filter does exactly the arithmetic of before the
+  filter existed.
 
 :func:`run` takes a :class:`gpcpid.sim.layout.KernelBatch`, as :func:`gpcpid.sim.kernel.run`
 does, and hands what this kernel does not implement (traces, an on/off PWPF valve,
@@ -45,8 +50,22 @@ import numba as nb
 import numpy as np
 
 import gpcpid.sim.kernel as kern
+from gpcpid.control.measurement_filter import MF_LEN, mfilter_rest, mfilter_update
 from gpcpid.control.pid import P_LEN, pair_update, pid_update
-from gpcpid.sim.layout import A_FIRE, A_MINP, A_ON, A_VALVE, ACC, NW, NX, NZ, WJ, WQ, KernelBatch
+from gpcpid.sim.layout import (
+    A_FIRE,
+    A_MINP,
+    A_ON,
+    A_VALVE,
+    ACC,
+    MF_COLS,
+    NW,
+    NX,
+    NZ,
+    WJ,
+    WQ,
+    KernelBatch,
+)
 from gpcpid.sim.rng import fill_normals
 from gpcpid.sim.step import (
     NM,
@@ -59,8 +78,8 @@ from gpcpid.sim.step import (
     plant_rows,
 )
 
-__all__ = ["MIN_RUNS", "G", "group_keys", "lane_steps", "make_groups", "pair_modes", "run",
-           "run_group", "run_lanes", "supports"]
+__all__ = ["MIN_RUNS", "G", "filter_flags", "group_keys", "lane_steps", "make_groups",
+           "pair_modes", "run", "run_group", "run_lanes", "supports"]
 
 G = 32  # lanes per group
 MIN_RUNS = 1  # smallest batch this kernel takes
@@ -73,9 +92,11 @@ _P2 = _P1 + P_LEN  # thruster PID parameters (14)
 _X = _P2 + P_LEN  # plant state (8)
 _F = _X + 8  # fin PID state (5)
 _T = _F + 5  # thruster PID state (5)
-(_ACT1, _ACT2, _SIG, _ALIVE, _PHI0, _SGNI, _BAND, _NOISE, _RC, _V1, _V2) = range(_T + 5,
-                                                                              _T + 16)
-_M = _T + 16  # the metric accumulators (NM slots, gpcpid.sim.step.ACC_STATE)
+# (_YM: what the PIDs act on, the measurement or the filtered measurement)
+(_ACT1, _ACT2, _SIG, _ALIVE, _PHI0, _SGNI, _BAND, _YM, _RC, _V1, _V2) = range(_T + 5, _T + 16)
+_MF = _T + 16  # measurement filter coefficients (b0, b1, b2, a1, a2)
+_MW = _MF + MF_LEN  # measurement filter states (w1, w2)
+_M = _MW + 2  # the metric accumulators (NM slots, gpcpid.sim.step.ACC_STATE)
 _NSLOT = _M + NM
 # (each accumulator's slot, for the in-place metrics of lane_steps)
 (_SABS, _SSQ, _SKABS, _MAXS, _KLO, _SPLO, _SLO, _LODONE, _KHI, _SPHI, _SHI, _HIDONE, _SPREV,
@@ -85,9 +106,11 @@ _NSLOT = _M + NM
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
 def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, mask, d1, d2,
-               bound, rf, rlo, rhi, k_ss0, k_v0, k_v1):
+               bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt):
     """Samples ``k0 <= k < k1`` of one lane group. ``PAIR`` (a literal at every call site):
     0 = independent channels, 1 = fin holds the pair's integral, 2 = the thruster does.
+    ``filt``: the group's runs have a measurement filter (uniform per group, see
+    :func:`group_keys`; a copy-in loop of its own, so the lane loop is the same either way).
     Every per-run quantity (the PID parameters too) is read per lane from ``Z``: with
     group-uniform parameters LLVM turns their tests into branches and no longer vectorises."""
     for k in range(k0, k1):
@@ -106,13 +129,30 @@ def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, m
         ra2 = ((k - d2) & mask) * G
         rb2 = ((k - d2 - 1) & mask) * G
         # (the main lane loop touches Z only, at constant offsets, so that LLVM vectorises it
-        # without run-time alias checks; small copy loops bring the noise sample and the
+        # without run-time alias checks; small copy loops bring the measurement (with its
+        # noise sample, through the measurement filter if the group has one) and the
         # controllers' reference in and take the actuator inputs to the delay lines; the
         # plant loop reads the delay lines)
         nb0 = kb * G
-        for ln in range(G):
-            Z[_NOISE * G + ln] = nbuf[nb0 + ln]
-            Z[_RC * G + ln] = rbuf[nb0 + ln]
+        if filt:
+            for ln in range(G):
+                ymc = Z[(_X + 6) * G + ln]
+                sig = Z[_SIG * G + ln]
+                ym = ymc + sig * nbuf[nb0 + ln] if sig > 0.0 else ymc
+                yf, mw1, mw2 = mfilter_update(
+                    Z[_MF * G + ln], Z[(_MF + 1) * G + ln], Z[(_MF + 2) * G + ln],
+                    Z[(_MF + 3) * G + ln], Z[(_MF + 4) * G + ln], Z[_MW * G + ln],
+                    Z[(_MW + 1) * G + ln], ym)
+                Z[_MW * G + ln] = mw1
+                Z[(_MW + 1) * G + ln] = mw2
+                Z[_YM * G + ln] = yf
+                Z[_RC * G + ln] = rbuf[nb0 + ln]
+        else:
+            for ln in range(G):
+                ymc = Z[(_X + 6) * G + ln]
+                sig = Z[_SIG * G + ln]
+                Z[_YM * G + ln] = ymc + sig * nbuf[nb0 + ln] if sig > 0.0 else ymc
+                Z[_RC * G + ln] = rbuf[nb0 + ln]
         for ln in range(G):
             x0 = Z[(_X + 0) * G + ln]
             x1 = Z[(_X + 1) * G + ln]
@@ -125,8 +165,7 @@ def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, m
             phi = x0
             ymc = x6
             al = (Z[_ALIVE * G + ln] > 0.5) & (abs(phi) <= bound) & (abs(ymc) < np.inf)
-            sig = Z[_SIG * G + ln]
-            ym = ymc + sig * Z[_NOISE * G + ln] if sig > 0.0 else ymc
+            ym = Z[_YM * G + ln]
             f0 = Z[(_F + 0) * G + ln]
             f1 = Z[(_F + 1) * G + ln]
             f2 = Z[(_F + 2) * G + ln]
@@ -295,7 +334,7 @@ def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, m
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
 def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx,
-              zr, cfg, acc, pwdt, rctl):
+              zr, cfg, acc, pwdt, rctl, mf):
     """One lane group: ``runs`` (length ``G``) are the batch indices of its lanes (padding
     lanes repeat a run; their results are not written twice differently: they are equal)."""
     nk = ref.shape[0]
@@ -325,6 +364,12 @@ def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, s
         ri = i if rctl.shape[0] > 1 else 0
         Z[(_F + 2) * G + ln] = rctl[ri, 0] - x6 if pidp[i, 0, 11] > 0.5 else x6
         Z[(_T + 2) * G + ln] = rctl[ri, 0] - x6 if pidp[i, 1, 11] > 0.5 else x6
+        if mf.shape[0] > i and mf[i, 0] > 0.5:  # measurement filter at rest at x6
+            for c in range(MF_LEN):
+                Z[(_MF + c) * G + ln] = mf[i, 1 + c]
+            w1r, w2r = mfilter_rest(mf[i, 2], mf[i, 3], mf[i, 4], mf[i, 5], x6)
+            Z[_MW * G + ln] = w1r
+            Z[(_MW + 1) * G + ln] = w2r
         Z[_SIG * G + ln] = sigma[i]
         Z[_ALIVE * G + ln] = 1.0
         phi0 = xinit[i, 0]
@@ -341,6 +386,7 @@ def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, s
     i0 = runs[0]
     d1 = dint[i0, 0]
     d2 = dint[i0, 1]
+    filt = mf.shape[0] > i0 and mf[i0, 0] > 0.5
 
     L = 2
     while dmax + 2 > L:
@@ -370,13 +416,13 @@ def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, s
                 rbuf[j * G + ln] = rctl[ri, k0 + j]
         if mode == 1:
             lane_steps(1, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, mask, d1, d2,
-                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1)
+                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         elif mode == 2:
             lane_steps(2, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, mask, d1, d2,
-                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1)
+                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         else:
             lane_steps(0, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, mask, d1, d2,
-                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1)
+                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         # all lanes stopped: the rest of the run changes nothing
         done = True
         for ln in range(G):
@@ -397,10 +443,10 @@ def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, s
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
 def _run_groups(groups, modes, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma,
-                seed, zx, zr, cfg, acc, pwdt, rctl):
+                seed, zx, zr, cfg, acc, pwdt, rctl, mf):
     for g in nb.prange(groups.shape[0]):
         run_group(groups[g], modes[g], W, dint, pidp, active, xinit, ref, dfin, dthr, mdis,
-                  sigma, seed, zx, zr, cfg, acc, pwdt, rctl)
+                  sigma, seed, zx, zr, cfg, acc, pwdt, rctl, mf)
 
 
 def pair_modes(pidp: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -411,19 +457,30 @@ def pair_modes(pidp: np.ndarray, active: np.ndarray) -> np.ndarray:
                     np.where(both & (pidp[:, 1, 13] > 0.0), 2, 0)).astype(np.int64)
 
 
-def group_keys(dint: np.ndarray, pidp: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """Per run, what a lane group must share: the integer delays and the pair mode."""
-    return np.stack([dint[:, 0], dint[:, 1], pair_modes(pidp, active)], axis=1)
+def filter_flags(mf: np.ndarray | None, n: int) -> np.ndarray:
+    """Per run: 1 where it has a measurement filter (``mf[i, 0] = 1``), else 0."""
+    out = np.zeros(n, dtype=np.int64)
+    if mf is not None and mf.shape[0] == n:
+        out[:] = mf[:, 0] > 0.5
+    return out
 
 
-def make_groups(dint: np.ndarray, pidp: np.ndarray, active: np.ndarray, lanes: int = G
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """Pack runs into lane groups of ``lanes``: the runs that share integer delays and pair
-    mode (:func:`group_keys`), in batch order, the last group of each padded with its first
-    run. Returns ``(groups (ng, lanes) int64, modes (ng,) int64)``,
-    ``modes`` the groups' pair modes (:func:`pair_modes`)."""
+def group_keys(dint: np.ndarray, pidp: np.ndarray, active: np.ndarray,
+               mf: np.ndarray | None = None) -> np.ndarray:
+    """Per run, what a lane group must share: the integer delays, the pair mode and whether
+    it has a measurement filter."""
+    return np.stack([dint[:, 0], dint[:, 1], pair_modes(pidp, active),
+                     filter_flags(mf, dint.shape[0])], axis=1)
+
+
+def make_groups(dint: np.ndarray, pidp: np.ndarray, active: np.ndarray, lanes: int = G,
+                mf: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Pack runs into lane groups of ``lanes``: the runs that share integer delays, pair
+    mode and measurement filter flag (:func:`group_keys`), in batch order, the last group of
+    each padded with its first run. Returns ``(groups (ng, lanes) int64, modes (ng,)
+    int64)``, ``modes`` the groups' pair modes (:func:`pair_modes`)."""
     modes = pair_modes(pidp, active)
-    key = group_keys(dint, pidp, active)
+    key = group_keys(dint, pidp, active, mf)
     if np.all(key == key[:1]):  # the usual case: one kind of run
         uniq, inv = key[:1], np.zeros(key.shape[0], dtype=np.int64)
     else:
@@ -449,27 +506,30 @@ def run_lanes(W: np.ndarray, dint: np.ndarray, pidp: np.ndarray, active: np.ndar
               x0: np.ndarray, ref: np.ndarray, dfin: np.ndarray, dthr: np.ndarray,
               mdis: np.ndarray, sigma: np.ndarray, seed: np.ndarray, zx: np.ndarray,
               zr: np.ndarray, cfg: np.ndarray, acc: np.ndarray, rctl: np.ndarray,
-              pwdt: float = 0.0, *, groups: np.ndarray | None = None) -> None:
+              pwdt: float = 0.0, *, groups: np.ndarray | None = None,
+              mf: np.ndarray | None = None) -> None:
     """Every run of a continuous-valve batch on the lane kernel; writes ``acc``
     (``(nrun, len(ACC))``) in place. Arguments as for :func:`gpcpid.sim.kernel.run_batch`;
     ``pwdt`` is ``pwp[0, 9]`` (``run_one`` writes ``0 * pwdt`` as a continuous valve's
     on-time). ``groups`` (``(ng, G)`` batch indices; the runs of a group must share what
     :func:`make_groups` groups by; padding lanes repeat a run of the group) overrides the packing of
-    :func:`make_groups` (tests use it to show that the grouping does not matter)."""
+    :func:`make_groups` (tests use it to show that the grouping does not matter). ``mf``: the
+    measurement filters (:class:`gpcpid.sim.layout.KernelBatch`; None: no run has one)."""
+    mf = np.zeros((1, MF_COLS)) if mf is None else np.ascontiguousarray(mf, dtype=float)
     if groups is None:
-        groups, modes = make_groups(dint, pidp, active)
+        groups, modes = make_groups(dint, pidp, active, mf=mf)
     else:
         groups = np.ascontiguousarray(groups, dtype=np.int64)
         if groups.ndim != 2 or groups.shape[1] != G:
             raise ValueError(f"groups must have shape (ng, {G})")
         modes = pair_modes(pidp, active)[groups[:, 0]]
-        key = group_keys(dint, pidp, active)
+        key = group_keys(dint, pidp, active, mf)
         for g in groups:
             if np.any(key[g] != key[g[0]]):
-                raise ValueError("the runs of a lane group must share integer delays and "
-                                 "pair mode")
+                raise ValueError("the runs of a lane group must share integer delays, "
+                                 "pair mode and measurement filter flag")
     _run_groups(groups, modes, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed,
-                zx, zr, cfg, acc, float(pwdt), rctl)
+                zx, zr, cfg, acc, float(pwdt), rctl, mf)
 
 
 def supports(batch: KernelBatch) -> bool:
@@ -492,6 +552,6 @@ def run(batch: KernelBatch) -> None:
     if supports(batch):
         b = batch
         run_lanes(b.W, b.dint, b.pidp, b.active, b.x0, b.ref, b.dfin, b.dthr, b.mdis, b.sigma,
-                  b.seed, b.zx, b.zr, b.cfg, b.acc, b.rctl, float(b.pwp[0, 9]))
+                  b.seed, b.zx, b.zr, b.cfg, b.acc, b.rctl, float(b.pwp[0, 9]), mf=b.mf)
     else:
         kern.run(batch)

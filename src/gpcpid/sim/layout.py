@@ -23,6 +23,7 @@ import numpy as np
 __all__ = [
     "ACC",
     "CFG",
+    "MF_COLS",
     "NSIG",
     "NW",
     "NX",
@@ -40,6 +41,11 @@ NZ = NX + 5  # state + 4 delayed actuator-input taps + disturbance moment
 IX_ROLL, IX_RATE, IX_FIN, IX_THR, IX_MEAS = 0, 1, 2, 4, 6
 
 TINY = 1e-290  # flush-to-zero threshold of the loop's states
+
+# measurement filter per run (KernelBatch.mf): [on, b0, b1, b2, a1, a2]; on = 1.0 for a run
+# whose PIDs act on the filtered measurement (gpcpid.control.measurement_filter), a row of zeros
+# (or no row: a batch without any filter has one placeholder row) runs no filter
+MF_COLS = 6
 
 # trace signals (last axis of the trace array)
 SIGNALS = ("reference", "roll", "roll_rate", "roll_measured", "u_fin", "u_thruster",
@@ -118,6 +124,11 @@ class KernelBatch:
         continuous-valve placeholders
     rctl : ``(1, nk)`` or ``(nrun, nk)``: the reference the controllers see (the reference
         model's trajectory; ``ref[None]`` without one); the metrics are always on ``ref``
+    mf : measurement filter ``(nrun, MF_COLS)`` (:data:`MF_COLS`: flag, then ``(b0, b1, b2,
+        a1, a2)`` of :func:`gpcpid.control.measurement_filter.measurement_filter_coefficients`)
+        or ``(1, MF_COLS)`` zeros when no run of the batch has one
+        (:func:`gpcpid.sim.pack.no_filter`): the PIDs act on the filtered measurement, whose
+        states start at rest at the initial sensor reading
     ssk, ssm : state-space controllers: per run the block index (``-1``: a PID run) and the
         packed blocks ``(nctl, SS_ROWS, SS_COLS)``; None: every run is a PID run
     """
@@ -144,6 +155,7 @@ class KernelBatch:
     dsub: np.ndarray
     ctrace: np.ndarray
     rctl: np.ndarray
+    mf: np.ndarray
     ssk: np.ndarray | None = None
     ssm: np.ndarray | None = None
 

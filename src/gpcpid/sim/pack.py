@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.measurement_filter import measurement_filter_coefficients, shared_filter_tf
 from gpcpid.control.pid import P_LEN, DiscretePid
 from gpcpid.control.pwpf import PW_LEN, THRUSTER_MODELS, PwpfSettings
 from gpcpid.control.reference_model import ReferenceModel
@@ -18,7 +19,7 @@ from gpcpid.control.statespace import pack as pack_statespace
 from gpcpid.errors import InputError, check_int_range
 from gpcpid.plant.roll import CHANNELS, RollPlant
 from gpcpid.sim.discretize import discretize_plants
-from gpcpid.sim.layout import ACC, IX_MEAS, NSIG, NX, KernelBatch
+from gpcpid.sim.layout import ACC, IX_MEAS, MF_COLS, NSIG, NX, KernelBatch
 from gpcpid.sim.metrics import MetricOptions
 from gpcpid.sim.rng import seed_to_state, zig
 from gpcpid.sim.subgrid import thruster_subgrid
@@ -29,6 +30,8 @@ __all__ = [
     "check_seed",
     "controller_reference",
     "effective_pid",
+    "filter_tf_of",
+    "no_filter",
     "no_pwpf",
     "pack_batch",
     "pwpf_settings",
@@ -173,6 +176,42 @@ def no_pwpf() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             np.zeros((1, 1)))
 
 
+def no_filter() -> np.ndarray:
+    """The ``mf`` array of a batch in which no run has a measurement filter."""
+    return np.zeros((1, MF_COLS))
+
+
+def filter_tf_of(pids: Mapping[str, DiscretePid]) -> float:
+    """The measurement filter's ``Tf`` [s] of one loop's PIDs (their ``gains.filter_tf``; 0:
+    none, also for no PID): one sensor, one filter, so the channels must agree."""
+    return shared_filter_tf(pid.gains.filter_tf for pid in pids.values())
+
+
+def _pack_filters(ctls: list[dict[str, DiscretePid]]) -> np.ndarray:
+    """``mf`` (:class:`KernelBatch`): per run the flag and the filter's coefficients at the
+    PIDs' sample time, or :func:`no_filter` when no run has a filter."""
+    n = len(ctls)
+    memo: dict[int, np.ndarray | None] = {}
+    rows: list[np.ndarray | None] = []
+    for i in range(n):
+        key = id(ctls[i])
+        if key not in memo:
+            tf = filter_tf_of(ctls[i])
+            if tf > 0.0:
+                Ts = next(iter(ctls[i].values())).Ts
+                memo[key] = np.concatenate([[1.0], measurement_filter_coefficients(tf, Ts)])
+            else:
+                memo[key] = None
+        rows.append(memo[key])
+    if all(r is None for r in rows):
+        return no_filter()
+    mf = np.zeros((n, MF_COLS))
+    for i, r in enumerate(rows):
+        if r is not None:
+            mf[i] = r
+    return mf
+
+
 def pack_batch(plants: list[RollPlant], ctls: list[dict[str, DiscretePid]], sss: list[Any],
                rms: list[Any], *, Ts: float, ref: np.ndarray, inputs: np.ndarray,
                noise_var: np.ndarray, seeds: list[int], limits: bool, bound: float,
@@ -226,12 +265,13 @@ def pack_batch(plants: list[RollPlant], ctls: list[dict[str, DiscretePid]], sss:
     else:
         pwp, G, dsub, ctr = no_pwpf()
     rctl = controller_reference(rms, ref, Ts, xinit)
+    mf = _pack_filters(ctls)
     batch = KernelBatch(
         W=W, dint=dint, pidp=pidp, active=active, x0=xinit, ref=ref,
         dfin=np.ascontiguousarray(inputs[:, 0]), dthr=np.ascontiguousarray(inputs[:, 1]),
         mdis=np.ascontiguousarray(inputs[:, 2]), sigma=sigma, seed=kseed, zx=zx, zr=zr,
         cfg=cfg, record=record, traces=traces, acc=acc, pwp=pwp, G=G, dsub=dsub, ctrace=ctr,
-        rctl=rctl,
+        rctl=rctl, mf=mf,
         # state-space controllers: the scalar kernel's optional arrays (None: PIDs only)
         ssk=ssk if ssm else None, ssm=np.ascontiguousarray(np.array(ssm)) if ssm else None)
     return batch, eff

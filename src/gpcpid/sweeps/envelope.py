@@ -267,6 +267,10 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
             row[f"{tag}_{ch}_b"] = float(run_pid.setpoint_weight) if run_pid else math.nan
             row[f"{tag}_{ch}_post"] = float(run_pid.post) if run_pid else math.nan
             row[f"{tag}_{ch}_overflow"] = float(run_pid.overflow) if run_pid else math.nan
+            # the measurement filter's Tf, a column only where a design has a filter (a sweep
+            # of designs without one writes the files of before the filter existed)
+            if run_pid is not None and run_pid.gains.filter_tf > 0:
+                row[f"{tag}_{ch}_filter_tf"] = float(run_pid.gains.filter_tf)
     tags = list(designs)
     mets = sim(plant, [designs[t] for t in tags], cfg) if tags else []
     for tag in ("both", "fin"):

@@ -12,10 +12,12 @@ ${channel_update}
 
 ${channel_init}
 ${reference_model}
+${measurement_filter}
 
 void gpcpid_init(gpcpid_state *s, gpcpid_real r0, gpcpid_real y0)
 {
 ${reference_model_start}
+${measurement_filter_start}
 ${channel_starts}
 }
 
@@ -23,6 +25,7 @@ gpcpid_commands gpcpid_step(gpcpid_state *s, gpcpid_real r, gpcpid_real y)
 {
     gpcpid_commands u;
 ${reference_model_call}
+${measurement_filter_call}
     u.fin = (gpcpid_real)0;
     u.thruster = (gpcpid_real)0;
 ${update}

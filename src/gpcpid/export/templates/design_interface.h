@@ -6,12 +6,14 @@
 #define GPCPID_USES_THRUSTER ${uses_thruster}
 #define GPCPID_SCHEDULED 0
 #define GPCPID_REFERENCE_MODEL ${reference_model}
+${measurement_filter_macro}
 
 /* The autopilot's state (both channels; an unused one stays as initialised). */
 typedef struct {
     gpcpid_pid_state fin;
     gpcpid_pid_state thruster;
 ${reference_model_state}
+${measurement_filter_state}
 } gpcpid_state;
 
 ${parameter_declarations}

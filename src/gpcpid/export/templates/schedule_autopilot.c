@@ -9,6 +9,7 @@ ${pid_core}
 
 ${channel_update}
 ${interpolation}
+${measurement_filter}
 
 
 void gpcpid_schedule_params(gpcpid_real sx, gpcpid_real sy, gpcpid_pid_params *fin,
@@ -21,6 +22,7 @@ ${channel_init}
 
 void gpcpid_init(gpcpid_state *s, gpcpid_real r0, gpcpid_real y0)
 {
+${measurement_filter_start}
 ${channel_starts}
     s->sched_x = gpcpid_sched_x[0];
     s->sched_y = gpcpid_sched_y[0];
@@ -40,6 +42,7 @@ gpcpid_commands gpcpid_step(gpcpid_state *s, gpcpid_real r, gpcpid_real y, gpcpi
     }
     gpcpid_schedule_params(s->sched_x, s->sched_y, &pf, &pt);
 ${unused_thruster}
+${measurement_filter_call}
     u.fin = (gpcpid_real)0;
     u.thruster = (gpcpid_real)0;
 ${update}

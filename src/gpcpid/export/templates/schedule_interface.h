@@ -9,6 +9,7 @@
 #define GPCPID_SCHED_Y_NAME "${y_name}" /* second scheduling variable */
 #define GPCPID_SCHED_NX ${nx}
 #define GPCPID_SCHED_NY ${ny}
+${measurement_filter_macro}
 
 /* The autopilot's state: both channels and the last valid scheduling variables. */
 typedef struct {
@@ -16,6 +17,7 @@ typedef struct {
     gpcpid_pid_state thruster;
     gpcpid_real sched_x; /* last valid ${x_name} */
     gpcpid_real sched_y; /* last valid ${y_name} */
+${measurement_filter_state}
 } gpcpid_state;
 
 /* Start (or restart) the autopilot: integral and derivative filter 0, previous

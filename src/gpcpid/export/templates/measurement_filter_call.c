@@ -1,0 +1,1 @@
+    const gpcpid_real yf = measurement_filter(s, y); /* what the PIDs act on */

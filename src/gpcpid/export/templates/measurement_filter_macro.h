@@ -1,0 +1,1 @@
+#define GPCPID_MEASUREMENT_FILTER 1 /* the PIDs act on the filtered measurement */

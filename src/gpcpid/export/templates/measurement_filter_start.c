@@ -1,0 +1,1 @@
+    measurement_filter_start(s, y0);
