@@ -114,7 +114,9 @@ def test_filtered_loop_equals_python_reference(pair, limits, noisy):
     noise = (normal_samples(seed_to_state(3), nk) * 0.3) if noisy else None
     res = simulate(plant, ctl, duration=dur, reference="step:20", disturbances=dist,
                    noise_var=0.09 if noisy else 0.0, seed=3, limits=limits)
-    ref = _fine_grid_loop(plant, ctl, dur, n_sub=20, noise=noise, dist=dist)
+    run = res.controllers[0]  # the PIDs as run: their limits cut to the actuators'
+    assert {ch: p.gains for ch, p in run.items()} == {ch: p.gains for ch, p in ctl.items()}
+    ref = _fine_grid_loop(plant, run, dur, n_sub=20, noise=noise, dist=dist)
     got = res.traces[0]
     names = ("roll_measured", "roll", "u_fin", "u_thruster")
     for j, name in enumerate(names):
@@ -122,7 +124,8 @@ def test_filtered_loop_equals_python_reference(pair, limits, noisy):
     if limits:  # the case saturates
         assert np.max(np.abs(got[:, res.signals.index("u_fin")])) == 10.0
     # the filter matters: without it the commands differ
-    ref0 = _fine_grid_loop(plant, _ctl(0.0, pair=pair, **kw), dur, n_sub=20, noise=noise,
+    ref0 = _fine_grid_loop(plant, {ch: p.replace(gains=_ctl(0.0, pair=pair)[ch].gains)
+                                   for ch, p in run.items()}, dur, n_sub=20, noise=noise,
                            dist=dist)
     assert _relerr(ref0[:, 2], ref[:, 2]) > 1e-3
 
