@@ -642,10 +642,10 @@ def test_filtered_design_replays_simulator(tmp_path, cond, acts, filter_tf):
     assert plain.hash != ex.hash and "measurement_filter" not in plain.files[
         "gpcpid_autopilot.c"]
     b = Build(ex, tmp_path)
-    for path, tr in _traces(d.plant, d, tmp_path).values():
+    for path, tr in _traces(d.plant, ctl, tmp_path).values():
         _check(b.run(path), tr, ex.reference(read_trace(path)))
     # the filter matters: the unfiltered controller does not replay the trace
-    path, tr = _traces(d.plant, d, tmp_path)["disturbance_noise"]
+    path, tr = _traces(d.plant, ctl, tmp_path)["disturbance_noise"]
     un = plain.reference(read_trace(path))
     ch = "fin" if "fin" in ctl else "thruster"
     assert compare_commands(un[CH.index(ch)], tr[f"u_{ch}"])["max_rel_range"] > 1e-6

@@ -119,12 +119,20 @@ def mfilter_rest(c1: float, c2: float, c3: float, c4: float, y0: float) -> tuple
     return (((c1 - c3) + c2) - c4) * y0, (c2 - c4) * y0
 
 
-@nb.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+@nb.njit(cache=True, fastmath=False, error_model="numpy", inline="never")
 def mfilter_update(c0: float, c1: float, c2: float, c3: float, c4: float, w1: float,
                    w2: float, y: float) -> tuple[float, float, float]:
     """One filter sample on scalars: coefficients ``(b0, b1, b2, a1, a2)``, states ``w1, w2``
     and the measurement ``y``; returns ``(yf, w1', w2')``. The single source of truth of the
-    filter's equations (the kernels call it; the C export restates it, tested to 1e-12)."""
+    filter's equations (the kernels call it; the C export restates it, tested to 1e-12).
+
+    Not inlined (``inline="never"``), so that it keeps its own strict IEEE arithmetic inside
+    the kernels, which let LLVM fuse multiply-adds elsewhere: the filter's slow poles (near
+    ``z = 1`` for ``Tf >> Ts``) carry a last-bit difference for many samples and the PID's
+    gain amplifies it (a fused kernel filter differed from the strict C by 1.3e-12 of the
+    command range at ``Tf = 0.2 s``); strict, the kernels' filtered measurement equals the
+    Python reference's and the generated C's bit for bit, in the scalar and the lane kernel
+    alike."""
     yf = c0 * y + w1
     w1n = c1 * y - c3 * yf + w2
     w2n = c2 * y - c4 * yf
