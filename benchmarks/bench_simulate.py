@@ -159,6 +159,7 @@ def _pc_loop(plant, ctl, Ts):
     external inputs through summing junctions."""
     import control
 
+    from gpcpid.control.measurement_filter import measurement_filter_tf
     from gpcpid.control.pid import pid_step
 
     A, B, C, D = plant.state_space()
@@ -179,9 +180,16 @@ def _pc_loop(plant, ctl, Ts):
         def out(t, x, u, params, prm=prm):
             return pid_step(prm, x, u[0], u[1])[0]
 
-        blocks.append(control.nlsys(upd, out, states=5, inputs=["r", "ymn"],
+        yin = "ymf" if ctl[ch].gains.filter_tf > 0 else "ymn"
+        blocks.append(control.nlsys(upd, out, states=5, inputs=["r", yin],
                                     outputs=[f"u_{ch}"], dt=Ts, name=f"pid_{ch}"))
     blocks.append(control.summing_junction(["ym", "n"], "ymn", dt=Ts, name="noise"))
+    # the measurement filter the PIDs act on (one for the loop), when the design has one
+    tf = ctl["fin"].gains.filter_tf
+    if tf > 0:
+        fn, fd = measurement_filter_tf(tf, Ts)
+        blocks.append(control.ss(control.tf(fn, fd, Ts), inputs="ymn", outputs="ymf",
+                                 name="mfilter"))
     return control.interconnect(blocks, inplist=["r", "M", "d_fin", "d_thruster", "n"],
                                 outlist=["ymn", "phi", "u_fin", "u_thruster"], dt=Ts)
 

@@ -55,6 +55,11 @@ def test_controller_json_reproduces_gains_and_runs_the_pid(capsys):
     what the discrete PID step runs (independent check through python-control)."""
     import control
 
+    from gpcpid.control.measurement_filter import (
+        measurement_filter_coefficients,
+        measurement_filter_init,
+        measurement_filter_step,
+    )
     from gpcpid.control.pid import DiscretePid, PidGains, pid_init_state, pid_step
 
     main(["design", "--condition", "middle", "--json"])
@@ -75,9 +80,14 @@ def test_controller_json_reproduces_gains_and_runs_the_pid(capsys):
                           setpoint_weight=ch.get("setpoint_weight", 1.0)).params()
         s = pid_init_state(r0=20.0, y0=0.0)
         s[2] = 0.0
+        # the PID acts on the filtered measurement when the design has a filter (as the
+        # kernels run it: the filter at rest at the first reading, here 0)
+        cf = measurement_filter_coefficients(g.filter_tf, Ts)
+        fs = np.array(measurement_filter_init(cf, 0.0))
         u = []
         for k in range(n):
-            uk, s = pid_step(prm, s, r[k], y[k])
+            yk, fs = measurement_filter_step(cf, fs, y[k]) if g.filter_tf > 0 else (y[k], fs)
+            uk, s = pid_step(prm, s, r[k], yk)
             u.append(uk)
         np.testing.assert_allclose(u, u_lin, rtol=1e-8, atol=1e-8 * np.max(np.abs(u_lin)))
 
