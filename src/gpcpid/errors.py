@@ -19,6 +19,7 @@ __all__ = [
     "check_nonneg",
     "check_positive",
     "check_psd",
+    "strict_int",
 ]
 
 
@@ -31,7 +32,11 @@ class InputError(ValueError):
         self.got = got
         msg = f"{field}: {allowed}"
         if got is not None:
-            shown = repr(got)
+            try:
+                shown = repr(got)
+            except ValueError:  # an int past Python's digit limit cannot be printed
+                shown = (f"an integer of about {int(got.bit_length() * 0.30103) + 1} digits"
+                         if isinstance(got, int) else "a value holding a huge integer")
             if len(shown) > 200:  # a hostile 1 MB value stays a readable one-line message
                 shown = f"{shown[:120]}... ({len(shown)} characters)"
             msg += f" (got {shown})"
@@ -79,6 +84,15 @@ def check_int_range(field: str, value: Any, lo: int, hi: int) -> int:
     if not lo <= v <= hi:
         raise InputError(field, f"must be an integer in [{lo}, {hi}]", value)
     return v
+
+
+def strict_int(field: str, value: Any, lo: int, hi: int) -> int:
+    """An integer (``int`` or numpy integer; not a bool, not a float such as ``30.0``) in
+    ``[lo, hi]``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(field, f"must be an integer in [{lo}, {hi}] (not a "
+                         f"{type(value).__name__})", value)
+    return check_int_range(field, value, lo, hi)
 
 
 def check_psd(field: str, M: Any, n: int, *, definite: bool = False) -> np.ndarray:

@@ -48,6 +48,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from gpcpid.errors import InputError
+from gpcpid.files.modes import public_mode
 from gpcpid.resources import MAX_COMPONENT_BYTES, MAX_PATH_BYTES
 
 __all__ = [
@@ -60,6 +61,7 @@ __all__ = [
     "cli_guard",
     "fault_line",
     "is_own_output",
+    "locked_out",
     "remove_stale_temps",
     "staged_dir",
 ]
@@ -76,6 +78,10 @@ COMMAND_FILES: dict[str, frozenset[str]] = {
     "analyze": frozenset({f"{name}.{ext}" for name in ("bode", "nyquist", "sensitivity",
                                                        "disk_margins", "step")
                           for ext in ("png", "svg", "csv")} | {"margins.json", "analysis.json"}),
+    # gpcpid.compare.runner.COMPARE_FILES (+ a figures directory)
+    "compare": frozenset({"compare.csv", "compare.md", "compare.html", "figures",
+                          *(f"compare_{f}.{e}" for f in ("step", "disturbance", "noise")
+                            for e in ("png", "svg"))}),
 }
 
 # the outputs among COMMAND_FILES that are directories (of regular files); every other output
@@ -276,6 +282,18 @@ def _read_lock(fd: int) -> dict[str, Any]:
         return {}
 
 
+@contextlib.contextmanager
+def locked_out(out: Any, command: str, field: str = "--out") -> Iterator[Path]:
+    """The output rule (:func:`check_out`) and the target's :class:`OutputLock`, taken before
+    the command starts working and held until the block ends (a second command on the same
+    target is refused at once, not after its work); yields the checked path. The
+    :func:`staged_dir` inside shares the lock (it is re-entrant)."""
+    target = check_out(out, command, field)
+    with OutputLock(target, command, field):
+        remove_stale_temps(target)
+        yield target
+
+
 # ---------------------------------------------------------------------------------------
 # staged outputs
 
@@ -371,9 +389,12 @@ def staged_dir(out: str | os.PathLike[str], command: str, field: str = "--out",
 def _apply_umask(tmp: Path) -> None:
     """``mkdtemp``-style private modes would survive the rename: give the staged directory
     the umask's normal directory mode (files are created with the normal mode already)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o777 & ~mask)
+    public_mode(tmp, directory=True)
+    for root, dirs, files in os.walk(tmp):
+        for name in dirs:
+            public_mode(os.path.join(root, name), directory=True)
+        for name in files:
+            public_mode(os.path.join(root, name), directory=False)
 
 
 # ---------------------------------------------------------------------------------------
@@ -419,18 +440,35 @@ def _one_line(s: str, limit: int = 500) -> str:
     return s if len(s) <= limit else s[: limit - 3] + "..."
 
 
+#: seconds after a signal whose :class:`Interrupted` has not reached the command's boundary
+#: (a library swallowed it: a bare ``except:`` or a finaliser) before it is raised once more
+RESEND_AFTER_S = 10.0
+
+
 @contextlib.contextmanager
 def _signals_raise() -> Iterator[None]:
     """SIGTERM/SIGHUP (and SIGINT) raise :class:`Interrupted` once; signals arriving during the
-    cleanup that follows are ignored so that the cleanup completes."""
+    cleanup that follows are ignored so that the cleanup completes. Should the exception not
+    reach the end of this block within :data:`RESEND_AFTER_S` (a library caught and dropped
+    it, and the command went on working), the signal is sent again and raises once more."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    fired = {"n": 0}
+    fired: dict[str, Any] = {"n": 0, "again": False, "over": threading.Event()}
+
+    def resend(signum: int) -> None:
+        if not fired["over"].wait(RESEND_AFTER_S):
+            fired["again"] = True
+            with contextlib.suppress(OSError):
+                os.kill(os.getpid(), signum)
 
     def handler(signum: int, frame: Any) -> None:
         fired["n"] += 1
         if fired["n"] == 1:
+            threading.Thread(target=resend, args=(signum,), daemon=True).start()
+            raise Interrupted(signum)
+        if fired["again"]:
+            fired["again"] = False
             raise Interrupted(signum)
 
     sigs = [signal.SIGINT, signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP")
@@ -442,6 +480,7 @@ def _signals_raise() -> Iterator[None]:
     try:
         yield
     finally:
+        fired["over"].set()
         for s, h in old.items():
             with contextlib.suppress(OSError, ValueError, TypeError):
                 signal.signal(s, h)

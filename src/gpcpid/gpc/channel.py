@@ -239,7 +239,7 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
                 derivative_on: str = "measurement", sensor_noise: float | None = None,
                 noise_cap: float | None = None, margins: str | None = None,
                 filter_tf: float | str | None = None,
-                u_limit: float = 1.0) -> ChannelDesign:
+                u_limit: float = 1.0, **unknown: Any) -> ChannelDesign:
     """GPC-based PID for any proper continuous plant ``num/den e^{-delay s}``.
 
     With ``weights="auto"`` (the default unless ``R``, ``Q``, ``q_integral`` or ``kappa`` is
@@ -264,6 +264,10 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
     >>> cd.tuning.ms <= 1.6 * 1.02, cd.gains.ki > 0.2
     (True, True)
     """
+    if unknown:  # an InputError naming it, not Python's TypeError
+        raise InputError(sorted(unknown)[0], "unknown keyword of design_siso; allowed: "
+                         "name, Ts, p, m, weights, ms, R, Q, q_scale, q_integral, kappa, "
+                         "reduction, w_max, numerator, tail, tau_f, delay_rule, derivative_on")
     mode = weight_mode(weights, {"R": R, "Q": Q, "q_integral": q_integral, "kappa": kappa,
                                   "q_scale": q_scale})
     q_scale = "normalized" if q_scale is None else q_scale
