@@ -25,7 +25,6 @@ from gpcpid.files.outputs import COMMAND_FILES  # noqa: E402
 from gpcpid.gpc.autopilot import design_autopilot  # noqa: E402
 from gpcpid.plant import condition  # noqa: E402
 
-
 # python-control's reference loop goes through ss(tf(...)) of the design's controller, whose
 # second-order measurement filter puts poles near z = 1: that polynomial form limits the
 # agreement to about 1e-8 relative (the design's own responses are exact to rounding)
