@@ -114,5 +114,6 @@ def test_joint_gpc_pid_runs_with_its_reference_model_on_a_custom_plant():
     b = build("gpc-pid-joint", plant)
     d = design_autopilot(plant, "both", p=30, m=6)
     assert d.reference_model is not None
-    assert b.sim_kwargs["reference_model"] == d.reference_model
+    rm = b.sim_kwargs["reference_model"]  # the 2-DOF part: the model and its feedforward
+    assert rm[0] == d.reference_model and rm[1].shares == d.feedforward.shares
     assert build("gpc-pid-independent", plant).sim_kwargs["reference_model"] is False

@@ -31,7 +31,9 @@ def test_pid_as_state_space_equals_the_pid_path(middle_design):
     ss = StateSpaceController(d.Ts, A, B, C, D, reference_model=d.reference_model)
     pl = condition("middle")
     r1 = simulate(pl, d, duration=20.0, limits=False)
-    r2 = simulate(pl, ss, duration=20.0, limits=False)
+    # the design's 2-DOF part (reference model and feedforward) given explicitly
+    plan = d.reference_model if d.feedforward is None else (d.reference_model, d.feedforward)
+    r2 = simulate(pl, ss, duration=20.0, limits=False, reference_model=plan)
     assert np.max(np.abs(r1.traces - r2.traces)) < 1e-9 * np.max(np.abs(r1.traces))
     assert r2.controllers[0]["fin"].anti_windup == "observer"
 

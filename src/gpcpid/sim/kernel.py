@@ -264,6 +264,9 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
             for j in range(ns):
                 ul1 += Sm[SS_NMAX, j] * xs[j]
                 ul2 += Sm[SS_NMAX + 1, j] * xs[j]
+            if hasff:  # the feedforward commands, before the limits (as the PIDs')
+                ul1 += ff1
+                ul2 += ff2
             u1 = umax1 if ul1 > umax1 else ul1
             u1 = umin1 if u1 < umin1 else u1
             u2 = umax2 if ul2 > umax2 else ul2

@@ -65,7 +65,8 @@ def roll_panel(title: str, runs: list[tuple[str, Run, str | None]],
         Ts = float(r0.t[1] - r0.t[0]) if len(r0.t) > 1 else 0.01
         if isinstance(rm, tuple):  # with the feedforward: the nominal plant's response to it
             model, ff = rm
-            seen_ref, label = ff.signals(model.trajectory(raw, Ts))[0], "model response"
+            seen_ref = ff.signals(model.trajectory(raw, Ts))[0]
+            label = "reference model through the feedforward's plant model"
         else:
             seen_ref, label = rm.shape(raw, Ts), "reference model"
         ser.append(Series(f"{label} (what the GPC-PID sees)", r0.t, seen_ref,
