@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from gpcpid.analysis.loop_model import LoopModel
+from gpcpid.analysis.specification import LoopSpecification
 from gpcpid.control.pid import (
     DiscretePid,
     PidGains,
@@ -65,6 +66,7 @@ from gpcpid.gpc.spec import (
     resolve_specification,
     weight_mode,
 )
+from gpcpid.gpc.verify import RETRY_FACTORS, SpecificationCheck, check_siso, tightened
 from gpcpid.gpc.weights import TuningInfo, design_gains, manual_q, search_weights
 from gpcpid.lti.convert import c2d_zoh
 from gpcpid.lti.reduction import REDUCTION_METHODS, ReducedModel, reduce
@@ -146,6 +148,8 @@ class ChannelDesign:
     setpoint_weight: float = 1.0
     anti_windup: str = "back-calculation"
     filter_tf: float = 0.0
+    specification: LoopSpecification | None = None
+    check: SpecificationCheck | None = None
 
     @property
     def Ts(self) -> float:
@@ -300,13 +304,28 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
         ms = spec.ms
         ftf = resolve_filter_tf(filter_tf, mode)
         model = LoopModel.from_siso(red.full_num, red.full_den, delay, Ts)
-        x, hp, hm, n_eval, filt = search_weights(model, [dm], horizons, spec=spec, joint=False,
-                                           integral="separate", names=[name], tau_f=tau_f,
-                                           tail=tail, numerator=numerator, limits=[u_limit],
-                                           move_weights=None, filter_tf=ftf)
-        gs, Qs, Rs = design_gains([dm], x, p=hp, m=hm, joint=False, tau_f=tau_f, tail=tail,
-                                  numerator=numerator)
-        g, Qm, Rm = gs[0], Qs[0], Rs[0]
+        failure = ("ms", "")
+        for f in RETRY_FACTORS:  # never returned when the exact check refuses it
+            x, hp, hm, n_eval, filt = search_weights(
+                model, [dm], horizons, spec=tightened(spec, f), joint=False,
+                integral="separate", names=[name], tau_f=tau_f, tail=tail,
+                numerator=numerator, limits=[u_limit], move_weights=None, filter_tf=ftf)
+            gs, Qs, Rs = design_gains([dm], x, p=hp, m=hm, joint=False, tau_f=tau_f,
+                                      tail=tail, numerator=numerator)
+            cd = ChannelDesign(name=name, plant_num=tuple(red.full_num),
+                               plant_den=tuple(red.full_den), plant_delay=float(delay),
+                               reduced=red, discrete=dm, Q=Qs[0], R=float(Rs[0]), gpc=gs[0],
+                               p=hp, m=hm, derivative_on=derivative_on, filter_tf=filt)
+            cr, cy = cd.controller_coefficients()
+            chk = check_siso(red.full_num, red.full_den, delay, Ts, cr, cy, spec,
+                             u_limit=u_limit, name=name, model=model)
+            miss = chk.failure()
+            if miss is None:
+                return dataclasses.replace(cd, tuning=_siso_tuning(cd, mode, ms, x, n_eval),
+                                           specification=spec, check=chk)
+            failure = miss
+        raise InputError(failure[0], f"the design misses the specification on the exact loop "
+                         f"({spec.describe()}): {failure[1]}")
     cd = ChannelDesign(name=name, plant_num=tuple(red.full_num), plant_den=tuple(red.full_den),
                        plant_delay=float(delay), reduced=red, discrete=dm, Q=Qm, R=float(Rm),
                        gpc=g, p=hp, m=hm, derivative_on=derivative_on, filter_tf=filt)

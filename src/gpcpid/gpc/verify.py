@@ -25,6 +25,7 @@ design JSON's ``specification_check``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -32,15 +33,33 @@ from typing import Any
 import numpy as np
 
 from gpcpid.analysis.freqresp import LoopResponse, branch_responses, input_loop, sensor_loop
+from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.analysis.specification import LoopSpecification, grid_margins
 
-__all__ = ["N_DENSE", "STEP_SAMPLES", "SpecificationCheck", "check_specification",
-           "setpoint_overshoot", "setpoint_step"]
+__all__ = ["N_DENSE", "RETRY_FACTORS", "SISO_STEP_SAMPLES", "STEP_SAMPLES", "SpecificationCheck",
+           "check_siso", "check_specification", "setpoint_overshoot", "setpoint_step",
+           "siso_step_horizon", "siso_step_responses", "tightened"]
 
 N_DENSE = 20000
 """Points of the dense log-spaced grid (``1e-4`` rad/s to ``pi/Ts``) of the exact check."""
 STEP_SAMPLES = 20000
 """Longest simulated unit set-point step [samples] of the overshoot check."""
+SISO_STEP_SAMPLES = 60000
+"""Longest simulated unit set-point step [samples] of a SISO loop (:func:`check_siso`: long
+enough for a slow reference filter)."""
+RETRY_FACTORS = (1.0, 1.01, 1.03)
+"""The grid screen's margin factors of a design's tries (the same as
+:func:`gpcpid.gpc.autopilot.design_autopilot`'s): the first try screens at the specification
+itself; a design the exact check refuses is searched again with every grid constraint
+tightened by the next factor (:func:`tightened`)."""
+
+
+def tightened(spec: LoopSpecification, f: float) -> LoopSpecification:
+    """``spec`` with its grid constraints tightened by ``f >= 1``: ``Ms - 1`` and the noise cap
+    divided by ``f``, the margins multiplied by it."""
+    return dataclasses.replace(spec, ms=1.0 + (spec.ms - 1.0) / f, noise_cap=spec.noise_cap / f,
+                               gain_margin_db=spec.gain_margin_db * f,
+                               phase_margin_deg=spec.phase_margin_deg * f)
 
 
 @dataclass(frozen=True)
@@ -204,4 +223,107 @@ def check_specification(design: Any, spec: LoopSpecification, limits: dict[str, 
     overshoot = setpoint_overshoot(design, step, n) if ev.stable else math.inf
     return SpecificationCheck(spec=spec, stable=bool(ev.stable), ms=float(ev.ms),
                               noise_rms=noise_rms, noise_share=float(share), margins=margins,
+                              overshoot=overshoot)
+
+
+def _observable(num_r: np.ndarray, num_y: np.ndarray, den: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """State space of ``u = (Nr r - Ny y)/Den`` from ``[r, y]`` (observable canonical form)."""
+    den = np.asarray(den, dtype=float)
+    num_r, num_y = np.asarray(num_r, dtype=float) / den[0], np.asarray(num_y, dtype=float) / den[0]
+    den = den / den[0]
+    n = len(den) - 1
+    nr = np.concatenate([np.zeros(n + 1 - len(num_r)), num_r])
+    ny = np.concatenate([np.zeros(n + 1 - len(num_y)), num_y])
+    A = np.zeros((n, n))
+    if n:
+        A[:, 0] = -den[1:]
+        A[:-1, 1:] = np.eye(n - 1)
+    B = np.column_stack([nr[1:] - nr[0] * den[1:], -(ny[1:] - ny[0] * den[1:])])
+    C = np.zeros((1, n))
+    if n:
+        C[0, 0] = 1.0
+    D = np.array([[nr[0], -ny[0]]])
+    return A, B, C, D
+
+
+def siso_step_horizon(model: LoopModel, cy: tuple[np.ndarray, np.ndarray],
+                      extra: float = 0.0) -> int:
+    """Samples a SISO loop's set-point step is simulated for: until the slowest closed-loop
+    mode has decayed by ``1e-5`` (spectral radius) plus ``extra`` samples, at least 2000, at
+    most :data:`SISO_STEP_SAMPLES`."""
+    poles = model.closed_loop_poles([cy])
+    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
+    if not rho < 1.0:
+        return SISO_STEP_SAMPLES
+    n = math.log(1e-5) / math.log(rho) if rho > 0 else 0.0
+    return int(min(SISO_STEP_SAMPLES, max(2000.0, math.ceil(n + extra))))
+
+
+def siso_step_responses(model: LoopModel, crs: list[np.ndarray],
+                        cy: tuple[np.ndarray, np.ndarray], n: int) -> np.ndarray:
+    """``(n, len(crs))``: the measured output of the linear SISO loop ``u = Cr r - Cy y`` (limits
+    off) on ``model``'s exact discrete plant (delay as a shift register) for a unit set-point
+    step, one column per set-point numerator ``crs[j]`` over ``Cy``'s denominator."""
+    Ap, Bp, Cp = model.Ap, model.Bp, model.Cp
+    npl = Ap.shape[0]
+    cols = []
+    for j, nr in enumerate(crs):
+        A, B, C, D = _observable(nr, cy[0], cy[1])
+        if j == 0:
+            nc = A.shape[0]
+            Acl = np.zeros((npl + nc, npl + nc))
+            Acl[:npl, :npl] = Ap + Bp @ (D[:, 1:2] @ Cp)
+            Acl[:npl, npl:] = Bp @ C
+            Acl[npl:, :npl] = B[:, 1:2] @ Cp
+            Acl[npl:, npl:] = A
+        cols.append(np.concatenate([Bp[:, 0] * D[0, 0], B[:, 0]]))
+    Bcl = np.column_stack(cols)
+    c = np.concatenate([Cp[0], np.zeros(Acl.shape[0] - npl)])
+    X = np.zeros((Acl.shape[0], len(crs)))
+    y = np.empty((n, len(crs)))
+    with np.errstate(all="ignore"):
+        for k in range(n):
+            y[k] = c @ X
+            X = Acl @ X + Bcl
+    return y
+
+
+def check_siso(num: Any, den: Any, delay: float, Ts: float,
+               cr: tuple[np.ndarray, np.ndarray], cy: tuple[np.ndarray, np.ndarray],
+               spec: LoopSpecification, u_limit: float = 1.0, name: str = "u",
+               model: LoopModel | None = None) -> SpecificationCheck:
+    """:class:`SpecificationCheck` of the SISO loop ``u = Cr r - Cy y`` around the continuous
+    plant ``num/den e^{-delay s}`` sampled at ``Ts`` (ZOH, exact delay), ``Cr`` and ``Cy`` given
+    as ``(num, den)`` in powers of z over one denominator (the measurement filter, set-point
+    weight and reference filter included): stability (closed-loop eigenvalues), refined ``Ms``,
+    the command's noise RMS on the dense grid (``u_limit``: its cap's scale), every crossover's
+    margin of the loop broken at the sensor, and the overshoot of a unit set-point step
+    simulated on the exact discrete loop (:func:`siso_step_responses`, until the slowest mode
+    has decayed). The check of :func:`gpcpid.gpc.channel.design_siso` and
+    :func:`gpcpid.tuning.tune.tune`; the same verdicts as :func:`check_specification`."""
+    model = LoopModel.from_siso(num, den, delay, Ts) if model is None else model
+    ev = model.evaluate([cy], refine=True)
+    br = LoopResponse.from_coeffs(cy, (np.asarray(num, dtype=float),
+                                       np.asarray(den, dtype=float)), delay, Ts)
+    w = np.geomspace(1e-4, math.pi / Ts, N_DENSE)
+    with np.errstate(all="ignore"):
+        L = br(w)
+        S = 1.0 / (1.0 + L)
+        p2 = np.abs(br.c(w) * S) ** 2
+        rms = math.sqrt(spec.sensor_noise / math.pi
+                        * float(0.5 * np.sum((p2[1:] + p2[:-1]) * np.diff(w * Ts))))
+        g, p = grid_margins(L[None])
+    share = 0.0
+    if spec.noise_active and math.isfinite(u_limit) and u_limit > 0:
+        share = rms / (spec.noise_cap * u_limit) if math.isfinite(rms) else math.inf
+    overshoot = math.inf
+    if ev.stable:
+        y = siso_step_responses(model, [np.asarray(cr[0], dtype=float)], cy,
+                                siso_step_horizon(model, cy))[:, 0]
+        if np.all(np.isfinite(y)):
+            overshoot = max(0.0, float(np.max(y)) - 1.0)
+    return SpecificationCheck(spec=spec, stable=bool(ev.stable), ms=float(ev.ms),
+                              noise_rms={name: rms}, noise_share=float(share),
+                              margins={"sensor": (_finite(float(g[0])), _finite(float(p[0])))},
                               overshoot=overshoot)
