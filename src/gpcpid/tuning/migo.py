@@ -36,10 +36,12 @@ from typing import Any
 import numpy as np
 
 from gpcpid.analysis.loop_model import LoopModel
-from gpcpid.control.pid import PidGains
+from gpcpid.analysis.specification import LoopSpecification, grid_margins, noise_ratio
+from gpcpid.control.pid import PidGains, pid_tf_coefficients
 from gpcpid.defaults import DEFAULT_MS, DEFAULT_TAU_F, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_nonneg
 from gpcpid.gpc.search import maximize
+from gpcpid.gpc.weights import filter_response, lightest_filter
 
 __all__ = ["MigoDesign", "migo", "migo_gains"]
 
@@ -62,18 +64,35 @@ class MigoDesign:
     ku: float
     w180: float
     evaluations: int
+    specification: LoopSpecification | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"gains": self.gains.to_dict(), "ms_target": self.ms_target, "ms": self.ms,
                 "mt": self.mt, "ku": self.ku, "w180": self.w180,
-                "evaluations": self.evaluations}
+                "evaluations": self.evaluations,
+                "filter_tf": float(self.gains.filter_tf),
+                "specification": (None if self.specification is None else
+                                  self.specification.to_dict())}
+
+
+class _Grid:
+    """MIGO's grid as :func:`gpcpid.gpc.weights.lightest_filter` reads a loop model."""
+
+    def __init__(self, w: np.ndarray, z: np.ndarray, G: np.ndarray, Ts: float) -> None:
+        self.w, self.z, self.G, self.Ts = w, z, G[None, :], Ts
 
 
 class _Problem:
-    def __init__(self, model: LoopModel, ms: float, tf: float) -> None:
+    def __init__(self, model: LoopModel, ms: float, tf: float,
+                 spec: LoopSpecification | None = None, u_limit: float = 1.0,
+                 filter_tf: float | None = 0.0) -> None:
         self.model = model
         self.r = 1.0 / ms
         self.tf = tf
+        self.spec = LoopSpecification(ms=ms) if spec is None else spec
+        self.limits = [u_limit]
+        self.filter_tf = filter_tf  # None: designed per (kp, kd) (the lightest filter)
+        self.last_tf: dict[tuple[float, float], float] = {}
         Ts = model.Ts
         # the model's log grid plus a linear one fine enough that no phase term of the sampled
         # loop (delay line, plant, controller) turns by more than ~0.02 rad between points:
@@ -90,6 +109,11 @@ class _Problem:
             self.Bi = G * Ts / (z - 1.0)
             self.Dd = G * (z - 1.0) / ((tf + Ts) * z - tf)
         self.Bi[~np.isfinite(self.Bi)] = 1e300
+        self.z = z
+        self.grid = _Grid(w, z, G, Ts)
+        with np.errstate(all="ignore"):
+            self.Iz = Ts / (z - 1.0)
+            self.Dz = (z - 1.0) / ((tf + Ts) * z - tf)
         # scales: the sampled loop's first -180 deg crossing of the plant
         ph = np.unwrap(np.angle(G))
         idx = np.nonzero(ph <= -math.pi)[0]
@@ -104,16 +128,24 @@ class _Problem:
         self.n_eval = 0
         self.last_low: dict[tuple[float, float], float] = {}
 
-    def tfs(self, kp: float, ki: float, kd: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    def tfs(self, kp: float, ki: float, kd: float, ftf: float = 0.0
+            ) -> list[tuple[np.ndarray, np.ndarray]]:
         Ts, tf = self.model.Ts, self.tf
+        if ftf > 0.0:  # with the measurement filter (pid_tf_coefficients' Cy)
+            g = PidGains(kp=kp, ki=ki, kd=kd, tf=tf, filter_tf=ftf)
+            return [pid_tf_coefficients(g, Ts)[1]]
         c = tf + Ts
         den = np.array([c, -(2.0 * tf + Ts), tf])
         num = (kp * den + np.array([0.0, ki * Ts * c, -ki * Ts * tf])
                + kd * np.array([1.0, -2.0, 1.0]))
         return [(num / c, den / c)]
 
-    def stable(self, kp: float, ki: float, kd: float) -> bool:
+    def stable(self, kp: float, ki: float, kd: float, ftf: float = 0.0) -> bool:
         """Closed-loop eigenvalues of ``u = -Cy y`` (``Cy`` in controllable canonical form)."""
+        if ftf > 0.0:
+            with np.errstate(all="ignore"):
+                p = self.model.closed_loop_poles(self.tfs(kp, ki, kd, ftf))
+            return bool(np.all(np.isfinite(p)) and np.max(np.abs(p), initial=0.0) < 1.0)
         (num, den), = self.tfs(kp, ki, kd)
         Ap, Bp, Cp = self.model.Ap, self.model.Bp, self.model.Cp
         n = Ap.shape[0]
@@ -128,12 +160,12 @@ class _Problem:
             p = np.linalg.eigvals(Acl)
         return bool(np.all(np.isfinite(p)) and np.max(np.abs(p), initial=0.0) < 1.0)
 
-    def ki_max(self, kp: float, kd: float) -> float:
-        """Largest ``ki > 0`` with the loop stable and ``Ms <= target`` on the grid (0 if
-        none)."""
-        self.n_eval += 1
-        A = 1.0 + kp * self.G + kd * self.Dd
-        B = self.Bi
+    def _ki_top(self, kp: float, kd: float, ftf: float) -> tuple[float, float]:
+        """``(ki, lower end of its component)``: the largest ``ki > 0`` with the loop stable and
+        ``Ms <= target`` on the grid with the measurement filter ``ftf`` (``(0, 0)`` if none)."""
+        F = 1.0 if ftf == 0.0 else filter_response(self.z, np.array([ftf]), self.model.Ts)[0]
+        A = 1.0 + F * (kp * self.G + kd * self.Dd)
+        B = F * self.Bi
         a = np.abs(B) ** 2
         b = 2.0 * np.real(A * np.conj(B))
         c = np.abs(A) ** 2 - self.r ** 2
@@ -156,21 +188,89 @@ class _Problem:
             k = v * (1.0 - 1e-9)
             if k <= u:
                 continue
-            if self.stable(kp, k, kd):
-                self.last_low[(kp, kd)] = float(u)
-                return float(k)
-        return 0.0
+            if self.stable(kp, k, kd, ftf):
+                return float(k), float(u)
+        return 0.0, 0.0
+
+    def _pid(self, kp: float, ki: float, kd: float) -> np.ndarray:
+        """``(1, 1, N)``: the PID without its filter on the grid."""
+        return (kp + ki * self.Iz + kd * self.Dz)[None, None, :]
+
+    def _filter(self, kp: float, ki: float, kd: float) -> float:
+        """The lightest measurement filter meeting the noise cap
+        (:func:`gpcpid.gpc.weights.lightest_filter`)."""
+        return float(lightest_filter(self._pid(kp, ki, kd), self.grid, self.spec,
+                                     self.limits)[0])
+
+    def _meets(self, kp: float, ki: float, kd: float, ftf: float) -> bool:
+        """The noise cap and the margins on the grid."""
+        F = 1.0 if ftf == 0.0 else filter_response(self.z, np.array([ftf]), self.model.Ts)[0]
+        P = self._pid(kp, ki, kd) * F
+        if self.spec.noise_active:
+            if not noise_ratio(P, self.grid.G, self.w, self.model.Ts, self.spec,
+                               self.limits)[0] <= 1.0:
+                return False
+        if self.spec.margins_active:
+            g, p = grid_margins(P[0] * self.grid.G)
+            return bool(g[0] >= self.spec.gain_margin_db and p[0] >= self.spec.phase_margin_deg)
+        return True
+
+    def ki_max(self, kp: float, kd: float) -> float:
+        """Largest ``ki > 0`` with the loop stable and ``Ms <= target`` on the grid (0 if
+        none), and with the specification's noise cap and margins when it has them: the
+        measurement filter designed with ``ki`` (the lightest meeting the noise cap, found
+        again at the new ``ki`` until it stops growing), then ``ki`` lowered by bisection
+        within its component until the margins hold."""
+        self.n_eval += 1
+        designed = self.filter_tf is None and self.spec.noise_active
+        ftf = 0.0 if self.filter_tf is None else float(self.filter_tf)
+        if designed:
+            ftf = self._filter(kp, 0.0, kd)
+        k, u = self._ki_top(kp, kd, ftf)
+        for _ in range(4):
+            if not (designed and k > 0):
+                break
+            f2 = self._filter(kp, k, kd)
+            if f2 <= ftf:
+                break
+            ftf = f2
+            k, u = self._ki_top(kp, kd, ftf)
+        if k > 0 and not self._meets(kp, k, kd, ftf):
+            lo_k, hi_k = u, k
+            if not self._meets(kp, u + 1e-6 * (k - u), kd, ftf):
+                return 0.0
+            for _ in range(20):
+                mid = 0.5 * (lo_k + hi_k)
+                if self._meets(kp, mid, kd, ftf):
+                    lo_k = mid
+                else:
+                    hi_k = mid
+            k = lo_k if lo_k > u else 0.0
+        if k > 0:
+            self.last_low[(kp, kd)] = u
+            self.last_tf[(kp, kd)] = ftf
+        return float(k)
 
 
-def migo(model: LoopModel, ms: float = DEFAULT_MS, *, tf: float = DEFAULT_TAU_F) -> MigoDesign:
-    """MIGO on a precomputed loop ``model`` (one plant input; module docstring)."""
+def migo(model: LoopModel, ms: float = DEFAULT_MS, *, tf: float = DEFAULT_TAU_F,
+         spec: LoopSpecification | None = None, u_limit: float = 1.0,
+         filter_tf: float | None = 0.0) -> MigoDesign:
+    """MIGO on a precomputed loop ``model`` (one plant input; module docstring).
+
+    ``spec`` (a :class:`gpcpid.analysis.specification.LoopSpecification`; its ``ms`` replaces
+    ``ms``) adds the noise cap (``u_limit``: the command's range, its scale) and the margins
+    to the constraints on the grid; ``filter_tf=None`` designs the measurement filter with the
+    gains (per ``(kp, kd)`` the lightest meeting the noise cap, as the GPC-PID's search does),
+    a number fixes it (0: none)."""
+    if spec is not None:
+        ms = spec.ms
     ms = check_finite("ms", ms)
     if not ms > 1.0:
         raise InputError("ms", "must be a number > 1 (maximum sensitivity target)", ms)
     tf = check_nonneg("tf", tf)
     if model.Bp.shape[1] != 1:
         raise InputError("model", "MIGO here tunes one PID: the model must have one input")
-    pr = _Problem(model, ms, tf)
+    pr = _Problem(model, ms, tf, spec, u_limit, filter_tf)
 
     def kp_kd(x: np.ndarray) -> tuple[float, float]:
         return pr.ku * 10.0 ** float(x[0]), pr.kd_scale * 10.0 ** float(x[1])
@@ -196,31 +296,37 @@ def migo(model: LoopModel, ms: float = DEFAULT_MS, *, tf: float = DEFAULT_TAU_F)
         raise InputError("ms", f"no PID gives a stable loop with Ms <= {ms:g} on this plant; "
                          "raise the target")
     ki, kp, kd = max(cands)
+    pr.ki_max(kp, kd)  # the winner's filter and component, recorded again
+    ftf = pr.last_tf.get((kp, kd), 0.0)
     # refined Ms (peak refined between grid points): back ki off within its component until
     # the refined peak meets the target
-    ev = model.evaluate(pr.tfs(kp, ki, kd), refine=True)
+    ev = model.evaluate(pr.tfs(kp, ki, kd, ftf), refine=True)
     if not (ev.stable and ev.ms <= ms):
         lo_k, hi_k = pr.last_low.get((kp, kd), 0.0), ki
         for _ in range(40):
             mid = 0.5 * (lo_k + hi_k)
-            e = model.evaluate(pr.tfs(kp, mid, kd), refine=True)
+            e = model.evaluate(pr.tfs(kp, mid, kd, ftf), refine=True)
             if e.stable and e.ms <= ms:
                 lo_k = mid
             else:
                 hi_k = mid
         ki = lo_k
-        ev = model.evaluate(pr.tfs(kp, ki, kd), refine=True)
+        ev = model.evaluate(pr.tfs(kp, ki, kd, ftf), refine=True)
         if not (ev.stable and ev.ms <= ms * (1.0 + 1e-9)):
             raise InputError("ms", f"MIGO found no PID meeting Ms <= {ms:g} after "
                              "refinement; raise the target")
-    return MigoDesign(gains=PidGains(kp=float(kp), ki=float(ki), kd=float(kd), tf=tf),
+    return MigoDesign(gains=PidGains(kp=float(kp), ki=float(ki), kd=float(kd), tf=tf,
+                                     filter_tf=float(ftf)),
                       ms_target=ms, ms=float(ev.ms), mt=float(ev.mt), ku=pr.ku, w180=pr.w180,
-                      evaluations=pr.n_eval)
+                      evaluations=pr.n_eval, specification=spec)
 
 
 def migo_gains(num: Any, den: Any, delay: float = 0.0, *, Ts: float = DEFAULT_TS,
-               ms: float = DEFAULT_MS, tf: float = DEFAULT_TAU_F) -> MigoDesign:
-    """MIGO PID for the continuous plant ``num/den e^{-delay s}`` sampled at ``Ts`` (ZOH).
+               ms: float = DEFAULT_MS, tf: float = DEFAULT_TAU_F,
+               spec: LoopSpecification | None = None, u_limit: float = 1.0,
+               filter_tf: float | None = 0.0) -> MigoDesign:
+    """MIGO PID for the continuous plant ``num/den e^{-delay s}`` sampled at ``Ts`` (ZOH);
+    ``spec``, ``u_limit``, ``filter_tf`` as in :func:`migo`.
 
     Examples
     --------
@@ -229,4 +335,4 @@ def migo_gains(num: Any, den: Any, delay: float = 0.0, *, Ts: float = DEFAULT_TS
     (True, True)
     """
     model = LoopModel.from_siso(num, den, check_nonneg("delay", delay), Ts)
-    return migo(model, ms, tf=tf)
+    return migo(model, ms, tf=tf, spec=spec, u_limit=u_limit, filter_tf=filter_tf)
