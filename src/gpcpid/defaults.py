@@ -51,6 +51,11 @@ MIL_PHASE_MARGIN_DEG = 45.0
 DEFAULT_OVERSHOOT = 0.05
 """The specification's cap on the linear loop's overshoot of a unit set-point step (a fraction;
 ``--overshoot``)."""
+AMIGO_FILTER_N = 10.0
+"""AMIGO's measurement filter rule in ``tune``: ``Tf = Ti/N`` (PI) or ``Td/N`` (PID) with the
+second-order filter (Åström & Hägglund 2006, N = 2..20; docs/tuning.md says why 10)."""
+DEFAULT_U_LIMIT = 1.0
+"""``tune``'s command range (``--u-limit``): the noise cap's scale (1: the command normalised)."""
 DEFAULT_FILTER_TF = "auto"
 """The measurement filter's time constant with automatic weights: designed (``"auto"``); with
 manual weights none (0, the paper's loop)."""

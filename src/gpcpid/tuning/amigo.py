@@ -34,6 +34,12 @@ exponentials, no simulation error):
   ``Kv = lim s G(s)`` and ``L = delay + sum of the lag time constants - sum of the zero time
   constants`` (``d1/d0 - n1/n0`` of the ascending coefficients, the exact intercept).
 
+Measurement filter (:func:`amigo_filter_tf`, used by ``tune``): the second-order filter
+``1/(1 + s Tf + (s Tf)^2/2)`` with ``Tf = Ti/N`` for PI and ``Tf = Td/N`` for PID,
+``N =`` :data:`gpcpid.defaults.AMIGO_FILTER_N` (Åström & Hägglund 2006's range N = 2..20; the
+rule of Romero Segovia, Hägglund & Åström, J. Process Control 24 (2014), scales ``Tf`` with
+``Ti`` or ``Td`` the same way; docs/tuning.md says which value is taken and why).
+
 The set-point weights of the book (``b``) are not used: the controller acts on the error as
 every other method of :func:`gpcpid.tuning.tune.tune` does, so load responses compare directly.
 """
@@ -47,12 +53,12 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.pid import PidGains
-from gpcpid.defaults import DEFAULT_TAU_F
+from gpcpid.defaults import AMIGO_FILTER_N, DEFAULT_TAU_F
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 from gpcpid.lti.zoh import zoh
 
-__all__ = ["AMIGO_KINDS", "AmigoDesign", "StepModel", "amigo_gains", "amigo_rule",
-           "fit_step_model"]
+__all__ = ["AMIGO_KINDS", "AmigoDesign", "StepModel", "amigo_filter_tf", "amigo_gains",
+           "amigo_rule", "fit_step_model"]
 
 AMIGO_KINDS = ("pi", "pid")
 _P63 = 1.0 - math.exp(-1.0)  # the "63 %" point, exact for a first-order lag
@@ -212,10 +218,17 @@ def _fit_fotd(num: np.ndarray, den: np.ndarray, delay: float, K: float) -> StepM
     return StepModel("fotd", K, float(L), float(max(T, 0.0)))
 
 
+def amigo_filter_tf(kind: str, ti: float, td: float) -> float:
+    """The measurement filter's ``Tf`` of the AMIGO rule (module docstring): ``Ti/N`` (PI,
+    or a PID without derivative) or ``Td/N`` (PID)."""
+    return (td if kind == "pid" and td > 0 else ti) / AMIGO_FILTER_N
+
+
 def amigo_gains(num: Any, den: Any, delay: float = 0.0, *, kind: str = "pid",
-                tf: float = DEFAULT_TAU_F) -> AmigoDesign:
+                tf: float = DEFAULT_TAU_F, noise_filter: bool = False) -> AmigoDesign:
     """AMIGO PI or PID for ``num/den e^{-delay s}``: :func:`fit_step_model` then
-    :func:`amigo_rule`.
+    :func:`amigo_rule`; ``noise_filter`` adds the measurement filter of
+    :func:`amigo_filter_tf` (``gains.filter_tf``).
 
     Examples
     --------
@@ -226,5 +239,6 @@ def amigo_gains(num: Any, den: Any, delay: float = 0.0, *, kind: str = "pid",
     check_nonneg("tf", tf)
     model = fit_step_model(num, den, delay)
     kc, ti, td = amigo_rule(model, kind)
-    gains = PidGains(kp=kc, ki=kc / ti, kd=kc * td, tf=tf)
+    gains = PidGains(kp=kc, ki=kc / ti, kd=kc * td, tf=tf,
+                     filter_tf=amigo_filter_tf(kind, ti, td) if noise_filter else 0.0)
     return AmigoDesign(model=model, kind=kind, kc=kc, ti=ti, td=td, gains=gains)
