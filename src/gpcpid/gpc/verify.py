@@ -261,10 +261,12 @@ def siso_step_horizon(model: LoopModel, cy: tuple[np.ndarray, np.ndarray],
 
 
 def siso_step_responses(model: LoopModel, crs: list[np.ndarray],
-                        cy: tuple[np.ndarray, np.ndarray], n: int) -> np.ndarray:
+                        cy: tuple[np.ndarray, np.ndarray], n: int,
+                        r: np.ndarray | None = None) -> np.ndarray:
     """``(n, len(crs))``: the measured output of the linear SISO loop ``u = Cr r - Cy y`` (limits
-    off) on ``model``'s exact discrete plant (delay as a shift register) for a unit set-point
-    step, one column per set-point numerator ``crs[j]`` over ``Cy``'s denominator."""
+    off) on ``model``'s exact discrete plant (delay as a shift register) for the set point ``r``
+    (default: a unit step), one column per set-point numerator ``crs[j]`` over ``Cy``'s
+    denominator."""
     Ap, Bp, Cp = model.Ap, model.Bp, model.Cp
     npl = Ap.shape[0]
     cols = []
@@ -282,21 +284,24 @@ def siso_step_responses(model: LoopModel, crs: list[np.ndarray],
     c = np.concatenate([Cp[0], np.zeros(Acl.shape[0] - npl)])
     X = np.zeros((Acl.shape[0], len(crs)))
     y = np.empty((n, len(crs)))
+    rr = np.ones(n) if r is None else np.asarray(r, dtype=float)
     with np.errstate(all="ignore"):
         for k in range(n):
             y[k] = c @ X
-            X = Acl @ X + Bcl
+            X = Acl @ X + Bcl * rr[k]
     return y
 
 
 def check_siso(num: Any, den: Any, delay: float, Ts: float,
                cr: tuple[np.ndarray, np.ndarray], cy: tuple[np.ndarray, np.ndarray],
                spec: LoopSpecification, u_limit: float = 1.0, name: str = "u",
-               model: LoopModel | None = None) -> SpecificationCheck:
+               model: LoopModel | None = None,
+               reference_filter: tuple[Any, Any] | None = None) -> SpecificationCheck:
     """:class:`SpecificationCheck` of the SISO loop ``u = Cr r - Cy y`` around the continuous
     plant ``num/den e^{-delay s}`` sampled at ``Ts`` (ZOH, exact delay), ``Cr`` and ``Cy`` given
     as ``(num, den)`` in powers of z over one denominator (the measurement filter, set-point
-    weight and reference filter included): stability (closed-loop eigenvalues), refined ``Ms``,
+    weight included; ``reference_filter = (num, den)`` in powers of z, when given, shapes the
+    set point before ``Cr``): stability (closed-loop eigenvalues), refined ``Ms``,
     the command's noise RMS on the dense grid (``u_limit``: its cap's scale), every crossover's
     margin of the loop broken at the sensor, and the overshoot of a unit set-point step
     simulated on the exact discrete loop (:func:`siso_step_responses`, until the slowest mode
@@ -319,8 +324,19 @@ def check_siso(num: Any, den: Any, delay: float, Ts: float,
         share = rms / (spec.noise_cap * u_limit) if math.isfinite(rms) else math.inf
     overshoot = math.inf
     if ev.stable:
-        y = siso_step_responses(model, [np.asarray(cr[0], dtype=float)], cy,
-                                siso_step_horizon(model, cy))[:, 0]
+        n = siso_step_horizon(model, cy)
+        r = None
+        if reference_filter is not None:
+            from scipy.signal import lfilter  # heavy: scipy.signal, only for the filter
+
+            fn, fd = (np.asarray(c, dtype=float) for c in reference_filter)
+            pf = np.roots(fd)
+            rho_f = float(np.max(np.abs(pf))) if pf.size else 0.0
+            if 0.0 < rho_f < 1.0:
+                n = int(min(SISO_STEP_SAMPLES, n + math.ceil(math.log(1e-5) / math.log(rho_f))))
+            fn = np.concatenate([np.zeros(len(fd) - len(fn)), fn])
+            r = lfilter(fn, fd, np.ones(n))
+        y = siso_step_responses(model, [np.asarray(cr[0], dtype=float)], cy, n, r)[:, 0]
         if np.all(np.isfinite(y)):
             overshoot = max(0.0, float(np.max(y)) - 1.0)
     return SpecificationCheck(spec=spec, stable=bool(ev.stable), ms=float(ev.ms),

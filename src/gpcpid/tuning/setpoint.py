@@ -78,11 +78,14 @@ def reference_filter_tf(tr: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array([1.0 - a]), np.array([1.0, -a])
 
 
-def setpoint_controller(g: PidGains, Ts: float, weight: float, tr: float
+def setpoint_controller(g: PidGains, Ts: float, weight: float, tr: float, *, post: float = 0.0,
+                        derivative_on: str = "measurement"
                         ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """``((Cr Fr num, den), (Cy num, den))`` of the controller that runs (module docstring)
-    over one denominator, powers of z."""
-    (nr, d), (ny, _) = pid_tf_coefficients(g, Ts, setpoint_weight=weight)
+    over one denominator, powers of z (``post``, ``derivative_on``: as in
+    :func:`gpcpid.control.pid.pid_tf_coefficients`)."""
+    (nr, d), (ny, _) = pid_tf_coefficients(g, Ts, setpoint_weight=weight, post=post,
+                                           derivative_on=derivative_on)
     if tr > 0.0:
         fn, fd = reference_filter_tf(tr, Ts)
         nr, ny, d = np.polymul(nr, fn), np.polymul(ny, fd), np.polymul(d, fd)
@@ -106,13 +109,15 @@ def _filtered(y0: np.ndarray, tr: float, Ts: float) -> np.ndarray:
     return lfilter([0.0, 1.0 - a], [1.0, -a], y)
 
 
-def design_setpoint(model: LoopModel, g: PidGains, Ts: float, cap: float | None
-                    ) -> SetpointDesign:
+def design_setpoint(model: LoopModel, g: PidGains, Ts: float, cap: float | None, *,
+                    post: float = 0.0, derivative_on: str = "measurement") -> SetpointDesign:
     """The set-point weight and, if needed, the reference filter of the PID ``g`` on the loop
     ``model`` (:meth:`gpcpid.analysis.loop_model.LoopModel.from_siso`) for the overshoot cap
-    ``cap`` (module docstring)."""
-    (n0, _), cy = pid_tf_coefficients(g, Ts, setpoint_weight=0.0)
-    (n1, _), _ = pid_tf_coefficients(g, Ts, setpoint_weight=1.0)
+    ``cap`` (module docstring; ``post``, ``derivative_on`` as in
+    :func:`setpoint_controller`)."""
+    kw: dict[str, Any] = {"post": post, "derivative_on": derivative_on}
+    (n0, _), cy = pid_tf_coefficients(g, Ts, setpoint_weight=0.0, **kw)
+    (n1, _), _ = pid_tf_coefficients(g, Ts, setpoint_weight=1.0, **kw)
     n = siso_step_horizon(model, cy)
     Y = siso_step_responses(model, [n0, n1], cy, n)
     y0, y1 = Y[:, 0], Y[:, 1]
