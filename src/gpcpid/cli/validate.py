@@ -78,7 +78,7 @@ DESIGN_FLAGS = {"Ts": "--ts", "p": "--p", "m": "--m", "R": "--r", "R_fin": "--r-
                 "sensor_noise": "--sensor-noise", "noise_cap": "--noise-cap",
                 "margins": "--margins", "overshoot": "--overshoot", "filter_tf": "--filter-tf"}
 TUNE_FLAGS = {**DESIGN_FLAGS, "tf": "--tf", "delay": "--delay", "method": "--method",
-              "kind": "--kind", "tau_c": "--tau-c"}
+              "kind": "--kind", "tau_c": "--tau-c", "u_limit": "--u-limit"}
 #: flags that only one tuning method reads (a flag given for another method is refused)
 TUNE_METHOD_FLAGS = {"gpc": {"p", "m", "r"}, "zn": {"kind"}, "simc": {"tau_c"},
                      "amigo": {"kind"}, "migo": set()}
