@@ -107,8 +107,9 @@ def test_design_siso_never_returns_a_design_that_misses_its_specification(spec, 
     try:
         cd = design_siso(num, den, L, Ts=Ts, ms=ms, sensor_noise=noise, noise_cap=cap,
                          margins=margins)
-    except InputError as err:
-        assert "\n" not in str(err)
+    except InputError as err:  # refused: one line, naming the binding constraint
+        msg = str(err)
+        assert "\n" not in msg
         return
     # the check redone here, independently of the design's record
     sp = LoopSpecification(ms=ms, sensor_noise=noise, noise_cap=cap, margins=margins)
@@ -190,12 +191,14 @@ def test_amigo_takes_its_filter_rule_and_zn_stays_textbook():
 
 
 def test_cli_tune_specification_flags(capsys):
+    code = 0
     try:
         main(["tune", "--tf", "1/(1+s)", "--delay", "0.5", "--ts", "0.05", "--method", "gpc",
               "--sensor-noise", "1e-3", "--noise-cap", "0.2", "--u-limit", "2",
               "--margins", "mil", "--overshoot", "0.1", "--json"])
     except SystemExit as ex:
-        assert ex.code in (0, None)
+        code = ex.code
+    assert code in (0, None)
     d = json.loads(capsys.readouterr().out)
     assert d["specification"]["noise_cap"] == 0.2 and d["specification"]["overshoot"] == 0.1
     assert d["specification_check"]["all_met"] is True

@@ -206,10 +206,9 @@ class _Problem:
         """The noise cap and the margins on the grid."""
         F = 1.0 if ftf == 0.0 else filter_response(self.z, np.array([ftf]), self.model.Ts)[0]
         P = self._pid(kp, ki, kd) * F
-        if self.spec.noise_active:
-            if not noise_ratio(P, self.grid.G, self.w, self.model.Ts, self.spec,
-                               self.limits)[0] <= 1.0:
-                return False
+        if self.spec.noise_active and not noise_ratio(
+                P, self.grid.G, self.w, self.model.Ts, self.spec, self.limits)[0] <= 1.0:
+            return False
         if self.spec.margins_active:
             g, p = grid_margins(P[0] * self.grid.G)
             return bool(g[0] >= self.spec.gain_margin_db and p[0] >= self.spec.phase_margin_deg)

@@ -179,8 +179,6 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = DEFAULT_TS, method: str =
         ``specification``, ``specification_check``, ``measurement_filter``, ``setpoint``; per
         method ``p``/``m`` (gpc), ``ultimate`` (zn), ``simc``, ``amigo``, ``migo``.
     """
-    import control  # heavy: python-control, for the exact margins and ZN's plant object
-
     if method not in TUNE_METHODS:
         raise InputError("method", f"must be one of {list(TUNE_METHODS)}", method)
     _refuse_foreign(method, {"p": p, "m": m, "R": R, "weights": weights,
@@ -221,6 +219,35 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = DEFAULT_TS, method: str =
                                 filter_tf=filter_tf, u_limit=u_limit, key=key)
         if method == "migo":
             ms_target = ms
+    _setpoint_and_check(out, model, gains, method, wmode, ms_target, gpc_tuning, spec=spec,
+                        u_limit=u_limit, post=post)
+    if ref is None and migo_reference:
+        try:
+            ref = _migo_reference(*key, spec, u_limit, tau_f)
+        except InputError:
+            ref = None
+    out["ms_migo"] = ms
+    out["migo_specification"] = {**dataclasses.replace(spec, overshoot=None).to_dict(),
+                                 "u_limit": u_limit, "filter": "designed (lightest meeting "
+                                 "the noise cap)"}
+    ki_ref = None if ref is None else float(ref[0].gains.ki)
+    out["ki_migo"] = ki_ref
+    out["ki_ratio_migo"] = (None if ki_ref is None or not ki_ref > 0
+                            else float(gains.ki) / ki_ref)
+    return out
+
+
+def _setpoint_and_check(out: dict[str, Any], model: LoopModel, gains: PidGains, method: str,
+                        wmode: str, ms_target: float | None,
+                        gpc_tuning: dict[str, Any] | None, *, spec: LoopSpecification,
+                        u_limit: float, post: float) -> None:
+    """The 2-DOF set-point design (not for ZN: textbook), the controller that runs, the exact
+    margins and the check against ``spec`` (``gpc`` with automatic weights and ``migo`` are
+    refused when they miss it), and the ``tuning`` record, into ``out``."""
+    import control  # heavy: python-control, for the exact margins
+
+    num, den, delay = out["plant"]["num"], out["plant"]["den"], out["plant"]["delay"]
+    Ts = model.Ts
     sp = design_setpoint(model, gains, Ts, None if method == "zn" else spec.overshoot,
                          post=post)
     out["controller"] = _controller_dict(gains, Ts, sp, post)
@@ -250,20 +277,6 @@ def tune(expr: str, *, delay: float = 0.0, Ts: float = DEFAULT_TS, method: str =
     if gpc_tuning is not None:  # the search's own record (rho, q_integral, q_rate, p, m, ...)
         tuning = {**gpc_tuning, **tuning}
     out["tuning"] = tuning
-    if ref is None and migo_reference:
-        try:
-            ref = _migo_reference(*key, spec, u_limit, tau_f)
-        except InputError:
-            ref = None
-    out["ms_migo"] = ms
-    out["migo_specification"] = {**dataclasses.replace(spec, overshoot=None).to_dict(),
-                                 "u_limit": u_limit, "filter": "designed (lightest meeting "
-                                 "the noise cap)"}
-    ki_ref = None if ref is None else float(ref[0].gains.ki)
-    out["ki_migo"] = ki_ref
-    out["ki_ratio_migo"] = (None if ki_ref is None or not ki_ref > 0
-                            else float(gains.ki) / ki_ref)
-    return out
 
 
 def _tune_gpc(out: dict[str, Any], num: Any, den: Any, delay: float, *, Ts: float,
@@ -348,6 +361,6 @@ def _tune_rule(out: dict[str, Any], method: str, num: Any, den: Any, delay: floa
 
 
 def _fixed_filter(value: float | str) -> float:
-    if isinstance(value, str) or isinstance(value, bool) or not value >= 0:
+    if isinstance(value, (str, bool)) or not value >= 0:
         raise InputError("filter_tf", "must be 'auto' or a time constant >= 0 [s]", value)
     return float(value)
