@@ -216,3 +216,44 @@ def test_cli_tune_bad_specification_one_line_exit_2(args, flag, capsys):
     cap = capsys.readouterr()
     assert ei.value.code == 2 and cap.out == ""
     assert cap.err.startswith(f"gpcpid: error: {flag}:") and cap.err.count("\n") == 1, cap.err
+
+
+def test_json_controller_is_the_2dof_pid_that_runs():
+    """``controller`` (r_to_u, y_to_u) reproduces the discrete PID of gpcpid.control.pid with
+    the set-point weight b, fed the ZOH reference filter's output and the filtered
+    measurement, sample by sample."""
+    from scipy.signal import lfilter
+
+    from gpcpid.control.measurement_filter import (
+        measurement_filter_coefficients,
+        measurement_filter_init,
+        measurement_filter_step,
+    )
+    from gpcpid.control.pid import DiscretePid, pid_init_state, pid_step
+
+    r_ = tune("1/(s*(s+0.5))", delay=0.05, Ts=0.01, method="gpc", sensor_noise=0.01,
+              migo_reference=False)
+    Ts, ctrl, sp = 0.01, r_["controller"], r_["setpoint"]
+    g = _gains(r_["gains"])
+    assert g.filter_tf > 0 and sp["reference_filter"] is not None
+    n = 300
+    rng = np.random.default_rng(1)
+    y = rng.standard_normal(n)
+    r = np.full(n, 1.0)
+    t = np.arange(n) * Ts
+    Cr = control.tf(ctrl["r_to_u"]["num"], ctrl["r_to_u"]["den"], Ts)
+    Cy = control.tf(ctrl["y_to_u"]["num"], ctrl["y_to_u"]["den"], Ts)
+    u_lin = control.forced_response(Cr, t, r).outputs - control.forced_response(Cy, t, y).outputs
+    a = math.exp(-Ts / sp["reference_filter"]["tr"])
+    rf = lfilter([0.0, 1.0 - a], [1.0, -a], r)
+    prm = DiscretePid(g, Ts, anti_windup="none", setpoint_weight=sp["setpoint_weight"]).params()
+    s = pid_init_state(r0=0.0, y0=0.0)
+    s[2] = 0.0
+    fc = measurement_filter_coefficients(g.filter_tf, Ts)
+    fs = np.array(measurement_filter_init(fc, 0.0))
+    u = []
+    for k in range(n):
+        yf, fs = measurement_filter_step(fc, fs, y[k])
+        uk, s = pid_step(prm, s, rf[k], yf)
+        u.append(uk)
+    np.testing.assert_allclose(u, u_lin, rtol=1e-7, atol=1e-7 * np.max(np.abs(u_lin)))
