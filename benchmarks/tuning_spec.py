@@ -16,6 +16,7 @@ simulation of the JSON ``controller`` (the 2-DOF controller that runs) on the ex
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import statistics
 import sys
@@ -33,6 +34,12 @@ BEGIN, END = "<!-- tuning_spec:begin -->", "<!-- tuning_spec:end -->"
 #: the noisy specification of the baselines' table (unit-gain plants, command range 1)
 NOISY = {"sensor_noise": 1e-4, "noise_cap": 0.1, "margins": "mil"}
 NOISY_METHODS = ("gpc", "migo", "amigo")
+#: the plants of the noisy table by default (one or two per family; ``--noisy-all``: the batch)
+NOISY_PLANTS = ("P1 T=10", "P1 T=1", "P1 T=0.1", "P2 T=1", "P4 n=4", "P6 T1=1", "P8 a=0.5")
+
+
+def _log(row: dict) -> None:
+    print(json.dumps(row, default=str), file=sys.stderr, flush=True)  # progress, one row a line
 
 
 def _f(x: object, fmt: str = ".3g") -> str:
@@ -67,6 +74,7 @@ def setpoint_rows() -> list[dict]:
                        ov_sim=lr.overshoot, ov_1dof=100.0 * sp["overshoot_1dof"],
                        settling=lr.settling, cap=sp["overshoot_cap"], error=None)
             rows.append(row)
+            _log(row)
     return rows
 
 
@@ -83,9 +91,11 @@ def setpoint_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def noisy_rows() -> list[dict]:
+def noisy_rows(names: tuple[str, ...] | None = NOISY_PLANTS) -> list[dict]:
     rows = []
     for pl in BATCH:
+        if names is not None and pl.name not in names:
+            continue
         for meth in NOISY_METHODS:
             row = {"plant": pl.name, "method": meth}
             try:
@@ -101,6 +111,7 @@ def noisy_rows() -> list[dict]:
                        gm=mg["gain_db"], pm=mg["phase_deg"], ms=chk["ms"],
                        met=chk["all_met"], error=None)
             rows.append(row)
+            _log(row)
     return rows
 
 
@@ -129,8 +140,9 @@ def section(crit: dict, sp_rows: list[dict], nz_rows: list[dict], seconds: float
                and r["ratio"] is not None] for m in NOISY_METHODS}
     met = {m: sum(1 for r in nz_rows if r["method"] == m and not r.get("error") and r["met"])
            for m in NOISY_METHODS}
+    n_nz = len({r["plant"] for r in nz_rows})
     summ = "; ".join(f"{m}: median ki/ki_MIGO {statistics.median(v):.2f}, spec met on "
-                     f"{met[m]}/{len(BATCH)}" for m, v in med.items() if v)
+                     f"{met[m]}/{n_nz}" for m, v in med.items() if v)
     return "\n".join([
         BEGIN, "",
         f"Written by `python benchmarks/tuning_spec.py` ({len(BATCH)} plants, "
@@ -145,8 +157,9 @@ def section(crit: dict, sp_rows: list[dict], nz_rows: list[dict], seconds: float
         f"**{crit['median_ratio']:.3f}** over {len(crit['plants'])} plants: "
         f"{'holds' if crit['holds'] else 'does NOT hold'} (<= 1.25). Per plant: {ratios}.", "",
         setpoint_table(sp_rows), "",
-        f"**Baselines at one noisy specification** (sensor noise {NOISY['sensor_noise']:g} per "
-        f"sample, noise cap {NOISY['noise_cap']:g} x the command's range 1, MIL margins, "
+        f"**Baselines at one noisy specification** ({n_nz} plants; sensor noise "
+        f"{NOISY['sensor_noise']:g} per sample, noise cap {NOISY['noise_cap']:g} x the "
+        "command's range 1, MIL margins, "
         "Ms <= 1.6; `ki/ki_MIGO` against MIGO at the SAME specification with its filter "
         f"designed per candidate): {summ}.", "",
         noisy_table(nz_rows), "", END])
@@ -156,11 +169,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--print", dest="only_print", action="store_true",
                     help="print the section instead of writing docs/tuning.md")
+    ap.add_argument("--noisy-all", action="store_true",
+                    help="the noisy table over the whole batch (default: NOISY_PLANTS)")
     args = ap.parse_args(argv)
     t0 = time.process_time()
     sp_rows = setpoint_rows()
     crit = criterion(sp_rows)
-    nz_rows = noisy_rows()
+    nz_rows = noisy_rows(None if args.noisy_all else NOISY_PLANTS)
     sec = section(crit, sp_rows, nz_rows, time.process_time() - t0)
     if args.only_print:
         print(sec)
