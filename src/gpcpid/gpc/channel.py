@@ -262,6 +262,12 @@ def design_siso(num: Any, den: Any, delay: float = 0.0, *, name: str = "plant",
     6 dB / 45 deg). ``filter_tf``: the measurement filter (``"auto"``, the default with
     automatic weights, designs it; a number fixes it; 0 with manual weights).
 
+    The automatic design is checked on the exact loop against that specification
+    (:func:`gpcpid.gpc.verify.check_siso`; the result's ``check`` and ``specification``) and
+    never returned when it misses it: searched again with the grid constraints tightened
+    (:data:`gpcpid.gpc.verify.RETRY_FACTORS`), else a one-line :class:`InputError` naming the
+    binding constraint.
+
     Examples
     --------
     >>> cd = design_siso([1.0], [1.0, 1.0], 1.0, Ts=0.05)
