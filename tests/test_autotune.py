@@ -161,8 +161,10 @@ def test_loop_controller_state_space_runs_what_the_simulator_runs(designs):
     trace's reference seen by the controllers and sensor reading reproduces the simulator's
     commands (limits off)."""
     d = designs["middle"]
+    # (the step after the start: a PID with its derivative on the error starts with the
+    # previous error = the first error, the state space from x = 0; both 0 before the step)
     res = simulate(d.plant, d, duration=5.0, limits=False, reference_model=False,
-                   noise_var=0.01, seed=3)
+                   noise_var=0.01, seed=3, reference="step:20:0.5")
     A, B, C, D = (np.asarray(M) for M in d.loop_controller())
     r = res.signal("reference")[0]
     y = res.signal("roll_measured")[0]

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from gpcpid.control.measurement_filter import measurement_filter_tf
+from gpcpid.control.measurement_filter import filter_sequence
 from gpcpid.errors import InputError
 from gpcpid.lti.zoh import delayed_ss_mimo
 from gpcpid.plant.roll import RollPlant
@@ -103,12 +103,7 @@ class Feedforward:
         uff = np.ascontiguousarray(self.commands(trajectory))
         y = model_output(self.Ad, self.Bd, np.ascontiguousarray(self.Cd[0]),
                          np.ascontiguousarray(self.rest * start), uff)
-        if self.filter_tf > 0.0:
-            from scipy import signal  # heavy: scipy.signal, only for the filter's lfilter
-
-            num, den = measurement_filter_tf(self.filter_tf, self.Ts)
-            zi = signal.lfiltic(num, den, [start, start], [start, start])
-            y, _ = signal.lfilter(num, den, y, zi=zi)
+        y = filter_sequence(self.filter_tf, self.Ts, y, start)
         return y, uff
 
     def to_dict(self) -> dict[str, object]:

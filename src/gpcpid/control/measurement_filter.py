@@ -36,6 +36,7 @@ from gpcpid.errors import InputError, check_nonneg, check_positive
 __all__ = [
     "MF_LEN",
     "check_filter_tf",
+    "filter_sequence",
     "measurement_filter_coefficients",
     "measurement_filter_init",
     "measurement_filter_ss",
@@ -150,3 +151,21 @@ def measurement_filter_step(coeffs: np.ndarray, state: np.ndarray, y: float
     yf, w1, w2 = mfilter_update(c[0], c[1], c[2], c[3], c[4], float(state[0]),
                                 float(state[1]), float(y))
     return yf, np.array([w1, w2])
+
+
+@nb.njit(cache=True, fastmath=False, error_model="numpy")
+def _filter_sequence(c: np.ndarray, y: np.ndarray, y0: float) -> np.ndarray:
+    out = np.empty_like(y)
+    w1, w2 = mfilter_rest(c[1], c[2], c[3], c[4], y0)
+    for k in range(y.shape[0]):
+        out[k], w1, w2 = mfilter_update(c[0], c[1], c[2], c[3], c[4], w1, w2, y[k])
+    return out
+
+
+def filter_sequence(filter_tf: float, Ts: float, y: np.ndarray, y0: float = 0.0) -> np.ndarray:
+    """The filter run over the samples ``y`` from rest at ``y0`` (the kernels' equations,
+    :func:`mfilter_rest` and :func:`mfilter_update`); ``y`` itself for no filter."""
+    y = np.ascontiguousarray(y, dtype=float)
+    if filter_tf == 0.0:
+        return y.copy()
+    return _filter_sequence(measurement_filter_coefficients(filter_tf, Ts), y, float(y0))
