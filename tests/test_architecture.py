@@ -266,6 +266,28 @@ def test_every_dotted_name_in_the_docs_exists():
     assert stale == [], stale
 
 
+def test_names_listed_after_a_module_in_the_docs_exist():
+    """A module followed by a list of its names, ``gpcpid.x (`a`, `b`)`` in README.md and
+    docs/, names attributes of that module (docs/flight-code.md once listed three names that
+    ``gpcpid.export`` did not expose)."""
+    import importlib
+    import re
+
+    pat = re.compile(r"`(gpcpid(?:\.[A-Za-z_]\w*)*)`\s*\(((?:`[A-Za-z_]\w*`,?\s*)+)\)")
+    files = [ROOT / "README.md", *(ROOT / "docs").glob("*.md")]
+    missing = []
+    for f in files:
+        text = " ".join(f.read_text(encoding="utf-8").split())
+        for m in pat.finditer(text):
+            try:
+                mod = importlib.import_module(m.group(1))
+            except ImportError:
+                continue  # not a module: test_every_dotted_name_in_the_docs_exists
+            missing += [f"{f.name}: {m.group(1)}.{n}" for n in re.findall(r"`(\w+)`", m.group(2))
+                        if not hasattr(mod, n)]
+    assert missing == [], missing
+
+
 # the numba kernels' loop bodies: one sample of the loop each, kept in one piece so LLVM sees
 # (and vectorises) the whole step
 LONG_FUNCTIONS_OK = {("gpcpid.sim.kernel", "run_one"), ("gpcpid.sim.lanes", "lane_steps")}

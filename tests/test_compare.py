@@ -90,7 +90,7 @@ def test_simulate_controller_writes_the_outputs_of_today(tmp_path):
     df = pd.read_csv(out / "trace.csv")
     assert list(df.columns) == ["t", "reference", "roll", "roll_rate", "roll_measured",
                                 "u_fin", "u_thruster", "act_fin", "act_thruster", "d_fin",
-                                "d_thruster", "m_dis", "error"]
+                                "d_thruster", "m_dis", "error", "reference_seen"]
     assert df["u_fin"].abs().max() <= 10.0 and df["u_thruster"].abs().max() <= 3.0
     assert df["u_fin"].abs().max() == 10.0  # the 20 deg step saturates the fin
     assert json.loads((out / "design.json").read_text())["controller_kind"] == "mpc"

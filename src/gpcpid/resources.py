@@ -73,8 +73,8 @@ MAX_NAME_CHARS = 256
 MAX_TABLE_BYTES = 64 << 20
 MAX_PATH_BYTES = 4096
 MAX_COMPONENT_BYTES = 255
-# 13 columns of %.17g text (~24 bytes each) per trace.csv row: an upper estimate
-TRACE_CSV_BYTES_PER_SAMPLE = 13 * 25
+# 15 columns of %.17g text (~24 bytes each) per trace.csv row: an upper estimate
+TRACE_CSV_BYTES_PER_SAMPLE = 15 * 25
 _PLANT_STATES = 8  # rigid body (2), two servos (2 x 2), sensor (2)
 _CONTROLLER_STATES = 3  # per PID channel (integrator, filtered derivative, one spare)
 

@@ -4,7 +4,7 @@ DIR (:mod:`gpcpid.scenarios.runner`: ``trace.csv``, ``metrics.json``, ``design.j
 
 ``--controller gpc-pid`` (the default) simulates the scenario's GPC-PID; ``incremental``,
 ``full-gpc`` or ``mpc`` simulates the scenario with that controller (:mod:`gpcpid.compare.
-registry`): the same outputs, ``trace.csv`` columns unchanged, ``u_fin``/``u_thruster`` the
+registry`): the same outputs, the same ``trace.csv`` columns, ``u_fin``/``u_thruster`` the
 commands applied after saturation; the MPC through its per-sample Python loop, continuous valve
 only.
 """
@@ -77,7 +77,10 @@ def _scenario(scenario: str | None) -> Any:
 @click.option("--duration", type=float, default=None, help="Simulated time [s] [200].")
 @click.option("--reference", type=str, default=None,
               help="step:AMP[:T0], ramp:SLOPE[:T0], square:AMP:PERIOD[:T0] or csv:PATH "
-                   "[step:20].")
+                   "[step:20]. csv:PATH: a CSV file whose header row names the columns 't' "
+                   "(time [s], strictly increasing) and 'reference' (roll [deg], finite); "
+                   "other columns are ignored; linear interpolation at the samples, constant "
+                   "before the first and after the last row.")
 @click.option("--no-limits", "no_limits", is_flag=True, default=False,
               help="Remove every saturation and rate limit (linear loop).")
 @click.option("--noise", "noise", type=float, default=None,
@@ -98,7 +101,13 @@ def simulate_cmd(scenario: str | None, condition: str | None, actuators: str | N
                  tm: float | None = None, u_on: float | None = None, u_off: float | None = None,
                  min_on: float | None = None, substeps: int | None = None,
                  controller: str | None = None) -> None:
-    """Simulate the closed roll loop (exact sampled-data, both actuators) and write DIR."""
+    """Simulate the closed roll loop (exact sampled-data, both actuators) and write DIR.
+
+    trace.csv columns: t, reference, roll, roll_rate, roll_measured, u_fin, u_thruster,
+    act_fin, act_thruster (u_thruster_command with the on/off valve), d_fin, d_thruster,
+    m_dis, error (reference - roll) and reference_seen (the reference the controllers see:
+    the reference model's trajectory when the design has one).
+    """
     kind = check_controller(controller)
     pw = {"km": km, "tm": tm, "u_on": u_on, "u_off": u_off, "min_on": min_on,
           "substeps": substeps}
@@ -241,6 +250,7 @@ class _TraceResult:
         self.batch = 1
         tr = r.traces
         self.inputs = r.inputs if r.inputs is not None else np.zeros((r.t.size, 3))
+        self.reference_seen = r.reference_seen
         self.thruster_command = None
         self.noise_var = np.array([1.0 if np.any(tr[:, 3] != tr[:, 1]) else 0.0])
         self.controllers = ({"fin": None, "thruster": None},)

@@ -4,7 +4,9 @@
 u_thruster, act_fin, act_thruster`` (see :class:`gpcpid.sim.simulate.SimulationResult`; with the
 on/off valve ``u_thruster`` is the valve command applied, ``-limit``, 0 or ``+limit``, followed
 by ``u_thruster_command``, the autopilot's command before the modulator), then the
-disturbance inputs ``d_fin, d_thruster, m_dis`` and ``error = reference - roll``.
+disturbance inputs ``d_fin, d_thruster, m_dis``, ``error = reference - roll`` and
+``reference_seen``, the reference the controllers see (the reference model's trajectory when
+the design has one, e.g. a feedforward's model response; else equal to ``reference``).
 """
 
 from __future__ import annotations
@@ -49,8 +51,21 @@ def to_dataframe(result: Any, run: int | None = 0):
         cols["d_thruster"] = result.inputs[:, 1]
         cols["m_dis"] = result.inputs[:, 2]
         cols["error"] = cols["reference"] - cols["roll"]
+        cols["reference_seen"] = _reference_seen(result, int(i), cols["reference"])
         frames.append(pd.DataFrame(cols))
     return frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
+
+
+def _reference_seen(result: Any, i: int, reference: np.ndarray) -> np.ndarray:
+    """Run ``i``'s reference as its controllers see it (``result.reference_seen``: one row per
+    run, one row shared by all, or a single trace; absent: the raw reference)."""
+    seen = getattr(result, "reference_seen", None)
+    if seen is None:
+        return reference
+    seen = np.asarray(seen)
+    if seen.ndim == 1:
+        return seen
+    return seen[i if seen.shape[0] > 1 else 0]
 
 
 def to_csv(result: Any, path: Any, run: int | None = 0) -> None:

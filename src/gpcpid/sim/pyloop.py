@@ -38,7 +38,9 @@ __all__ = ["CallbackResult", "simulate_callback"]
 class CallbackResult:
     """One run of :func:`simulate_callback`: sample times, traces ``(time, signal)`` with the
     kernel's :data:`gpcpid.sim.layout.SIGNALS`, the metrics dict, the controller's wall time
-    per sample [s] (``step_s``) and the disturbance inputs ``(time, 3)``."""
+    per sample [s] (``step_s``), the disturbance inputs ``(time, 3)`` and the reference the
+    controller sees ``(time,)`` (``reference_seen``: the reference model's trajectory, or the
+    reference itself)."""
 
     t: np.ndarray
     traces: np.ndarray
@@ -46,6 +48,7 @@ class CallbackResult:
     step_s: np.ndarray
     Ts: float
     inputs: np.ndarray | None = None
+    reference_seen: np.ndarray | None = None
 
     def signal(self, name: str) -> np.ndarray:
         return self.traces[:, SIGNALS.index(name)]
@@ -112,7 +115,8 @@ def simulate_callback(plant: RollPlant, controller: Callable[[int, float, float]
         met = metrics_from_trace(t, tr[:, 0], tr[:, 1], tr[:, 4], tr[:, 5],
                                  limits_fin=(lo[0], hi[0]), limits_thruster=(lo[1], hi[1]),
                                  options=metric_options)
-    return CallbackResult(t=t, traces=tr, metrics=met, step_s=steps, Ts=float(Ts), inputs=inp)
+    return CallbackResult(t=t, traces=tr, metrics=met, step_s=steps, Ts=float(Ts), inputs=inp,
+                          reference_seen=rctl)
 
 
 def simulate_mpc(mpc: Any, plant: RollPlant | None = None, *, log: bool = False, **kw: Any

@@ -43,6 +43,10 @@ class SimulationResult:
         With the on/off valve and ``record``: the autopilot's thruster command at the samples
         (what the continuous valve would receive; the modulator's input before the input
         disturbance).
+    reference_seen : (batch, time), (1, time) or None
+        What the controllers see as their reference at the samples: the reference model's
+        trajectory when the design has one (a feedforward's model response), else the
+        reference itself; one row shared by every run when they all see the same.
     """
 
     t: np.ndarray
@@ -63,10 +67,11 @@ class SimulationResult:
     thruster: str = "continuous"
     pwpf: tuple[Any, ...] | None = None
     thruster_command: np.ndarray | None = None
+    reference_seen: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in ("t", "traces", "inputs", "noise_var", "seed", "integrators",
-                     "integrator_max", "thruster_command"):
+                     "integrator_max", "thruster_command", "reference_seen"):
             a = getattr(self, name)
             if a is not None:
                 a.setflags(write=False)

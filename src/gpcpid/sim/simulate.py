@@ -156,7 +156,8 @@ def simulate(plant: RollPlant | Sequence[RollPlant], controllers: Any, *,
                                                    ACC.index("intmax_thr")]],
                             thruster=thruster, pwpf=None if pw_set is None else tuple(pw_set),
                             thruster_command=(batch.ctrace if (record and pw_set is not None)
-                                              else None))
+                                              else None),
+                            reference_seen=batch.rctl)
 
 
 def _runs(plant: Any, controllers: Any, reference_model: Any, noise_var: Any, seed: Any
