@@ -62,8 +62,12 @@ def test_analytic_values_with_idle_controllers():
     assert m["itae"] == pytest.approx(Ts * 2.0 * Ts * n * (n - 1) / 2)
     assert m["overshoot"] == 0.0
     assert math.isnan(m["rise_time"]) and math.isnan(m["settling_time"])
-    assert m["steady_state_error"] == pytest.approx(2.0)
+    # the default 10-s steady-state window is the whole 10-s run: no steady state (issue 21)
+    assert math.isnan(m["steady_state_error"]) and math.isnan(m["limit_cycle_deg"])
     assert math.isnan(m["error_variance"])  # default window starts at 20 s
+    five = simulate(condition("high"), zero, duration=10.0, reference="step:2",
+                    metric_options=MetricOptions(steady_window=5.0)).metrics.run(0)
+    assert five["steady_state_error"] == pytest.approx(2.0) and five["limit_cycle_deg"] == 0.0
     assert m["energy_fin"] == 0.0 and m["saturated_fin"] == 0.0 and not m["diverged"]
 
 
@@ -80,6 +84,9 @@ def test_windows_and_options_validation():
     k_ss0, k0, k1 = o.windows(20001, Ts)
     assert (k_ss0, k0, k1) == (19000, 2000, 20001)
     assert MetricOptions(variance_window=(1.0, 2.0)).windows(1001, Ts)[1:] == (100, 201)
+    # a steady-state window reaching back to t = 0 is empty (k_ss0 = n); one sample shorter
+    # than the run starts at the second sample
+    assert o.windows(1001, Ts)[0] == 1001 and o.windows(1002, Ts)[0] == 1
     with pytest.raises(InputError, match="rise_low"):
         MetricOptions(rise_low=0.9, rise_high=0.1)
     with pytest.raises(InputError, match="settling_band"):

@@ -18,7 +18,13 @@ from gpcpid.cli.validate import usage_line
 from gpcpid.errors import InputError
 from gpcpid.files.outputs import cli_guard
 
-__all__ = ["fail", "guarded", "main"]
+__all__ = ["fail", "guarded", "main", "warn"]
+
+
+def warn(field: str, why: str) -> None:
+    """Print one line ``gpcpid: warning: <field>: <why>`` on stderr (a flag or setting that
+    cannot act, a value that cannot be computed); the command goes on."""
+    click.echo(f"gpcpid: warning: {field}: {why}", err=True)
 
 
 def fail(msg: str) -> None:

@@ -17,7 +17,7 @@ import click
 import numpy as np
 
 from gpcpid.cli.options import CONTROLLER, HORIZONS_SEARCHED
-from gpcpid.cli.root import guarded
+from gpcpid.cli.root import guarded, warn
 from gpcpid.cli.thruster_flags import SCENARIO_FLAGS, thruster_options, thruster_overrides
 from gpcpid.cli.validate import (
     check_controller,
@@ -148,15 +148,34 @@ def _simulate_gpc_pid(scenario: str | None, *, condition: str | None, actuators:
     try:
         sc = sc.with_overrides(**over)
         check_simulate(sc, out, over)  # sizes, disk, --out rule: before any work
+        notes = _no_effect(sc, disturbance)
         met = write_scenario_outputs(sc, out)
     except InputError as err:
         raise _flag_error(err, over) from None
+    for field, why in notes:  # after the run: an error stays the one line on stderr
+        warn(field, why)
     div = " DIVERGED" if met["diverged"] else ""
     click.echo(f"gpcpid simulate: wrote {out}/{{trace.csv,metrics.json,design.json,roll.png}}"
                f"  IAE={met['iae']:.6g}  overshoot={met['overshoot']:.4g}%{div}"
                + (f"  firings={met['thruster_firings']:.0f}"
                   f" on-time={met['thruster_on_time_s']:.4g}s"
                   if met.get("thruster_firings") == met.get("thruster_firings") else ""))
+
+
+def _no_effect(sc: Any, disturbance_flag: bool) -> list[tuple[str, str]]:
+    """``(field, why)`` per setting that cannot act on this run (a disturbance after its
+    end, a metric window longer than the run): the warnings printed once the run is done."""
+    from gpcpid.scenarios.schema import scenario_warnings
+
+    why = scenario_warnings(sc)
+    notes = []
+    dist = [k for k in why if k.startswith("disturbance.")]
+    if disturbance_flag and dist:  # the paper's steps, both at 100 s: one line for the flag
+        notes.append(("--disturbance", why[dist[0]].replace(
+            f"the {dist[0][12:-6]} disturbance", "the paper's disturbance")))
+    notes += [(k, v) for k, v in why.items()
+              if not (disturbance_flag and k.startswith("disturbance."))]
+    return notes
 
 
 def _simulate_controller(kind: str, scenario: str | None, *, condition: str | None,
@@ -190,18 +209,21 @@ def _simulate_controller(kind: str, scenario: str | None, *, condition: str | No
     if unread:
         click.echo(unread, err=True)
     with locked_out(out, "simulate"):
-        _run_controller(kind, sc, out)
+        _run_controller(kind, sc, out, disturbance)
 
 
-def _run_controller(kind: str, sc: Any, out: str) -> None:
-    """Build ``--controller KIND`` for the scenario, simulate it and write ``out`` (locked)."""
+def _run_controller(kind: str, sc: Any, out: str, disturbance: bool = False) -> None:
+    """Build ``--controller KIND`` for the scenario, simulate it and write ``out`` (locked);
+    ``disturbance``: the paper's disturbance came from ``--disturbance`` (its warning)."""
     from gpcpid.compare.registry import build
     from gpcpid.files.tables import json_dumps, to_csv
     from gpcpid.plotting import plot_result
     from gpcpid.scenarios.schema import build_simulation
+    from gpcpid.sim.metrics import unavailable_metrics
     from gpcpid.sim.pyloop import simulate_mpc
     from gpcpid.sim.simulate import simulate
 
+    notes = _no_effect(sc, disturbance)
     built = build_simulation(sc)
     skw = built["kwargs"]
     nv = float(skw.get("noise_var", 0.0))
@@ -222,15 +244,19 @@ def _run_controller(kind: str, sc: Any, out: str) -> None:
             res = _TraceResult(r)
             met = dict(r.metrics)
             met["qp_calls"] = run.osqp_calls
-        info = {"metrics": met, "run": {"controller": kind, "condition": sc.plant.condition,
-                                        "duration": skw["duration"],
-                                        "reference": skw["reference"].spec,
-                                        "noise_var": skw["noise_var"], "seed": skw["seed"],
-                                        "limits": skw["limits"]}}
+        info = {"metrics": met,
+                "unavailable": unavailable_metrics(skw["metric_options"], int(res.t.size),
+                                                   sc.design.Ts),
+                "run": {"controller": kind, "condition": sc.plant.condition,
+                        "duration": skw["duration"], "reference": skw["reference"].spec,
+                        "noise_var": skw["noise_var"], "seed": skw["seed"],
+                        "limits": skw["limits"]}}
         to_csv(res, tmp / "trace.csv")
         (tmp / "metrics.json").write_text(json_dumps(info) + "\n")
         (tmp / "design.json").write_text(json_dumps(b.design) + "\n")
         plot_result(res, 0, tmp / "roll.png", title=f"{kind}, {sc.plant.condition} altitude")
+    for field, why in notes:
+        warn(field, why)
     div = " DIVERGED" if met.get("diverged") else ""
     click.echo(f"gpcpid simulate --controller {kind}: wrote "
                f"{out}/{{trace.csv,metrics.json,design.json,roll.png}}  IAE={met['iae']:.6g}  "

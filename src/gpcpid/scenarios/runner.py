@@ -2,11 +2,12 @@
 
 ``DIR/trace.csv``   columns of :func:`gpcpid.files.tables.to_dataframe` (``t, reference, roll,
                     roll_rate, roll_measured, u_fin, u_thruster, act_fin, act_thruster, d_fin,
-                    d_thruster, m_dis, error``; with ``[thruster] model = "pwpf"``
+                    d_thruster, m_dis, error, reference_seen``; with ``[thruster] model = "pwpf"``
                     ``u_thruster`` is the valve command applied, -limit, 0 or +limit, and
                     ``u_thruster_command`` follows ``act_thruster``)
-``DIR/metrics.json`` the run's metrics (:mod:`gpcpid.sim.metrics`), their options and the run
-                    settings
+``DIR/metrics.json`` the run's metrics (:mod:`gpcpid.sim.metrics`; ``null`` where a metric
+                    cannot be computed, with the reason under ``unavailable``), their options
+                    and the run settings
 ``DIR/design.json``  the design (same JSON as ``gpcpid design --json``)
 ``DIR/roll.png``     roll / reference and commands
 
@@ -23,6 +24,7 @@ from typing import Any
 from gpcpid.files.outputs import check_out, staged_dir
 from gpcpid.files.tables import json_dumps
 from gpcpid.scenarios.schema import Scenario, build_simulation
+from gpcpid.sim.metrics import unavailable_metrics
 
 __all__ = ["run_scenario", "write_scenario_outputs"]
 
@@ -53,6 +55,7 @@ def _compute_and_write(sc: Scenario, tmp: Path) -> dict[str, Any]:
     kw = built["kwargs"]
     info = {
         "metrics": met,
+        "unavailable": unavailable_metrics(res.metrics.options, int(res.t.size), res.Ts),
         "options": res.metrics.options.to_dict(),
         "run": {
             "name": sc.name,

@@ -99,7 +99,7 @@ from gpcpid.errors import InputError
 from gpcpid.plant import condition as make_condition
 from gpcpid.plant.perturb import perturb
 from gpcpid.resources import MAX_NAME_CHARS, MAX_SCENARIO_BYTES, check_nesting
-from gpcpid.sim.metrics import MetricOptions
+from gpcpid.sim.metrics import MetricOptions, unavailable_metrics
 from gpcpid.sim.signals import Disturbances, parse_reference
 
 if sys.version_info >= (3, 11):
@@ -110,8 +110,8 @@ else:  # pragma: no cover
 # (the design, the PID, the PWPF modulator and the simulator compile numba code: they are
 # imported inside the functions that build a run, so that validating a scenario stays light)
 
-__all__ = ["Scenario", "build_simulation", "design_plant", "load_scenario", "parse_scenario",
-           "perturbed_plant"]
+__all__ = ["Scenario", "build_simulation", "design_plant", "disturbances_and_metrics",
+           "load_scenario", "parse_scenario", "perturbed_plant", "scenario_warnings"]
 
 # strict: a boolean is not an integer, "0.5" is not a number (an integer is a valid float)
 _CFG = ConfigDict(extra="forbid", frozen=True, strict=True)
@@ -447,6 +447,21 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
                 kw["rate_limit"] = rate[ch]
             ctl[ch] = cd.pid(**kw)
         design_dict = None  # computed lazily by the caller (margins cost ~1 s)
+    dist, opts = disturbances_and_metrics(sc)
+    s = sc.simulation
+    kwargs = {"duration": s.duration, "reference": parse_reference(s.reference),
+              "disturbances": dist, "noise_var": s.noise_var, "seed": s.seed,
+              "limits": s.limits, "metric_options": opts,
+              "divergence_bound": s.divergence_bound}
+    kwargs.update(_thruster_kwargs(sc))
+    kwargs["reference_model"] = (False if design is None or design.reference_model is None
+                                 else design.reference_model)
+    return {"design_plant": dp, "plant": pl, "design": design, "controllers": ctl,
+            "kwargs": kwargs, "design_dict": design_dict}
+
+
+def disturbances_and_metrics(sc: Scenario) -> tuple[Disturbances, MetricOptions]:
+    """The scenario's :class:`Disturbances` and :class:`MetricOptions` (cheap: no design)."""
     d = sc.disturbance
     if d.paper:
         if any((d.fin, d.thruster, d.moment)):
@@ -462,16 +477,25 @@ def build_simulation(sc: Scenario) -> dict[str, Any]:
     opts = MetricOptions(rise_low=m.rise_low, rise_high=m.rise_high,
                          settling_band=m.settling_band, steady_window=m.steady_window,
                          variance_window=vw)
-    s = sc.simulation
-    kwargs = {"duration": s.duration, "reference": parse_reference(s.reference),
-              "disturbances": dist, "noise_var": s.noise_var, "seed": s.seed,
-              "limits": s.limits, "metric_options": opts,
-              "divergence_bound": s.divergence_bound}
-    kwargs.update(_thruster_kwargs(sc))
-    kwargs["reference_model"] = (False if design is None or design.reference_model is None
-                                 else design.reference_model)
-    return {"design_plant": dp, "plant": pl, "design": design, "controllers": ctl,
-            "kwargs": kwargs, "design_dict": design_dict}
+    return dist, opts
+
+
+def scenario_warnings(sc: Scenario) -> dict[str, str]:
+    """``{field: why}`` for what the scenario asks that cannot act on its run: a disturbance
+    that starts after the end, a metric window longer than the run
+    (:func:`gpcpid.sim.metrics.unavailable_metrics`; keyed by the window's setting,
+    ``metrics.steady_window`` or ``metrics.variance_window``)."""
+    dist, opts = disturbances_and_metrics(sc)
+    Ts = sc.design.Ts
+    n = math.floor(sc.simulation.duration / Ts + 1e-9) + 1
+    out = dist.inactive((n - 1) * Ts)
+    why = unavailable_metrics(opts, n, Ts)
+    ss = [k for k in why if k != "error_variance"]
+    if ss:
+        out["metrics.steady_window"] = f"{why[ss[0]]} ({', '.join(ss)}: null)"
+    if "error_variance" in why:
+        out["metrics.variance_window"] = f"{why['error_variance']} (error_variance: null)"
+    return out
 
 
 def _thruster_kwargs(sc: Scenario) -> dict[str, Any]:

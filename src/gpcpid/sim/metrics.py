@@ -20,7 +20,10 @@ saturation, i.e. what the actuators receive, without input disturbances):
                              0 if the roll never leaves the band, NaN if it is outside at the
                              last sample (not settled). Tracked streaming (last exit).
 ``steady_state_error``       mean of ``e_k`` over ``t_k >= t_end - steady_window``
-                             (default last 10 s)
+                             (default last 10 s); NaN when the window reaches back to the
+                             start of the run (``steady_window >= t_end``: it would hold the
+                             transient, not a steady state), as are every steady-state
+                             window metric below (:func:`unavailable_metrics` says why)
 ``error_variance``           population variance of ``e_k`` over the window
                              ``variance_window = (t0, t1)`` (default ``t0 = 20 s`` to the end,
                              i.e. after the initial transient); NaN if the window is empty
@@ -82,7 +85,8 @@ import numpy as np
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 from gpcpid.sim.layout import ACC
 
-__all__ = ["METRIC_NAMES", "MetricOptions", "Metrics", "metrics_from_trace"]
+__all__ = ["METRIC_NAMES", "STEADY_WINDOW_METRICS", "MetricOptions", "Metrics",
+           "metrics_from_trace", "unavailable_metrics"]
 
 _COST = ("iae", "ise", "itae", "error_variance", "energy_fin", "energy_thruster", "rms_fin",
          "rms_thruster", "max_abs_fin", "max_abs_thruster", "propellant_thruster",
@@ -125,7 +129,9 @@ class MetricOptions:
         """Sample indices ``(k_ss0, k_var0, k_var1)``: the steady-state window is
         ``k >= k_ss0``, the variance window ``k_var0 <= k < k_var1``."""
         last = n - 1
-        k_ss0 = max(0, math.ceil(last - self.steady_window / Ts - 1e-9))
+        k_ss0 = math.ceil(last - self.steady_window / Ts - 1e-9)
+        if k_ss0 <= 0:  # the window reaches the start: no steady state to measure (empty)
+            k_ss0 = n
         t0, t1 = self.variance_window
         k_v0 = max(0, math.ceil(t0 / Ts - 1e-9))
         k_v1 = n if t1 is None else min(n, math.floor(t1 / Ts + 1e-9) + 1)
@@ -207,6 +213,30 @@ class Metrics:
 
 METRIC_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Metrics) if f.name != "options")
 Metrics.NAMES = METRIC_NAMES
+
+
+STEADY_WINDOW_METRICS = ("steady_state_error", "steady_state_thruster", "limit_cycle_deg")
+"""The metrics taken over the steady-state window (``MetricOptions.steady_window``)."""
+
+
+def unavailable_metrics(options: MetricOptions, n_samples: int, Ts: float
+                        ) -> dict[str, str]:
+    """``{metric: reason}`` for the window metrics a run of ``n_samples`` samples at ``Ts``
+    cannot compute (they are NaN, ``null`` in JSON): a steady-state window that reaches back
+    to the start of the run, a variance window that holds no sample."""
+    t_end = (n_samples - 1) * Ts
+    k_ss0, k_v0, k_v1 = options.windows(n_samples, Ts)
+    out: dict[str, str] = {}
+    if k_ss0 >= n_samples:
+        why = (f"the steady-state window ({options.steady_window:g} s) is not shorter than "
+               f"the run ({t_end:g} s): no steady state to measure")
+        out.update(dict.fromkeys(STEADY_WINDOW_METRICS, why))
+    if k_v1 <= k_v0:
+        t0, t1 = options.variance_window
+        win = f"{t0:g} s to {'the end' if t1 is None else f'{t1:g} s'}"
+        out["error_variance"] = (f"the variance window ({win}) holds no sample of the run "
+                                 f"(0 to {t_end:g} s)")
+    return out
 
 
 def finalize(acc: np.ndarray, *, Ts: float, options: MetricOptions, n_samples: int) -> Metrics:
@@ -316,7 +346,8 @@ def metrics_from_trace(t: np.ndarray, reference: np.ndarray, roll: np.ndarray,
             out["settling_time"] = float(t[outside[-1] + 1])
     else:
         out["overshoot"] = out["rise_time"] = out["settling_time"] = math.nan
-    out["steady_state_error"] = float(np.mean(e[k_ss0:]))
+    nan = math.nan
+    out["steady_state_error"] = float(np.mean(e[k_ss0:])) if k_ss0 < N else nan
     w = e[k_v0:k_v1]
     out["error_variance"] = float(np.var(w)) if w.size else math.nan
     for name, u, (lo, hi) in (("fin", uf, limits_fin), ("thruster", ut, limits_thruster)):
@@ -327,10 +358,9 @@ def metrics_from_trace(t: np.ndarray, reference: np.ndarray, roll: np.ndarray,
     out["diverged"] = False
     out["divergence_time"] = math.nan
     out["propellant_thruster"] = Ts * float(np.sum(np.abs(ut)))
-    out["steady_state_thruster"] = float(np.mean(ut[k_ss0:]))
+    out["steady_state_thruster"] = float(np.mean(ut[k_ss0:])) if k_ss0 < N else nan
     yw = y[k_ss0:]
-    out["limit_cycle_deg"] = 0.5 * float(np.max(yw) - np.min(yw))
-    nan = math.nan
+    out["limit_cycle_deg"] = 0.5 * float(np.max(yw) - np.min(yw)) if yw.size else nan
     out["thruster_firings"] = out["thruster_on_time_s"] = out["thruster_min_pulse_s"] = nan
     if valve_dt is not None:
         o = np.sign(ut)

@@ -258,6 +258,18 @@ class Disturbances:
     def any(self) -> bool:
         return bool(self.fin or self.thruster or self.moment)
 
+    def inactive(self, t_end: float) -> dict[str, str]:
+        """``{"disturbance.<name>_start": reason}`` for each non-zero step that starts after
+        the last sample ``t_end`` [s] of a run (it never acts on that run)."""
+        out = {}
+        for name in ("fin", "thruster", "moment"):
+            t0 = float(getattr(self, f"{name}_start"))
+            if getattr(self, name) and not _after(np.array([t_end]), t0)[0]:
+                out[f"disturbance.{name}_start"] = (f"the {name} disturbance starts at {t0:g} s, "
+                                                    f"after the end of the run ({t_end:g} s): "
+                                                    "it does not act")
+        return out
+
     def sample(self, t: np.ndarray) -> np.ndarray:
         """``(len(t), 3)`` array of ``[d_fin, d_thruster, M_dis]`` at the samples."""
         t = np.asarray(t, dtype=float)
