@@ -11,7 +11,8 @@ plant of ``condition`` and run on (:data:`SCENARIOS`):
 ``monte-carlo``   ``runs`` plants with ``A1`` and ``A2`` dispersed uniformly by +-30 % (the
                   draws of ``gpcpid campaign --seed 0``); medians and 95th percentiles
 
-Each row carries the controller's linear-loop robustness on the nominal plant (``ms``,
+Each row carries the controller's linear-loop robustness on its own plant (the nominal; the
+``A1-30`` ... rows: the perturbed plant; the Monte Carlo row: the nominal) (``ms``,
 ``mt``, gain / phase / delay margins at the sensor and at each actuator, the upper and lower
 gain margins by name (``gm_upper_db_*``, ``gm_lower_db_*``) and the disk margins, skew 0
 (``disk_alpha_*``, ``disk_gm_db_*``: the disk gain margin, ``+-`` that many dB, ``disk_pm_deg_*``;
@@ -31,8 +32,11 @@ time (``cost_cpu_*``: what the controller needs when the machine is not shared).
 Monte Carlo uses the first :data:`MPC_MC_RUNS` draws (a QP per sample in Python: ~1 s per
 run); its row says how many (``runs``). ``stable``: the linear loop's closed-loop
 eigenvalues inside the unit circle (a saturating loop can settle even when its linear loop is
-unstable, and the reverse). With ``thruster="pwpf"`` the MPC is not run (the
-Python loop has the continuous valve only); its rows say so.
+unstable, and the reverse); where it is unstable the row reports no settling time
+(``settling_time``, ``settling_ratio``: empty, with a ``note``). ``statistic``: ``value`` (one
+run) or ``median`` (the Monte Carlo row; its ``*_p95`` columns the 95th percentiles). With
+``thruster="pwpf"`` the MPC is not run (the Python loop has the continuous valve only); its
+rows say so.
 
 Outputs: ``compare.csv`` (one row per controller and scenario, first column
 ``controller``), ``compare.md``, a self-contained ``compare.html`` (figures inlined) and the
@@ -216,10 +220,14 @@ def compute_comparison(opt: CompareOptions, say: Callable[[str], None]
                     "cost_cpu_p99_us": float(np.percentile(c, 99))}
         for s in [*single[:1], "disturbance", *single[1:]]:
             m = met[s]
-            row = {**base, "scenario": s, "runs": 1, **{k: m.get(k, math.nan) for k in _KEEP},
-                   "time_optimal_s": t_opt[s], **cost}
+            own = base if plants[s] is plant else {  # a perturbed plant: its own loop
+                "controller": name, "label": b.label, **_robustness(analyse(b.linear,
+                                                                            plants[s]))}
+            row = {**own, "scenario": s, "runs": 1, "statistic": "value",
+                   **{k: m.get(k, math.nan) for k in _KEEP}, "time_optimal_s": t_opt[s],
+                   **cost}
             row["settling_ratio"] = _ratio(m.get("settling_time", math.nan), t_opt[s])
-            rows.append(row)
+            rows.append(_no_settling_if_unstable(row))
         for f, s in zip(FIGURES, ("step", "disturbance", "noise"), strict=True):
             figs[f][name] = tr[s]
             figs[f]["t"] = t_axis
@@ -240,12 +248,27 @@ def compute_comparison(opt: CompareOptions, say: Callable[[str], None]
                                   reference_model=None)[0].metrics for p in mc_plants]
             cols = {k: np.array([m.get(k, math.nan) for m in ms_], dtype=float)
                     for k in _KEEP}
-        rows.append({**base, "scenario": "monte-carlo", "runs": n,
-                     **_mc_summary(cols, t_opt["step"]), "time_optimal_s": t_opt["step"],
-                     **cost})
+        rows.append(_no_settling_if_unstable(
+            {**base, "scenario": "monte-carlo", "runs": n, "statistic": "median",
+             **_mc_summary(cols, t_opt["step"]), "time_optimal_s": t_opt["step"], **cost}))
         say(f"compare: [{ic + 1}/{len(names)}] {name}: done in "
             f"{time.perf_counter() - t0:.1f} s")
     return rows, figs
+
+
+_UNSTABLE_NOTE = ("settling time not reported where the linear loop is unstable (stable = "
+                  "no): what settles there is a saturated loop or a limit cycle")
+
+
+def _no_settling_if_unstable(row: dict[str, Any]) -> dict[str, Any]:
+    """An unstable linear loop has no settling time (null, with a note): a saturating loop
+    may come near the reference, but it does not settle as the linear loop would."""
+    if row.get("stable") is False:
+        for k in ("settling_time", "settling_time_p95", "settling_ratio"):
+            if k in row:
+                row[k] = math.nan
+        row["note"] = _UNSTABLE_NOTE
+    return row
 
 
 def _any_pids(b: Any, plant: Any) -> dict[str, Any]:
@@ -302,6 +325,7 @@ def _mc_summary(cols: dict[str, np.ndarray], t_opt: float) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------------- output
 _MD_COLS = (("controller", "controller"), ("scenario", "scenario"), ("runs", "runs"),
+            ("statistic", "statistic"),
             ("settling_time", "settling [s]"), ("settling_ratio", "/ bound"),
             ("overshoot", "overshoot [%]"), ("iae", "IAE"), ("error_variance", "err var"),
             ("energy_fin", "E fin"), ("energy_thruster", "E thr"),
@@ -343,7 +367,10 @@ def _markdown(rows: list[dict[str, Any]], opt: CompareOptions) -> str:
              f"{opt.runs} runs (A1, A2 +-30 %, MPC: first {MPC_MC_RUNS}). `/ bound`: "
              "settling time over the time-optimal bound (both actuators at their limits). "
              "Cost: kernel controllers = kernel wall time per sample with the plant; MPC = "
-             "the controller's own wall time (see compare.csv for CPU time).", "",
+             "the controller's own wall time (see compare.csv for CPU time). `statistic`: "
+             "`value` of one run, or the `median` over the Monte Carlo runs (95th "
+             "percentiles in compare.csv, `*_p95`). Ms and margins: of each row's own plant "
+             "(the +-30 % rows: the perturbed plant; Monte Carlo: the nominal).", "",
              "| " + " | ".join(h for _, h in _MD_COLS) + " |",
              "|" + "---|" * len(_MD_COLS)]
     for r in rows:
