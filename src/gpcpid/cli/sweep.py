@@ -11,7 +11,7 @@ from typing import Any
 import click
 
 from gpcpid.cli.options import TS, M, P
-from gpcpid.cli.root import guarded
+from gpcpid.cli.root import guarded, warn
 from gpcpid.cli.thruster_flags import (
     FLAG_OF,
     given_settings,
@@ -112,7 +112,7 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
             raise InputError(flag, "is an option of the --pwpf sweep (the envelope sweep's "
                              "grid sets the plant)", v)
     thr = sweep_thruster(thruster, **pw)
-    from gpcpid.sweeps.envelope import SweepConfig, parse_axis, run_sweep
+    from gpcpid.sweeps.envelope import SweepConfig, design_failures, parse_axis, run_sweep
 
     physical = qbar is not None or speed is not None
     if physical and (a1 is not None or a2 is not None):
@@ -131,6 +131,8 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
     with locked_out(out, "sweep"):
         df = run_sweep(out, cfg, workers=workers, progress=sys.stderr.isatty(),
                        plot=not no_plot)
+    for where, tags, why in design_failures(df):  # (all points failing: an error, exit 2)
+        warn(f"sweep point {where}", f"the {tags} design failed, its columns are empty: {why}")
     n_fail = int(df["fin_fails"].sum())
     click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}); "
                f"fin alone cannot hold the loop at {n_fail}; two actuators fail at "

@@ -81,6 +81,7 @@ __all__ = [
     "PHYSICAL_DEFAULTS",
     "Axis",
     "SweepConfig",
+    "design_failures",
     "parse_axis",
     "plot_sweep",
     "run_sweep",
@@ -357,6 +358,11 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
     finally:
         if bar is not None:
             bar.stop()
+    fails = design_failures(rows)
+    if rows and len({f[0] for f in fails if f[1] == "both, fin"}) == len(rows):
+        where, _, why = fails[0]
+        raise InputError("grid", f"no point of the {len(rows)} could be designed, nothing "
+                         f"written (first: {where}: {why})")
     df = pd.DataFrame(rows)
     df.to_csv(outp / "sweep.csv", index=False)
     gcols = [c for c in df.columns
@@ -373,6 +379,23 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
                "wall_s": time.perf_counter() - t0, "workers": workers}
     write_json(outp / "sweep.json", json.loads(json.dumps(summary, default=float)))
     return df
+
+
+def design_failures(rows: Any) -> list[tuple[str, str, str]]:
+    """``(point, designs, error)`` for each grid point where a design failed (its columns are
+    NaN): ``point`` like ``"ix=0 iy=1 (A1=0.02, A2=0.1)"``, ``designs`` ``"both"``, ``"fin"``
+    or ``"both, fin"``, ``error`` the first failure's message on one line. ``rows``: the
+    sweep's rows (dicts) or its DataFrame."""
+    recs = rows.to_dict("records") if hasattr(rows, "to_dict") else rows
+    out = []
+    for r in recs:
+        errs = {tag: str(r.get(f"{tag}_design_error") or "") for tag in ("both", "fin")}
+        bad = [tag for tag, e in errs.items() if e and e != "nan"]
+        if bad:
+            where = (f"ix={int(r['ix'])} iy={int(r['iy'])} (A1={float(r['A1']):.4g}, "
+                     f"A2={float(r['A2']):.4g})")
+            out.append((where, ", ".join(bad), " ".join(errs[bad[0]].split())))
+    return out
 
 
 def _grid_of(df: pd.DataFrame, col: str, cfg: SweepConfig) -> np.ndarray:
