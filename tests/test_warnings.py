@@ -39,7 +39,7 @@ def _warnings(err):
 
 def test_a_disturbance_after_the_end_and_a_window_longer_than_the_run_warn(tmp_path):
     out = tmp_path / "run"
-    code, text, err = _run(["simulate", "--condition", "high", "--duration", "10",
+    code, _, err = _run(["simulate", "--condition", "high", "--duration", "10",
                             "--disturbance", "--out", str(out)])
     assert code == 0, err
     lines = _warnings(err)
@@ -56,7 +56,7 @@ def test_a_disturbance_after_the_end_and_a_window_longer_than_the_run_warn(tmp_p
 
 
 def test_a_run_long_enough_warns_nothing(tmp_path):
-    code, text, err = _run(["simulate", "--condition", "high", "--duration", "25",
+    code, _, err = _run(["simulate", "--condition", "high", "--duration", "25",
                             "--out", str(tmp_path / "r")])
     assert code == 0 and err.strip() == "", err
     info = json.loads((tmp_path / "r" / "metrics.json").read_text())
@@ -66,7 +66,7 @@ def test_a_run_long_enough_warns_nothing(tmp_path):
 
 
 def test_the_mpc_path_warns_too(tmp_path):
-    code, text, err = _run(["simulate", "--controller", "mpc", "--condition", "low",
+    code, _, err = _run(["simulate", "--controller", "mpc", "--condition", "low",
                             "--duration", "5", "--disturbance", "--out", str(tmp_path / "m")])
     assert code == 0, err
     lines = _warnings(err)
@@ -94,7 +94,7 @@ def test_window_metrics_are_nan_not_numbers_from_the_transient():
     short = MetricOptions(steady_window=2.0, variance_window=(5.0, None))
     res2 = simulate(condition("high"), CTL, duration=10.0, metric_options=short)
     roll = res2.signal("roll")[0]
-    k0 = int(round(8.0 / Ts))
+    k0 = round(8.0 / Ts)
     assert res2.metrics.run(0)["limit_cycle_deg"] == 0.5 * (roll[k0:].max() - roll[k0:].min())
     assert unavailable_metrics(short, res2.t.size, Ts) == {}
 

@@ -93,7 +93,7 @@ from gpcpid.sim.layout import (
 from gpcpid.sim.rng import NBLOCK, fill_normals
 from gpcpid.sim.step import acc_init, acc_store, accumulate, flush, plant_coeffs, plant_rows
 
-__all__ = ["run", "run_batch", "run_one", "run_serial"]
+__all__ = ["SERIAL_RUN_STEPS", "run", "run_batch", "run_one", "run_serial"]
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -396,12 +396,22 @@ def run_batch(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx,
     int64, -1 for a PID run) and ``ssm`` (``(nctl, SS_ROWS, SS_COLS)``): the state-space
     controllers (module docstring); omitted (None): every run is a PID run."""
     for i in nb.prange(W.shape[0]):
-        run_one(i, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-                cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, ssk, ssm)
+        # np.int64: the index type of run_serial's range, so that both share one compiled
+        # run_one (prange gives uint64: a second ~20-s compile of the loop on a cold start)
+        run_one(np.int64(i), W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx,
+                zr, cfg, record, traces, acc, pwp, G, dsub, ctrace, rctl, ssk, ssm)
+
+
+SERIAL_RUN_STEPS = 2_000_000
+"""Batches of at most this many run-steps (runs x samples, ~0.1 s of work) run on the calling
+thread (:func:`run_serial`): threads would save a few tens of milliseconds, and a command that
+never calls :func:`run_batch` never compiles it (its parallel loop costs seconds to compile on
+a cold numba cache; docs/performance.md, "First run")."""
 
 
 def run(batch: KernelBatch) -> None:
-    """Run ``batch`` on this kernel (:func:`run_serial` for one run: no thread wake-up,
-    :func:`run_batch` otherwise)."""
-    f = run_serial if batch.n == 1 else run_batch
+    """Run ``batch`` on this kernel (:func:`run_serial` for one run or a small batch: no
+    thread wake-up, nothing more to compile; :func:`run_batch` otherwise)."""
+    small = batch.n == 1 or batch.n * batch.n_samples <= SERIAL_RUN_STEPS
+    f = run_serial if small else run_batch
     f(*batch.arrays())

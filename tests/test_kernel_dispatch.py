@@ -1,0 +1,43 @@
+"""The scalar kernel's entry points: a small batch with traces runs on the calling thread
+(nothing more to compile on a first run), a large one on threads; both give the same numbers
+and share one compiled ``run_one`` (issue 21, item 6: what a cold start compiles)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gpcpid.control.pid import DiscretePid, PidGains
+from gpcpid.plant import condition
+from gpcpid.plant.perturb import perturb
+from gpcpid.sim import kernel
+from gpcpid.sim.signals import Disturbances
+from gpcpid.sim.simulate import simulate
+
+Ts = 0.01
+CTL = {"fin": DiscretePid(PidGains(kp=2.0, ki=0.2, kd=1.5, tf=0.01), Ts),
+       "thruster": DiscretePid(PidGains(kp=1.0, ki=0.05, kd=0.8, tf=0.01), Ts)}
+
+
+def _batch():
+    p = condition("middle")
+    plants = [p, perturb(p, A1=0.8), perturb(p, A2=1.2)]
+    return simulate(plants, CTL, duration=8.0, noise_var=[0.0, 0.01, 0.04], seed=[1, 2, 3],
+                    disturbances=Disturbances(fin=0.5, fin_start=2.0))
+
+
+def test_serial_and_threaded_batches_agree_bit_for_bit(monkeypatch):
+    called = []
+    for name in ("run_serial", "run_batch"):
+        f = getattr(kernel, name)
+        monkeypatch.setattr(kernel, name, lambda *a, _f=f, _n=name: (called.append(_n),
+                                                                     _f(*a))[1])
+    small = _batch()
+    assert called == ["run_serial"]  # 3 x 801 run-steps: the calling thread
+    monkeypatch.setattr(kernel, "SERIAL_RUN_STEPS", 0)
+    threaded = _batch()
+    assert called == ["run_serial", "run_batch"]
+    np.testing.assert_array_equal(small.traces, threaded.traces)
+    for k, v in small.metrics.columns().items():
+        np.testing.assert_array_equal(v, threaded.metrics.columns()[k], err_msg=k)
+    # one compiled loop body for both entry points (prange's index cast to int64)
+    assert len(kernel.run_one.signatures) == 1, kernel.run_one.signatures
