@@ -27,17 +27,30 @@ def _batch():
 
 def test_serial_and_threaded_batches_agree_bit_for_bit(monkeypatch):
     called = []
-    for name in ("run_serial", "run_batch"):
-        f = getattr(kernel, name)
-        monkeypatch.setattr(kernel, name, lambda *a, _f=f, _n=name: (called.append(_n),
-                                                                     _f(*a))[1])
+    f = kernel.run_batch
+    monkeypatch.setattr(kernel, "run_batch", lambda *a: (called.append(1), f(*a))[1])
     small = _batch()
-    assert called == ["run_serial"]  # 3 x 801 run-steps: the calling thread
+    assert called == []  # 3 x 801 run-steps: run_one per run on the calling thread
     monkeypatch.setattr(kernel, "SERIAL_RUN_STEPS", 0)
     threaded = _batch()
-    assert called == ["run_serial", "run_batch"]
+    assert called == [1]
     np.testing.assert_array_equal(small.traces, threaded.traces)
     for k, v in small.metrics.columns().items():
         np.testing.assert_array_equal(v, threaded.metrics.columns()[k], err_msg=k)
-    # one compiled loop body for both entry points (prange's index cast to int64)
+    # one compiled loop body for both paths (prange's index cast to int64)
     assert len(kernel.run_one.signatures) == 1, kernel.run_one.signatures
+
+
+def test_expm_stack_serial_and_parallel_agree_with_scipy():
+    from scipy.linalg import expm
+
+    from gpcpid.sim import expm as ex
+
+    rng = np.random.default_rng(0)
+    M = rng.normal(size=(ex.SERIAL_STACK + 3, 5, 5)) * 0.5
+    par = ex.expm_stack(M)  # a stack this large: the parallel function
+    ser = ex.expm_serial(M)
+    np.testing.assert_array_equal(par, ser)
+    for i in (0, 7, M.shape[0] - 1):
+        np.testing.assert_allclose(ser[i], expm(M[i]), rtol=1e-12, atol=1e-14)
+    np.testing.assert_array_equal(ex.expm_stack(M[:20]), ser[:20])

@@ -11,7 +11,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["expm_batch", "expm_serial", "expm_stack"]
+__all__ = ["SERIAL_STACK", "expm_batch", "expm_serial", "expm_stack"]
 
 
 _PADE13 = np.array([64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
@@ -180,6 +180,13 @@ def expm_batch(M: np.ndarray) -> np.ndarray:
     return out
 
 
+SERIAL_STACK = 256
+"""Stacks under this many matrices go to :func:`expm_serial` (an ``11 x 11`` exponential
+costs ~10-20 us compiled: a few ms for the whole stack, while compiling the parallel
+:func:`expm_batch` costs seconds on a cold numba cache; docs/performance.md, "First run")."""
+
+
 def expm_stack(M: np.ndarray) -> np.ndarray:
-    """:func:`expm_serial` for small stacks (under 16), :func:`expm_batch` otherwise."""
-    return expm_serial(M) if M.shape[0] < 16 else expm_batch(M)
+    """:func:`expm_serial` for small stacks (under :data:`SERIAL_STACK`), :func:`expm_batch`
+    otherwise."""
+    return expm_serial(M) if M.shape[0] < SERIAL_STACK else expm_batch(M)

@@ -93,7 +93,7 @@ from gpcpid.sim.layout import (
 from gpcpid.sim.rng import NBLOCK, fill_normals
 from gpcpid.sim.step import acc_init, acc_store, accumulate, flush, plant_coeffs, plant_rows
 
-__all__ = ["SERIAL_RUN_STEPS", "run", "run_batch", "run_one", "run_serial"]
+__all__ = ["SERIAL_MAX_RUNS", "SERIAL_RUN_STEPS", "run", "run_batch", "run_one", "run_serial"]
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -403,15 +403,26 @@ def run_batch(W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed, zx,
 
 
 SERIAL_RUN_STEPS = 2_000_000
-"""Batches of at most this many run-steps (runs x samples, ~0.1 s of work) run on the calling
-thread (:func:`run_serial`): threads would save a few tens of milliseconds, and a command that
-never calls :func:`run_batch` never compiles it (its parallel loop costs seconds to compile on
-a cold numba cache; docs/performance.md, "First run")."""
+"""Batches of at most this many run-steps (runs x samples, ~0.1 s of work) and
+:data:`SERIAL_MAX_RUNS` runs run on the calling thread, one :func:`run_one` call per run from
+Python: threads would save a few tens of milliseconds, and a command that only runs such
+batches compiles :func:`run_one` alone. A compiled caller (:func:`run_serial`,
+:func:`run_batch`) links ``run_one``'s code into its own and optimises it again, which on a
+cold numba cache costs as much as ``run_one`` itself (docs/performance.md, "First run")."""
+
+SERIAL_MAX_RUNS = 64
+"""At most this many Python-level :func:`run_one` calls per batch (~20 us of dispatch each)."""
 
 
 def run(batch: KernelBatch) -> None:
-    """Run ``batch`` on this kernel (:func:`run_serial` for one run or a small batch: no
-    thread wake-up, nothing more to compile; :func:`run_batch` otherwise)."""
-    small = batch.n == 1 or batch.n * batch.n_samples <= SERIAL_RUN_STEPS
-    f = run_serial if small else run_batch
-    f(*batch.arrays())
+    """Run ``batch`` on this kernel: :func:`run_one` per run on this thread for one run or a
+    small batch (no thread wake-up, nothing more to compile), :func:`run_batch` otherwise."""
+    args = batch.arrays()
+    if batch.ssk is None:  # explicit None (not omitted): one run_one signature for both paths
+        args = (*args, None, None)
+    if batch.n == 1 or (batch.n <= SERIAL_MAX_RUNS
+                        and batch.n * batch.n_samples <= SERIAL_RUN_STEPS):
+        for i in range(batch.n):
+            run_one(i, *args)
+    else:
+        run_batch(*args)
