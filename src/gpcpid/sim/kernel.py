@@ -406,9 +406,8 @@ SERIAL_RUN_STEPS = 2_000_000
 """Batches of at most this many run-steps (runs x samples, ~0.1 s of work) and
 :data:`SERIAL_MAX_RUNS` runs run on the calling thread, one :func:`run_one` call per run from
 Python: threads would save a few tens of milliseconds, and a command that only runs such
-batches compiles :func:`run_one` alone. A compiled caller (:func:`run_serial`,
-:func:`run_batch`) links ``run_one``'s code into its own and optimises it again, which on a
-cold numba cache costs as much as ``run_one`` itself (docs/performance.md, "First run")."""
+batches compiles :func:`run_one` alone on a cold numba cache, not also :func:`run_serial` or
+the parallel :func:`run_batch` (docs/performance.md, "First run")."""
 
 SERIAL_MAX_RUNS = 64
 """At most this many Python-level :func:`run_one` calls per batch (~20 us of dispatch each)."""
