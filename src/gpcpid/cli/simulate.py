@@ -4,7 +4,7 @@ DIR (:mod:`gpcpid.scenarios.runner`: ``trace.csv``, ``metrics.json``, ``design.j
 
 ``--controller gpc-pid`` (the default) simulates the scenario's GPC-PID; ``incremental``,
 ``full-gpc`` or ``mpc`` simulates the scenario with that controller (:mod:`gpcpid.compare.
-registry`): the same outputs, ``trace.csv`` columns unchanged, ``u_fin``/``u_thruster`` the
+registry`): the same outputs, the same ``trace.csv`` columns, ``u_fin``/``u_thruster`` the
 commands applied after saturation; the MPC through its per-sample Python loop, continuous valve
 only.
 """
@@ -17,7 +17,7 @@ import click
 import numpy as np
 
 from gpcpid.cli.options import CONTROLLER, HORIZONS_SEARCHED
-from gpcpid.cli.root import guarded
+from gpcpid.cli.root import guarded, warn
 from gpcpid.cli.thruster_flags import SCENARIO_FLAGS, thruster_options, thruster_overrides
 from gpcpid.cli.validate import (
     check_controller,
@@ -77,7 +77,10 @@ def _scenario(scenario: str | None) -> Any:
 @click.option("--duration", type=float, default=None, help="Simulated time [s] [200].")
 @click.option("--reference", type=str, default=None,
               help="step:AMP[:T0], ramp:SLOPE[:T0], square:AMP:PERIOD[:T0] or csv:PATH "
-                   "[step:20].")
+                   "[step:20]. csv:PATH: a CSV file whose header row names the columns 't' "
+                   "(time [s], strictly increasing) and 'reference' (roll [deg], finite); "
+                   "other columns are ignored; linear interpolation at the samples, constant "
+                   "before the first and after the last row.")
 @click.option("--no-limits", "no_limits", is_flag=True, default=False,
               help="Remove every saturation and rate limit (linear loop).")
 @click.option("--noise", "noise", type=float, default=None,
@@ -98,7 +101,13 @@ def simulate_cmd(scenario: str | None, condition: str | None, actuators: str | N
                  tm: float | None = None, u_on: float | None = None, u_off: float | None = None,
                  min_on: float | None = None, substeps: int | None = None,
                  controller: str | None = None) -> None:
-    """Simulate the closed roll loop (exact sampled-data, both actuators) and write DIR."""
+    """Simulate the closed roll loop (exact sampled-data, both actuators) and write DIR.
+
+    trace.csv columns: t, reference, roll, roll_rate, roll_measured, u_fin, u_thruster,
+    act_fin, act_thruster (u_thruster_command with the on/off valve), d_fin, d_thruster,
+    m_dis, error (reference - roll) and reference_seen (the reference the controllers see:
+    the reference model's trajectory when the design has one).
+    """
     kind = check_controller(controller)
     pw = {"km": km, "tm": tm, "u_on": u_on, "u_off": u_off, "min_on": min_on,
           "substeps": substeps}
@@ -139,15 +148,34 @@ def _simulate_gpc_pid(scenario: str | None, *, condition: str | None, actuators:
     try:
         sc = sc.with_overrides(**over)
         check_simulate(sc, out, over)  # sizes, disk, --out rule: before any work
+        notes = _no_effect(sc, disturbance)
         met = write_scenario_outputs(sc, out)
     except InputError as err:
         raise _flag_error(err, over) from None
+    for field, why in notes:  # after the run: an error stays the one line on stderr
+        warn(field, why)
     div = " DIVERGED" if met["diverged"] else ""
     click.echo(f"gpcpid simulate: wrote {out}/{{trace.csv,metrics.json,design.json,roll.png}}"
                f"  IAE={met['iae']:.6g}  overshoot={met['overshoot']:.4g}%{div}"
                + (f"  firings={met['thruster_firings']:.0f}"
                   f" on-time={met['thruster_on_time_s']:.4g}s"
                   if met.get("thruster_firings") == met.get("thruster_firings") else ""))
+
+
+def _no_effect(sc: Any, disturbance_flag: bool) -> list[tuple[str, str]]:
+    """``(field, why)`` per setting that cannot act on this run (a disturbance after its
+    end, a metric window longer than the run): the warnings printed once the run is done."""
+    from gpcpid.scenarios.schema import scenario_warnings
+
+    why = scenario_warnings(sc)
+    notes = []
+    dist = [k for k in why if k.startswith("disturbance.")]
+    if disturbance_flag and dist:  # the paper's steps, both at 100 s: one line for the flag
+        notes.append(("--disturbance", why[dist[0]].replace(
+            f"the {dist[0][12:-6]} disturbance", "the paper's disturbance")))
+    notes += [(k, v) for k, v in why.items()
+              if not (disturbance_flag and k.startswith("disturbance."))]
+    return notes
 
 
 def _simulate_controller(kind: str, scenario: str | None, *, condition: str | None,
@@ -181,18 +209,21 @@ def _simulate_controller(kind: str, scenario: str | None, *, condition: str | No
     if unread:
         click.echo(unread, err=True)
     with locked_out(out, "simulate"):
-        _run_controller(kind, sc, out)
+        _run_controller(kind, sc, out, disturbance)
 
 
-def _run_controller(kind: str, sc: Any, out: str) -> None:
-    """Build ``--controller KIND`` for the scenario, simulate it and write ``out`` (locked)."""
+def _run_controller(kind: str, sc: Any, out: str, disturbance: bool = False) -> None:
+    """Build ``--controller KIND`` for the scenario, simulate it and write ``out`` (locked);
+    ``disturbance``: the paper's disturbance came from ``--disturbance`` (its warning)."""
     from gpcpid.compare.registry import build
     from gpcpid.files.tables import json_dumps, to_csv
     from gpcpid.plotting import plot_result
     from gpcpid.scenarios.schema import build_simulation
+    from gpcpid.sim.metrics import unavailable_metrics
     from gpcpid.sim.pyloop import simulate_mpc
     from gpcpid.sim.simulate import simulate
 
+    notes = _no_effect(sc, disturbance)
     built = build_simulation(sc)
     skw = built["kwargs"]
     nv = float(skw.get("noise_var", 0.0))
@@ -213,15 +244,19 @@ def _run_controller(kind: str, sc: Any, out: str) -> None:
             res = _TraceResult(r)
             met = dict(r.metrics)
             met["qp_calls"] = run.osqp_calls
-        info = {"metrics": met, "run": {"controller": kind, "condition": sc.plant.condition,
-                                        "duration": skw["duration"],
-                                        "reference": skw["reference"].spec,
-                                        "noise_var": skw["noise_var"], "seed": skw["seed"],
-                                        "limits": skw["limits"]}}
+        info = {"metrics": met,
+                "unavailable": unavailable_metrics(skw["metric_options"], int(res.t.size),
+                                                   sc.design.Ts),
+                "run": {"controller": kind, "condition": sc.plant.condition,
+                        "duration": skw["duration"], "reference": skw["reference"].spec,
+                        "noise_var": skw["noise_var"], "seed": skw["seed"],
+                        "limits": skw["limits"]}}
         to_csv(res, tmp / "trace.csv")
         (tmp / "metrics.json").write_text(json_dumps(info) + "\n")
         (tmp / "design.json").write_text(json_dumps(b.design) + "\n")
         plot_result(res, 0, tmp / "roll.png", title=f"{kind}, {sc.plant.condition} altitude")
+    for field, why in notes:
+        warn(field, why)
     div = " DIVERGED" if met.get("diverged") else ""
     click.echo(f"gpcpid simulate --controller {kind}: wrote "
                f"{out}/{{trace.csv,metrics.json,design.json,roll.png}}  IAE={met['iae']:.6g}  "
@@ -241,6 +276,7 @@ class _TraceResult:
         self.batch = 1
         tr = r.traces
         self.inputs = r.inputs if r.inputs is not None else np.zeros((r.t.size, 3))
+        self.reference_seen = r.reference_seen
         self.thruster_command = None
         self.noise_var = np.array([1.0 if np.any(tr[:, 3] != tr[:, 1]) else 0.0])
         self.controllers = ({"fin": None, "thruster": None},)
