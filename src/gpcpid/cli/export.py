@@ -95,6 +95,7 @@ def _build_export(schedule: str | None, allow_unstable: bool, no_limits: bool,
     from gpcpid.export.c import (
         controllers_for,
         design_export,
+        feedforward_for,
         reference_model_for,
         schedule_export,
     )
@@ -124,7 +125,8 @@ def _build_export(schedule: str | None, allow_unstable: bool, no_limits: bool,
         if pl is not None:
             info["plant"] = f"A1={pl.A1!r} A2={pl.A2!r} KA3={pl.KA3!r}"
         info["limits"] = "off (--no-limits)" if no_limits else "actuator limits"
-        ex = design_export(ctl, reference_model=reference_model_for(design), info=info)
+        ex = design_export(ctl, reference_model=reference_model_for(design), info=info,
+                           feedforward=feedforward_for(design))
     return ex
 
 

@@ -34,7 +34,11 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from gpcpid.control.measurement_filter import measurement_filter_tf
+from gpcpid.control.measurement_filter import (
+    measurement_filter_coefficients,
+    mfilter_rest,
+    mfilter_update,
+)
 from gpcpid.errors import InputError
 from gpcpid.lti.zoh import delayed_ss_mimo
 from gpcpid.plant.roll import RollPlant
@@ -66,6 +70,18 @@ def model_output(Ad: np.ndarray, Bd: np.ndarray, c: np.ndarray, x0: np.ndarray,
         for i in range(n):
             x[i] = xn[i]
     return y
+
+
+@nb.njit(cache=True, fastmath=False, error_model="numpy")
+def _filtered(c: np.ndarray, y: np.ndarray, y0: float) -> np.ndarray:
+    """``y`` through the measurement filter of coefficients ``c`` at rest at ``y0``, step by
+    step as the kernels and the exported C run it (:func:`gpcpid.control.measurement_filter.
+    mfilter_update`)."""
+    w1, w2 = mfilter_rest(c[1], c[2], c[3], c[4], y0)
+    out = np.empty_like(y)
+    for k in range(y.shape[0]):
+        out[k], w1, w2 = mfilter_update(c[0], c[1], c[2], c[3], c[4], w1, w2, y[k])
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,12 +119,9 @@ class Feedforward:
         uff = np.ascontiguousarray(self.commands(trajectory))
         y = model_output(self.Ad, self.Bd, np.ascontiguousarray(self.Cd[0]),
                          np.ascontiguousarray(self.rest * start), uff)
-        if self.filter_tf > 0.0:
-            from scipy import signal  # heavy: scipy.signal, only for the filter's lfilter
-
-            num, den = measurement_filter_tf(self.filter_tf, self.Ts)
-            zi = signal.lfiltic(num, den, [start, start], [start, start])
-            y, _ = signal.lfilter(num, den, y, zi=zi)
+        if self.filter_tf > 0.0:  # the loop's filter step (the kernels' and the C's)
+            y = _filtered(measurement_filter_coefficients(self.filter_tf, self.Ts), y,
+                          float(start))
         return y, uff
 
     def to_dict(self) -> dict[str, object]:

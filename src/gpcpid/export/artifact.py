@@ -17,6 +17,7 @@ import numpy as np
 from gpcpid.control.measurement_filter import measurement_filter_coefficients
 from gpcpid.control.pid import DiscretePid
 from gpcpid.errors import InputError
+from gpcpid.export.feedforward_c import feedforward_signals
 from gpcpid.export.literals import c_real, comment_block, double_array
 from gpcpid.export.replay import initial_reading, replay_controllers, replay_schedule
 from gpcpid.export.schedule import Schedule
@@ -25,6 +26,7 @@ from gpcpid.plant.roll import CHANNELS
 from gpcpid.version import VERSION
 
 __all__ = ["FILES", "FORMAT", "MODES", "SELFTEST_SAMPLES", "CExport", "channel_starts",
+           "channel_update",
            "design_hash", "filter_lines", "filter_parts", "filter_record", "header",
            "info_lines", "mode_of", "mode_text", "package_version",
            "params_lines", "pid_record", "replay_harness", "step_calls", "with_selftest"]
@@ -93,6 +95,7 @@ class CExport:
     schedule: Schedule | None = None
     reference_model: Any = None
     info: dict[str, Any] = field(default_factory=dict)
+    feedforward: Any = None
 
     @property
     def kind(self) -> str:
@@ -113,8 +116,11 @@ class CExport:
                                    trace[self.schedule.x_name], trace[self.schedule.y_name], y0)
         assert self.controllers is not None
         r = np.asarray(trace["reference"], dtype=float)
+        Ts = next(iter(self.controllers.values())).Ts
+        if self.feedforward is not None:  # r_seen and u_ff, as the C computes them
+            r, uff = feedforward_signals(self.feedforward, self.reference_model, r, Ts, y0)
+            return replay_controllers(self.controllers, r, trace["roll_measured"], y0, uff)
         if self.reference_model is not None:  # what the controllers see, as the simulator
-            Ts = next(iter(self.controllers.values())).Ts
             r = self.reference_model.shape(r, Ts, y0)
         return replay_controllers(self.controllers, r, trace["roll_measured"], y0)
 
@@ -169,21 +175,43 @@ def channel_starts(derivative_on_error: Mapping[str, int], r0: str = "r0") -> st
 
 
 def step_calls(mode: str, channels: Sequence[str], pf: str, pt: str, r: str = "r",
-               y: str = "y") -> str:
+               y: str = "y", ff: tuple[str, str] | None = None) -> str:
     """Statements computing u.fin / u.thruster from the params expressions ``pf`` / ``pt``,
-    the reference the controllers see, ``r``, and the measurement they act on, ``y``."""
+    the reference the controllers see, ``r``, and the measurement they act on, ``y``;
+    ``ff`` the fin's and the thruster's feedforward commands (None: no feedforward, the
+    calls of before it existed)."""
+    f = ("", "") if ff is None else (f", {ff[0]}", f", {ff[1]}")
     if mode == "pair-fin":
-        return "\n".join([f"    pair_update({pf}, &s->fin, {pt}, &s->thruster, {r}, {y},",
-                          "                &u.fin, &u.thruster);"])
+        return "\n".join([f"    pair_update({pf}, &s->fin, {pt}, &s->thruster, {r}, {y}"
+                          f"{f[0]}{f[1]},", "                &u.fin, &u.thruster);"])
     if mode == "pair-thruster":
-        return "\n".join([f"    pair_update({pt}, &s->thruster, {pf}, &s->fin, {r}, {y},",
-                          "                &u.thruster, &u.fin);"])
+        return "\n".join([f"    pair_update({pt}, &s->thruster, {pf}, &s->fin, {r}, {y}"
+                          f"{f[1]}{f[0]},", "                &u.thruster, &u.fin);"])
     out = []
     if "fin" in channels:
-        out.append(f"    u.fin = pid_update({pf}, &s->fin, {r}, {y});")
+        out.append(f"    u.fin = pid_update({pf}, &s->fin, {r}, {y}{f[0]});")
     if "thruster" in channels:
-        out.append(f"    u.thruster = pid_update({pt}, &s->thruster, {r}, {y});")
+        out.append(f"    u.thruster = pid_update({pt}, &s->thruster, {r}, {y}{f[1]});")
     return "\n".join(out)
+
+
+def channel_update(mode: str, feedforward: bool = False) -> str:
+    """The C of ``pid_update`` (independent channels) or ``pair_update`` (pair mode), with
+    the feedforward arguments when ``feedforward`` (else the text of before they existed)."""
+    if mode == "independent":
+        if not feedforward:
+            return render("pid_update.c", ff_note="", ff_parameter="", ff="(gpcpid_real)0")
+        return render("pid_update.c", ff_note="; ff its feedforward command (added before "
+                      "the limits)", ff_parameter=", gpcpid_real ff", ff="ff")
+    if not feedforward:
+        return render("pair_update.c", ff_note="", ff_parameters="", ffa="(gpcpid_real)0",
+                      ffb="")
+    return render("pair_update.c",
+                  ff_note="\n * ffa, ffb: the primary's and the secondary's feedforward "
+                  "commands, added before the\n * limits (the secondary's after the overflow: "
+                  "(w_a - u_a) overflow + ffb).",
+                  ff_parameters=" gpcpid_real ffa, gpcpid_real ffb,\n                       ",
+                  ffa="ffa", ffb=" + ffb")
 
 
 # ---------------------------------------------------------------------------------------

@@ -32,7 +32,12 @@ alike), :mod:`gpcpid.export.templates` (the C files and their ``${name}`` placeh
 """
 
 from gpcpid.export.artifact import FILES, CExport, design_hash
-from gpcpid.export.design_c import controllers_for, design_export, reference_model_for
+from gpcpid.export.design_c import (
+    controllers_for,
+    design_export,
+    feedforward_for,
+    reference_model_for,
+)
 from gpcpid.export.harness import (
     STRICT_CFLAGS,
     TOLERANCE,
@@ -52,6 +57,7 @@ __all__ = [
     "controllers_for",
     "design_export",
     "design_hash",
+    "feedforward_for",
     "reference_model_for",
     "run_replay",
     "schedule_export",

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from gpcpid.control.feedforward import Feedforward
 from gpcpid.control.measurement_filter import shared_filter_tf
 from gpcpid.control.pid import DiscretePid
 from gpcpid.control.reference_model import ReferenceModel, smoothing_filter
@@ -16,6 +17,7 @@ from gpcpid.export.artifact import (
     MODES,
     CExport,
     channel_starts,
+    channel_update,
     design_hash,
     filter_lines,
     filter_parts,
@@ -31,11 +33,17 @@ from gpcpid.export.artifact import (
     step_calls,
     with_selftest,
 )
+from gpcpid.export.feedforward_c import (
+    check_feedforward,
+    feedforward_lines,
+    feedforward_parts,
+    feedforward_record,
+)
 from gpcpid.export.literals import c_number, c_real, params_initializer
 from gpcpid.export.templates import blocks, render, template
 from gpcpid.plant.roll import CHANNELS, RollPlant
 
-__all__ = ["controllers_for", "design_export", "reference_model_for"]
+__all__ = ["controllers_for", "design_export", "feedforward_for", "reference_model_for"]
 
 _PARAMETERS_LINE = "Parameters (as the simulator runs them; gpcpid.control.pid.DiscretePid):"
 
@@ -63,6 +71,13 @@ def reference_model_for(design: Any) -> Any:
     ``simulate(plant, design)`` takes it."""
     rm = getattr(design, "reference_model", None)
     return rm if isinstance(rm, ReferenceModel) else None
+
+
+def feedforward_for(design: Any) -> Any:
+    """The model-following feedforward the simulator runs with ``design`` (its
+    ``feedforward``, a :class:`gpcpid.control.feedforward.Feedforward`, else None)."""
+    ff = getattr(design, "feedforward", None)
+    return ff if isinstance(ff, Feedforward) else None
 
 
 def filter_tf_of(pids: Mapping[str, DiscretePid]) -> float:
@@ -144,7 +159,7 @@ def _resolved(controllers: Mapping[str, DiscretePid], reference_model: Any
 
 
 def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: Any = None,
-                  info: Mapping[str, Any] | None = None) -> CExport:
+                  info: Mapping[str, Any] | None = None, feedforward: Any = None) -> CExport:
     """Generate the C of one design.
 
     Parameters
@@ -159,8 +174,17 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
         as the simulator does.
     info : mapping, optional
         Design settings recorded in the header (condition, horizons, weights, ...).
+    feedforward : :class:`gpcpid.control.feedforward.Feedforward`, optional
+        The design's model-following feedforward (see :func:`feedforward_for`; it needs the
+        reference model, without smoothing): the C then runs the reference model's velocity
+        and acceleration, the feedforward commands, the nominal plant model and the filter on
+        its reading per sample, and the PIDs see ``r_seen`` and add ``u_ff``, as the
+        simulator does. None (the default): the C of before the feedforward existed.
     """
     pids, Ts = _resolved(controllers, reference_model)
+    ff = feedforward
+    if ff is not None:
+        check_feedforward(ff, reference_model, Ts, filter_tf_of(pids))
     chans = tuple(ch for ch in CHANNELS if ch in pids)
     recs = {ch: pid_record(pids[ch]) for ch in chans}
     mode = mode_of(chans, {ch: pids[ch].overflow > 0 for ch in chans})
@@ -174,6 +198,10 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
     if mf_rec is not None:  # (a loop without a filter keeps the record of before the filter)
         record["measurement_filter"] = mf_rec
     mf = filter_parts(mf_rec)
+    ff_rec = None if ff is None else feedforward_record(ff)
+    if ff_rec is not None:
+        record["feedforward"] = ff_rec
+    ffp = feedforward_parts(ff, mf_rec is not None)
     h = design_hash(record)
     version = package_version()
     info = dict(info or {})
@@ -190,7 +218,8 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
         r0_note=(" (unused: the\n * reference model starts at rest at y0). */" if rm
                  else ". */"),
         measurement_filter_macro=mf["measurement_filter_macro"],
-        measurement_filter_state=mf["measurement_filter_state"])
+        measurement_filter_state=mf["measurement_filter_state"],
+        feedforward_macro=ffp["feedforward_macro"], feedforward_state=ffp["feedforward_state"])
     top = _top_lines("one design", version, h, mode, info,
                      {ch: recs.get(ch) for ch in CHANNELS})
     if rm_rec is not None:
@@ -198,6 +227,9 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
         top[i:i] = _reference_model_lines(rm_rec)
     i = top.index(_PARAMETERS_LINE)
     top[i:i] = filter_lines(mf_rec)
+    if ff_rec is not None:
+        i = top.index(_PARAMETERS_LINE)
+        top[i:i] = feedforward_lines(ff_rec, float(reference_model.accel))
 
     derr = {ch: int(recs[ch]["derivative_on"] == "error") for ch in chans}
     src = render(
@@ -205,18 +237,21 @@ def design_export(controllers: Mapping[str, DiscretePid], *, reference_model: An
         parameters="\n".join(f"const gpcpid_pid_params gpcpid_{ch}_params = "
                              f"{params_initializer(recs[ch])};" for ch in chans),
         pid_core=template("pid_core.c"),
-        channel_update=template("pair_update.c" if mode != "independent" else "pid_update.c"),
+        channel_update=channel_update(mode, ff is not None),
         channel_init=template("channel_init.c"), reference_model=blocks(rm_c),
         reference_model_start=template("reference_model_start.c") if rm else "",
         channel_starts=channel_starts(derr, r0="y0" if rm else "r0"),
-        reference_model_call=template("reference_model_call.c") if rm else "",
+        reference_model_call=(template("feedforward_call.c") if ff is not None else
+                              template("reference_model_call.c") if rm else ""),
         measurement_filter=mf["measurement_filter"],
         measurement_filter_start=mf["measurement_filter_start"],
         measurement_filter_call=mf["measurement_filter_call"],
+        feedforward=ffp["feedforward"], feedforward_start=ffp["feedforward_start"],
         update=step_calls(mode, chans, "&gpcpid_fin_params", "&gpcpid_thruster_params",
-                          "rc" if rm else "r", "yf" if mf_rec is not None else "y"))
+                          "rc" if rm else "r", "yf" if mf_rec is not None else "y",
+                          None if ff is None else ("ff_fin", "ff_thruster")))
     harness = replay_harness("gpcpid_step(&st, (gpcpid_real)r, (gpcpid_real)y)", ())
     files = {FILES[0]: header(top, interface), FILES[1]: src, FILES[2]: harness}
     return with_selftest(CExport(files=files, hash=h, mode=mode, channels=chans,
                                  controllers=dict(pids), reference_model=reference_model,
-                                 info=info), Ts)
+                                 info=info, feedforward=ff), Ts)

@@ -29,7 +29,14 @@ from gpcpid.control.measurement_filter import (
     measurement_filter_step,
     shared_filter_tf,
 )
-from gpcpid.control.pid import DiscretePid, pair_step, pid_init_state, pid_step
+from gpcpid.control.pid import (
+    DiscretePid,
+    pair_step,
+    pair_update,
+    pid_init_state,
+    pid_step,
+    pid_update,
+)
 from gpcpid.errors import InputError
 from gpcpid.export.schedule import Schedule
 from gpcpid.plant.roll import CHANNELS
@@ -105,14 +112,48 @@ def filtered_measurement(filter_tf: float, Ts: float, measured: np.ndarray, y0: 
     return out
 
 
+def _replay_feedforward(pids: Mapping[str, DiscretePid], r: np.ndarray, y: np.ndarray,
+                        y0: float, uff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`replay_controllers` with the feedforward commands ``uff`` (``(n, 2)``: fin,
+    thruster), through the kernel's own scalar steps (:func:`gpcpid.control.pid.pid_update`,
+    :func:`gpcpid.control.pid.pair_update`, strict IEEE)."""
+    n = r.size
+    u = {ch: np.zeros(n) for ch in CHANNELS}
+    col = {"fin": 0, "thruster": 1}
+    prm = {ch: tuple(float(v) for v in pid.params()) for ch, pid in pids.items()}
+    st = {ch: tuple(float(v) for v in pid_init_state(float(r[0]), float(y0), pid.derivative_on))
+          for ch, pid in pids.items()}
+    prim = _pair_primary(pids)
+    if prim is not None:
+        sec = "thruster" if prim == "fin" else "fin"
+        pa, pb, sa, sb = prm[prim], prm[sec], st[prim], st[sec]
+        fa, fb = uff[:, col[prim]], uff[:, col[sec]]
+        for k in range(n):
+            out = pair_update(pa, *sa, pb, *sb, float(r[k]), float(y[k]), float(fa[k]),
+                              float(fb[k]))
+            u[prim][k], sa, u[sec][k], sb = out[0], out[1:6], out[6], out[7:12]
+        return u["fin"], u["thruster"]
+    for ch in pids:
+        p, s, f = prm[ch], st[ch], uff[:, col[ch]]
+        for k in range(n):
+            out = pid_update(p, *s, float(r[k]), float(y[k]), float(f[k]))
+            u[ch][k], s = out[0], out[1:]
+    return u["fin"], u["thruster"]
+
+
 def replay_controllers(pids: Mapping[str, DiscretePid], reference: np.ndarray,
-                       measured: np.ndarray, y0: float) -> tuple[np.ndarray, np.ndarray]:
+                       measured: np.ndarray, y0: float, uff: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
     """``(u_fin, u_thruster)`` of the controllers ``pids`` (as the simulator runs them: limits
-    applied) over the samples ``reference[k], measured[k]``."""
+    applied) over the samples ``reference[k], measured[k]``; ``uff`` the feedforward commands
+    (``(n, 2)``, fin and thruster; :mod:`gpcpid.control.feedforward`) added to the commands
+    before the limits (None: none)."""
     r = np.asarray(reference, dtype=float)
     tf = shared_filter_tf(pid.gains.filter_tf for pid in pids.values())
     Ts = next(iter(pids.values())).Ts
     y = filtered_measurement(tf, Ts, measured, y0)
+    if uff is not None:
+        return _replay_feedforward(pids, r, y, y0, np.asarray(uff, dtype=float))
     n = r.size
     u = {ch: np.zeros(n) for ch in CHANNELS}
     prm = {ch: pid.params() for ch, pid in pids.items()}

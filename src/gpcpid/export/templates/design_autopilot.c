@@ -13,11 +13,13 @@ ${channel_update}
 ${channel_init}
 ${reference_model}
 ${measurement_filter}
+${feedforward}
 
 void gpcpid_init(gpcpid_state *s, gpcpid_real r0, gpcpid_real y0)
 {
 ${reference_model_start}
 ${measurement_filter_start}
+${feedforward_start}
 ${channel_starts}
 }
 

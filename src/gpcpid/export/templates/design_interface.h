@@ -7,6 +7,7 @@
 #define GPCPID_SCHEDULED 0
 #define GPCPID_REFERENCE_MODEL ${reference_model}
 ${measurement_filter_macro}
+${feedforward_macro}
 
 /* The autopilot's state (both channels; an unused one stays as initialised). */
 typedef struct {
@@ -14,6 +15,7 @@ typedef struct {
     gpcpid_pid_state thruster;
 ${reference_model_state}
 ${measurement_filter_state}
+${feedforward_state}
 } gpcpid_state;
 
 ${parameter_declarations}

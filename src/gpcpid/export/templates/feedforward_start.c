@@ -1,0 +1,1 @@
+    feedforward_start(s, y0);
