@@ -169,3 +169,88 @@ def test_unsupported_calls_go_to_the_scalar_kernel(batch):
     assert not _kernel_lanes.supports(args.replace(ssk=ssk, ssm=np.zeros((1, 2, 2))))
     assert not _kernel_lanes.supports(args.arrays())  # not a KernelBatch
     assert isinstance(args, KernelBatch)
+
+
+# ---- feedforward commands (KernelBatch.uff, gpcpid.control.feedforward) ------------------
+
+
+def _lanes_ff(b, uff, groups=None):
+    out = np.full_like(b.acc, -7.0)
+    _kernel_lanes.run_lanes(b.W, b.dint, b.pidp, b.active, b.x0, b.ref, b.dfin, b.dthr, b.mdis,
+                            b.sigma, b.seed, b.zx, b.zr, b.cfg, out, b.rctl, float(b.pwp[0, 9]),
+                            groups=groups, mf=b.mf, uff=uff)
+    return out
+
+
+def _scalar(b):
+    out = np.full_like(b.acc, -7.0)
+    _kernel.run(b.replace(acc=out))
+    return out
+
+
+def _agree(new, old):
+    for j, name in enumerate(ACC):
+        x, y = new[:, j], old[:, j]
+        if name in EXACT:
+            assert _same(x, y), name
+        else:
+            fin = np.isfinite(y)
+            assert _same(np.isfinite(x), fin), name
+            assert _same(x[~fin], y[~fin]), name
+            np.testing.assert_allclose(x[fin], y[fin], rtol=1e-9, atol=1e-12, err_msg=name)
+
+
+def _synthetic_uff(b):
+    """Per run, smooth feedforward commands of both actuators (a few tenths of a degree,
+    different per run and channel, with a step), shape ``(n, nk, 2)``."""
+    k = np.arange(b.n_samples) * Ts
+    n = b.n
+    uff = np.empty((n, b.n_samples, 2))
+    for i in range(n):
+        uff[i, :, 0] = 0.3 * np.sin(0.7 * k + i) + np.where(k > 2.0, 0.2, 0.0)
+        uff[i, :, 1] = -0.1 * np.cos(1.1 * k + 2 * i) + np.where(k > 4.0, -0.05, 0.0)
+    return uff
+
+
+def test_feedforward_runs_on_the_lane_kernel_and_agrees_with_the_scalar_kernel(batch):
+    """Every pair mode, one channel only, noise, divergence (the cases of ``batch``) with
+    feedforward commands: the lane kernel takes them, agrees with the scalar kernel to
+    rounding, its grouping changes no bit, and the commands matter; zero commands are the
+    runs without feedforward, bit for bit."""
+    _, _, args = batch
+    uff = _synthetic_uff(args)
+    fb = args.replace(uff=uff)
+    assert _kernel_lanes.supports(fb)
+    new = _lanes_ff(args, uff)
+    _agree(new, _scalar(fb))
+    plain = _lanes(args)
+    moved = [j for j, name in enumerate(ACC) if name not in EXACT and name != "valve"]
+    assert not _same(new[:, moved], plain[:, moved])  # the feedforward reaches the loop
+    assert _same(_lanes_ff(args, np.zeros_like(uff)), plain)  # ... and 0 is no feedforward
+    G = _kernel_lanes.G
+    groups = np.array([np.roll(np.r_[0, np.full(G - 1, 6)], j) for j in range(G)])
+    assert _same(_lanes_ff(args, uff, groups)[[0, 6]], new[[0, 6]])
+    # one command sequence for every run ((1, nk, 2)) is that sequence in every row
+    one = np.repeat(uff[:1], args.n, axis=0)
+    assert _same(_lanes_ff(args, uff[:1]), _lanes_ff(args, one))
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_default_design_batches_run_on_the_lane_kernel(monkeypatch, noisy):
+    """The default design (measurement filter, reference model, feedforward, pair mode) over
+    dispersed plants: its batch has feedforward commands, runs on the lane kernel and agrees
+    with the scalar kernel to rounding."""
+    from gpcpid.gpc.autopilot import design_autopilot
+
+    base = condition("high")
+    d = design_autopilot(base, "both")
+    assert d.feedforward is not None and d.feedforward.filter_tf > 0
+    rng = np.random.default_rng(5)
+    plants = [perturb(base, A1=base.A1 * f1, A2=base.A2 * f2)
+              for f1, f2 in rng.uniform(0.7, 1.3, (8, 2))]
+    kw = {"noise_var": 0.09, "seed": list(range(8)),
+          "disturbances": Disturbances.paper()} if noisy else {}
+    b = _capture(monkeypatch, plants, d, duration=30.0, reference="step:20", **kw)
+    assert b.uff.shape[1] == b.n_samples and np.any(b.uff != 0)
+    assert _kernel_lanes.supports(b)
+    _agree(_lanes_ff(b, b.uff), _scalar(b))

@@ -77,6 +77,11 @@ def _top_lines(sc: Schedule, version: str, h: str, mode: str, info: Mapping[str,
     mf_lines = filter_lines(filter_record(sc.filter_tf, sc.Ts))
     top += ["", *mf_lines[:-1]] if mf_lines else []
     top += ["",
+            "No reference model and no feedforward: the scheduled PIDs see the raw reference",
+            "  r (schedule.csv records the gains only; a scheduled model-following",
+            "  feedforward would need the plant model of every grid point: not exported,",
+            "  see docs/flight-code.md).",
+            "",
             "Bumpless transfer: the gains move continuously with the scheduling variables",
             "  (bilinear, clamped); the integral and the derivative filter are stored in",
             "  command units, so a gain change acts on future errors only and never steps",

@@ -97,7 +97,9 @@ _T = _F + 5  # thruster PID state (5)
 _MF = _T + 16  # measurement filter coefficients (b0, b1, b2, a1, a2)
 _MW = _MF + MF_LEN  # measurement filter states (w1, w2)
 _M = _MW + 2  # the metric accumulators (NM slots, gpcpid.sim.step.ACC_STATE)
-_NSLOT = _M + NM
+_FF1 = _M + NM  # the fin's and the thruster's feedforward commands of this sample
+_FF2 = _FF1 + 1
+_NSLOT = _FF2 + 1
 # (each accumulator's slot, for the in-place metrics of lane_steps)
 (_SABS, _SSQ, _SKABS, _MAXS, _KLO, _SPLO, _SLO, _LODONE, _KHI, _SPHI, _SHI, _HIDONE, _SPREV,
  _KOUT, _LCMAX, _LCMIN, _SSS, _SSUT, _VSH, _VS, _VSS, _U2F, _U2T, _UAT, _UMF, _UMT, _SATF,
@@ -105,10 +107,13 @@ _NSLOT = _M + NM
 
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"}, inline="always")
-def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, mask, d1, d2,
-               bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt):
+def lane_steps(PAIR, FF, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1, mask,
+               d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt):
     """Samples ``k0 <= k < k1`` of one lane group. ``PAIR`` (a literal at every call site):
     0 = independent channels, 1 = fin holds the pair's integral, 2 = the thruster does.
+    ``FF`` (a literal too): the group's runs have feedforward commands (``fbuf``, two per
+    sample and lane, copied in as the controllers' reference is; without it the lane loop is
+    the one of before the feedforward, its commands a constant 0).
     ``filt``: the group's runs have a measurement filter (uniform per group, see
     :func:`group_keys`; a copy-in loop of its own, so the lane loop is the same either way).
     Every per-run quantity (the PID parameters too) is read per lane from ``Z``: with
@@ -153,6 +158,10 @@ def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, m
                 sig = Z[_SIG * G + ln]
                 Z[_YM * G + ln] = ymc + sig * nbuf[nb0 + ln] if sig > 0.0 else ymc
                 Z[_RC * G + ln] = rbuf[nb0 + ln]
+        if FF:
+            for ln in range(G):
+                Z[_FF1 * G + ln] = fbuf[2 * nb0 + ln]
+                Z[_FF2 * G + ln] = fbuf[2 * nb0 + G + ln]
         for ln in range(G):
             x0 = Z[(_X + 0) * G + ln]
             x1 = Z[(_X + 1) * G + ln]
@@ -189,15 +198,17 @@ def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, m
                   Z[(_P2 + 12) * G + ln], Z[(_P2 + 13) * G + ln])
             act1 = Z[_ACT1 * G + ln] > 0.5
             act2 = Z[_ACT2 * G + ln] > 0.5
+            ff1 = Z[_FF1 * G + ln] if FF else 0.0
+            ff2 = Z[_FF2 * G + ln] if FF else 0.0
             if PAIR == 1:
                 u1, g0, g1, g2, g3, g4, u2, h0, h1, h2, h3, h4 = pair_update(
-                    p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, ym, 0.0, 0.0)
+                    p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, ym, ff1, ff2)
             elif PAIR == 2:
                 u2, h0, h1, h2, h3, h4, u1, g0, g1, g2, g3, g4 = pair_update(
-                    p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, ym, 0.0, 0.0)
+                    p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, ym, ff2, ff1)
             else:
-                v1, g0, g1, g2, g3, g4 = pid_update(p1, f0, f1, f2, f3, f4, rc, ym, 0.0)
-                v2, h0, h1, h2, h3, h4 = pid_update(p2, t0, t1, t2, t3, t4, rc, ym, 0.0)
+                v1, g0, g1, g2, g3, g4 = pid_update(p1, f0, f1, f2, f3, f4, rc, ym, ff1)
+                v2, h0, h1, h2, h3, h4 = pid_update(p2, t0, t1, t2, t3, t4, rc, ym, ff2)
                 u1 = v1 if act1 else 0.0
                 u2 = v2 if act2 else 0.0
                 g0 = g0 if act1 else f0
@@ -334,7 +345,7 @@ def lane_steps(PAIR, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, m
 
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
 def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx,
-              zr, cfg, acc, pwdt, rctl, mf):
+              zr, cfg, acc, pwdt, rctl, mf, uff):
     """One lane group: ``runs`` (length ``G``) are the batch indices of its lanes (padding
     lanes repeat a run; their results are not written twice differently: they are equal)."""
     nk = ref.shape[0]
@@ -396,6 +407,8 @@ def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, s
     buf2 = np.zeros(L * G)
     nbuf = np.zeros(_B * G)
     rbuf = np.zeros(_B * G)
+    hasff = uff.shape[1] == nk  # feedforward commands (else a (1, 1, 2) placeholder)
+    fbuf = np.zeros(2 * _B * G if hasff else 1)
     tmp = np.empty(_B)
     st = np.empty(G, dtype=np.uint64)
     noisy = False
@@ -414,15 +427,30 @@ def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, s
             ri = runs[ln] if rctl.shape[0] > 1 else 0
             for j in range(k1 - k0):
                 rbuf[j * G + ln] = rctl[ri, k0 + j]
-        if mode == 1:
-            lane_steps(1, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, mask, d1, d2,
-                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+        if hasff:
+            for ln in range(G):
+                fi = runs[ln] if uff.shape[0] > 1 else 0
+                for j in range(k1 - k0):
+                    fbuf[2 * j * G + ln] = uff[fi, k0 + j, 0]
+                    fbuf[(2 * j + 1) * G + ln] = uff[fi, k0 + j, 1]
+            if mode == 1:
+                lane_steps(1, True, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0,
+                           k1, mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+            elif mode == 2:
+                lane_steps(2, True, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0,
+                           k1, mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+            else:
+                lane_steps(0, True, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0,
+                           k1, mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+        elif mode == 1:
+            lane_steps(1, False, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+                       mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         elif mode == 2:
-            lane_steps(2, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, mask, d1, d2,
-                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+            lane_steps(2, False, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+                       mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         else:
-            lane_steps(0, Z, buf1, buf2, nbuf, rbuf, ref, dfin, dthr, mdis, k0, k1, mask, d1, d2,
-                       bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+            lane_steps(0, False, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+                       mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         # all lanes stopped: the rest of the run changes nothing
         done = True
         for ln in range(G):
@@ -443,10 +471,10 @@ def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, s
 
 @nb.njit(parallel=True, cache=True, error_model="numpy")
 def _run_groups(groups, modes, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma,
-                seed, zx, zr, cfg, acc, pwdt, rctl, mf):
+                seed, zx, zr, cfg, acc, pwdt, rctl, mf, uff):
     for g in nb.prange(groups.shape[0]):
         run_group(groups[g], modes[g], W, dint, pidp, active, xinit, ref, dfin, dthr, mdis,
-                  sigma, seed, zx, zr, cfg, acc, pwdt, rctl, mf)
+                  sigma, seed, zx, zr, cfg, acc, pwdt, rctl, mf, uff)
 
 
 def pair_modes(pidp: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -507,15 +535,17 @@ def run_lanes(W: np.ndarray, dint: np.ndarray, pidp: np.ndarray, active: np.ndar
               mdis: np.ndarray, sigma: np.ndarray, seed: np.ndarray, zx: np.ndarray,
               zr: np.ndarray, cfg: np.ndarray, acc: np.ndarray, rctl: np.ndarray,
               pwdt: float = 0.0, *, groups: np.ndarray | None = None,
-              mf: np.ndarray | None = None) -> None:
+              mf: np.ndarray | None = None, uff: np.ndarray | None = None) -> None:
     """Every run of a continuous-valve batch on the lane kernel; writes ``acc``
     (``(nrun, len(ACC))``) in place. Arguments as for :func:`gpcpid.sim.kernel.run_batch`;
     ``pwdt`` is ``pwp[0, 9]`` (``run_one`` writes ``0 * pwdt`` as a continuous valve's
     on-time). ``groups`` (``(ng, G)`` batch indices; the runs of a group must share what
     :func:`make_groups` groups by; padding lanes repeat a run of the group) overrides the packing of
     :func:`make_groups` (tests use it to show that the grouping does not matter). ``mf``: the
-    measurement filters (:class:`gpcpid.sim.layout.KernelBatch`; None: no run has one)."""
+    measurement filters (:class:`gpcpid.sim.layout.KernelBatch`; None: no run has one);
+    ``uff`` the feedforward commands (``(1 or nrun, nk, 2)``; None: none)."""
     mf = np.zeros((1, MF_COLS)) if mf is None else np.ascontiguousarray(mf, dtype=float)
+    uff = np.zeros((1, 1, 2)) if uff is None else np.ascontiguousarray(uff, dtype=float)
     if groups is None:
         groups, modes = make_groups(dint, pidp, active, mf=mf)
     else:
@@ -529,22 +559,22 @@ def run_lanes(W: np.ndarray, dint: np.ndarray, pidp: np.ndarray, active: np.ndar
                 raise ValueError("the runs of a lane group must share integer delays, "
                                  "pair mode and measurement filter flag")
     _run_groups(groups, modes, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed,
-                zx, zr, cfg, acc, float(pwdt), rctl, mf)
+                zx, zr, cfg, acc, float(pwdt), rctl, mf, uff)
 
 
 def supports(batch: KernelBatch) -> bool:
     """Whether :func:`run_lanes` implements ``batch``: no traces (``record=False``), a
-    continuous thruster valve (no PWPF row), PID controllers only (no state-space block), no
-    feedforward commands (``uff``: the lane kernel does not read them yet), the accumulator,
-    parameter and plant layouts this kernel reads, and at least :data:`MIN_RUNS` runs.
+    continuous thruster valve (no PWPF row), PID controllers only (no state-space block), the
+    accumulator, parameter and plant layouts this kernel reads, and at least
+    :data:`MIN_RUNS` runs (feedforward commands, ``uff``, are read like the controllers'
+    reference).
     Anything else goes to the scalar kernel (:func:`run`)."""
     if not isinstance(batch, KernelBatch):
         return False
     n = batch.n
     return bool(not batch.record and batch.ssk is None and n >= MIN_RUNS
                 and batch.acc.shape == (n, len(ACC)) and batch.pidp.shape[1:] == (2, P_LEN)
-                and batch.W.shape[1:] == (NZ, NX) and not np.any(batch.pwp[:n, 0] > 0.5)
-                and batch.uff.shape[1] != batch.n_samples)
+                and batch.W.shape[1:] == (NZ, NX) and not np.any(batch.pwp[:n, 0] > 0.5))
 
 
 def run(batch: KernelBatch) -> None:
@@ -554,6 +584,7 @@ def run(batch: KernelBatch) -> None:
     if supports(batch):
         b = batch
         run_lanes(b.W, b.dint, b.pidp, b.active, b.x0, b.ref, b.dfin, b.dthr, b.mdis, b.sigma,
-                  b.seed, b.zx, b.zr, b.cfg, b.acc, b.rctl, float(b.pwp[0, 9]), mf=b.mf)
+                  b.seed, b.zx, b.zr, b.cfg, b.acc, b.rctl, float(b.pwp[0, 9]), mf=b.mf,
+                  uff=b.uff)
     else:
         kern.run(batch)
