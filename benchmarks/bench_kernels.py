@@ -38,9 +38,12 @@ def _load() -> str:
         return "load n/a"
 
 
-def capture(runs: int, duration: float, noise: bool, filter_tf: float = 0.0):
+def capture(runs: int, duration: float, noise: bool, filter_tf: float = 0.0,
+            feedforward: bool = False):
     """The ``KernelBatch`` of ``simulate(plants, ctl, record=False, reference_model=...)``
-    (the campaign's loop); ``filter_tf > 0``: the PIDs with that measurement filter."""
+    (the campaign's loop); ``filter_tf > 0``: the PIDs with that measurement filter;
+    ``feedforward``: the default design itself (its measurement filter, reference model and
+    model-following feedforward: a batch with feedforward commands)."""
     import dataclasses
 
     import gpcpid.sim.lanes as lanes
@@ -62,6 +65,10 @@ def capture(runs: int, duration: float, noise: bool, filter_tf: float = 0.0):
     # what gpcpid campaign runs: the design's PIDs and its reference model
     kw: dict = {"duration": duration, "record": False,
                 "reference_model": design.reference_model or False}
+    if feedforward:
+        design = design_autopilot(plant, "both")
+        ctl = design
+        del kw["reference_model"]
     if noise:
         kw.update(noise_var=0.09, seed=list(range(runs)), disturbances=Disturbances.paper())
     got: dict = {}
@@ -196,6 +203,9 @@ def main() -> None:
     ap.add_argument("--flops", action="store_true",
                     help="only count the flops per run-step in the kernel's source")
     ap.add_argument("--json", type=str, default=None)
+    ap.add_argument("--feedforward", action="store_true",
+                    help="the default design's batch (feedforward commands, filter, reference "
+                         "model) instead of the campaign's PIDs")
     ap.add_argument("--filter-tf", type=float, default=0.0,
                     help="run the PIDs with this measurement filter Tf [s] (0: none)")
     a = ap.parse_args()
@@ -214,7 +224,7 @@ def main() -> None:
     if a.flops:
         return
     for noise in (False, True):
-        args = capture(a.runs, a.duration, noise, a.filter_tf)
+        args = capture(a.runs, a.duration, noise, a.filter_tf, a.feedforward)
         r = bench(args, a.repeat)
         res["noise" if noise else "no_noise"] = r
         tag = "noise 0.09 + disturbance" if noise else "no noise (campaign default)"

@@ -82,7 +82,7 @@ def feedforward_parts(ff: Feedforward | None, filtered: bool) -> dict[str, str]:
         share_thruster=c_real(ff.shares[1]), states=_STATES,
         model_a=_matrix("ffm_a", ff.Ad, "GPCPID_FF_N"), model_b=_matrix("ffm_b", ff.Bd, "2"),
         model_c=_vector("ffm_c", ff.Cd[0]), model_rest=_vector("ffm_rest", ff.rest),
-        model_filter=template("feedforward_filter.c") if filtered else "",
+        model_filter="\n" + template("feedforward_filter.c") if filtered else "",
         model_filter_start=template("feedforward_filter_start.c") if filtered else "",
         r_seen="model_filter(s, ym)" if filtered else "ym")
     state = template("feedforward_state.h")

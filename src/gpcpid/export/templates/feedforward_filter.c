@@ -1,4 +1,3 @@
-
 /* the measurement filter F on the model's reading: the same step as measurement_filter (same
  * coefficients, same operations), on its own state */
 static gpcpid_real model_filter(gpcpid_state *s, gpcpid_real y)
