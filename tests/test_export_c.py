@@ -46,13 +46,6 @@ from gpcpid.sim.simulate import simulate
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler (cc)")
 
 TOL = 1e-12
-KERNEL_TOL = 1e-11
-"""The bound on the C against the kernel's own trace for the default designs: the kernel fuses
-multiply-adds (one rounding instead of two), and these designs' derivative on the error
-(``kd / (tf + Ts)`` about 120 at high altitude) and slow measurement filter (``Tf / Ts`` about
-40) amplify those last-bit differences to 1.5e-12 to 3e-12 of the command range, with or
-without the feedforward (the same PIDs, filter and reference model without it: 1.6e-12 and
-2.7e-12 at high); the C equals the strict-IEEE Python reference bit for bit (``TOL``)."""
 R = {"R_fin": 125.0, "R_thruster": 250.0}
 LIMIT = {"fin": 10.0, "thruster": 3.0}
 CH = ("fin", "thruster")
@@ -154,8 +147,7 @@ def test_default_design_replays_simulator(tmp_path, cond):
                    noise_var=0.01, seed=11)
     assert not res.metrics.diverged[0]
     tr = _write_trace(res, tmp_path / "tr.csv")
-    _check(b.run(tmp_path / "tr.csv"), tr, ex.reference(read_trace(tmp_path / "tr.csv")),
-           KERNEL_TOL)
+    _check(b.run(tmp_path / "tr.csv"), tr, ex.reference(read_trace(tmp_path / "tr.csv")))
 
 
 def _pair(cond, primary, **pid_kw):
@@ -763,7 +755,7 @@ def test_feedforward_design_replays_simulator(tmp_path, cond):
             assert c_real(float(v)) in src  # the kernel's numbers, as literals
     b = Build(ex, tmp_path)
     for path, tr in _ff_cases(plant, d, tmp_path).values():
-        _check(b.run(path), tr, ex.reference(read_trace(path)), KERNEL_TOL)
+        _check(b.run(path), tr, ex.reference(read_trace(path)))
     # the feedforward matters: the same controllers without it do not replay the trace
     from gpcpid.export.c import reference_model_for
 
