@@ -735,15 +735,16 @@ def _ff_cases(plant, d, folder, noise=True):
     return out
 
 
-@pytest.mark.parametrize("cond", ["high", "middle", "low"])
-def test_feedforward_design_replays_simulator(tmp_path, cond):
+@pytest.mark.parametrize(("cond", "acts"), [("high", "both"), ("middle", "both"),
+                                         ("low", "both"), ("high", "fin")])
+def test_feedforward_design_replays_simulator(tmp_path, cond, acts):
     """The default design (automatic weights: measurement filter, reference model and the
     model-following feedforward, pair mode): the C runs the reference model's velocity and
     acceleration, the feedforward commands, the nominal plant model and the filter on its
     reading per sample; it replays the simulator's traces (with and without noise) to 1e-12
     of each command's range and equals the strict Python reference sample by sample."""
     plant = condition(cond)
-    d = design_autopilot(plant, "both")
+    d = design_autopilot(plant, acts)
     ex = _ff_export(d)
     src, hdr = ex.files["gpcpid_autopilot.c"], ex.files["gpcpid_autopilot.h"]
     assert "#define GPCPID_FEEDFORWARD 1" in hdr and "feedforward(s, r, &ff_fin" in src
