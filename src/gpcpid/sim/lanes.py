@@ -111,7 +111,7 @@ def lane_steps(PAIR, FF, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis,
                d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt):
     """Samples ``k0 <= k < k1`` of one lane group. ``PAIR`` (a literal at every call site):
     0 = independent channels, 1 = fin holds the pair's integral, 2 = the thruster does.
-    ``FF`` (a literal too): the group's runs have feedforward commands (``fbuf``, two per
+    ``FF`` (a run-time flag): the group's runs have feedforward commands (``fbuf``, two per
     sample and lane, copied in as the controllers' reference is; without it the lane loop is
     the one of before the feedforward, its commands a constant 0).
     ``filt``: the group's runs have a measurement filter (uniform per group, see
@@ -433,23 +433,16 @@ def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, s
                 for j in range(k1 - k0):
                     fbuf[2 * j * G + ln] = uff[fi, k0 + j, 0]
                     fbuf[(2 * j + 1) * G + ln] = uff[fi, k0 + j, 1]
-            if mode == 1:
-                lane_steps(1, True, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0,
-                           k1, mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
-            elif mode == 2:
-                lane_steps(2, True, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0,
-                           k1, mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
-            else:
-                lane_steps(0, True, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0,
-                           k1, mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
-        elif mode == 1:
-            lane_steps(1, False, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+        # (hasff a runtime flag, not a literal: three inlined copies of the loop, not six,
+        # halve the cold-start compile; without feedforward fbuf is never read)
+        if mode == 1:
+            lane_steps(1, hasff, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
                        mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         elif mode == 2:
-            lane_steps(2, False, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+            lane_steps(2, hasff, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
                        mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         else:
-            lane_steps(0, False, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+            lane_steps(0, hasff, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
                        mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         # all lanes stopped: the rest of the run changes nothing
         done = True
