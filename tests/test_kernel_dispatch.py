@@ -37,8 +37,10 @@ def test_serial_and_threaded_batches_agree_bit_for_bit(monkeypatch):
     np.testing.assert_array_equal(small.traces, threaded.traces)
     for k, v in small.metrics.columns().items():
         np.testing.assert_array_equal(v, threaded.metrics.columns()[k], err_msg=k)
-    # one compiled loop body for both paths (prange's index cast to int64)
-    assert len(kernel.run_one.signatures) == 1, kernel.run_one.signatures
+    # one compiled loop body for both paths (prange's index cast to int64): no signature with
+    # another index type (other tests of the session may add signatures for other batches)
+    assert all(str(sig[0]) == "int64" for sig in kernel.run_one.signatures), \
+        kernel.run_one.signatures
 
 
 def test_expm_stack_serial_and_parallel_agree_with_scipy():

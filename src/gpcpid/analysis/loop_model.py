@@ -161,17 +161,23 @@ class LoopModel:
         for i, M in enumerate(mats):
             if np.all(np.isfinite(M)):
                 sizes.setdefault(M.shape[0], []).append(i)
-        for n, idx in sizes.items():
+        for n, idx_all in sizes.items():
             if n == 0:
-                out[idx] = 0.0
+                out[idx_all] = 0.0
                 continue
-            try:
-                ev = np.linalg.eigvals(np.stack([mats[i] for i in idx]))
-                out[idx] = np.max(np.abs(ev), axis=1)
-            except np.linalg.LinAlgError:  # one failed: the others one by one
-                for i in idx:
-                    with contextlib.suppress(np.linalg.LinAlgError):
-                        out[i] = float(np.max(np.abs(np.linalg.eigvals(mats[i]))))
+            # stacks of at most ~2e6 matrix entries per LAPACK call (the same numbers: each
+            # matrix is solved alone): a long loop (hundreds of delay states) then returns to
+            # Python every second or so, where a caller's time limit can interrupt it
+            chunk = max(1, int(2_000_000 // (n * n)))
+            for c0 in range(0, len(idx_all), chunk):
+                idx = idx_all[c0:c0 + chunk]
+                try:
+                    ev = np.linalg.eigvals(np.stack([mats[i] for i in idx]))
+                    out[idx] = np.max(np.abs(ev), axis=1)
+                except np.linalg.LinAlgError:  # one failed: the others one by one
+                    for i in idx:
+                        with contextlib.suppress(np.linalg.LinAlgError):
+                            out[i] = float(np.max(np.abs(np.linalg.eigvals(mats[i]))))
         return out
 
     def loop_response(self, tfs: Sequence[tuple[np.ndarray, np.ndarray]],

@@ -268,6 +268,14 @@ def resolve_specification(*, ms: float, mt: float | None, sensor_noise: float | 
             raise InputError(new, f"give {new} or its older name {old}, not both")
     sn = sensor_noise if sensor_noise is not None else noise_var
     nc = noise_cap if noise_cap is not None else noise_authority
+    for name, v in (("noise_var", noise_var), ("noise_authority", noise_authority)):
+        if v is not None:  # an older name is refused under its own name
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InputError(name, "must be a finite number", v)
+            if name == "noise_var" and v < 0:
+                raise InputError(name, "must be a variance >= 0 [deg^2 per sample]", v)
+            if name == "noise_authority" and not v > 0:
+                raise InputError(name, "must be a fraction > 0 of each actuator's limit", v)
     if overshoot == "none":
         ov: float | None = None
     elif overshoot is None:
