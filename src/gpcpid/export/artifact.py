@@ -20,7 +20,7 @@ from gpcpid.errors import InputError
 from gpcpid.export.feedforward_c import feedforward_signals
 from gpcpid.export.literals import c_real, comment_block, double_array
 from gpcpid.export.replay import initial_reading, replay_controllers, replay_schedule
-from gpcpid.export.schedule import Schedule
+from gpcpid.control.schedule import Schedule
 from gpcpid.export.templates import render, template
 from gpcpid.plant.roll import CHANNELS
 from gpcpid.version import VERSION

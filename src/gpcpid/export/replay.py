@@ -38,7 +38,7 @@ from gpcpid.control.pid import (
     pid_update,
 )
 from gpcpid.errors import InputError
-from gpcpid.export.schedule import Schedule
+from gpcpid.control.schedule import Schedule
 from gpcpid.plant.roll import CHANNELS
 
 __all__ = ["compare_commands", "filtered_measurement", "initial_reading", "read_trace",

@@ -29,7 +29,7 @@ from gpcpid.export.artifact import (
     with_selftest,
 )
 from gpcpid.export.literals import axis_literal, c_identifier, c_number, c_real, table_literal
-from gpcpid.export.schedule import SCHEDULE_PARAMS, Schedule, constant_value
+from gpcpid.control.schedule import SCHEDULE_PARAMS, Schedule, constant_value
 from gpcpid.export.templates import blocks, render, template
 from gpcpid.plant.roll import CHANNELS
 

@@ -1,0 +1,445 @@
+"""The gain schedule of ``gpcpid sweep`` (``schedule.csv``): reading, validation and the Python
+reference of its interpolation.
+
+``schedule.csv`` (written by :func:`gpcpid.sweeps.envelope.run_sweep`) has one row per grid point:
+``ix, iy``, the two grid coordinates (``A1, A2`` for the aero grid, ``qbar, speed`` for the
+physical grid; they are the third and fourth columns), ``A1, A2, KA3``, ``both_stable``,
+``fin_stable`` and the PID gains ``{design}_{channel}_{kp,ki,kd,tf}`` of the two-actuator
+design (``design = both``, channels ``fin`` and ``thruster``) and of the fin-alone design
+(``design = fin``). Optional columns ``{design}_{channel}_b``, ``{design}_{channel}_post`` and
+``{design}_{channel}_overflow`` carry the set-point weight, the post-filter coefficient and
+the pair mode's overflow factor (:class:`gpcpid.control.pid.DiscretePid`); absent, they are 1
+(``setpoint_weight``), 0 and 0. Optional columns ``{design}_{channel}_filter_tf`` carry the
+measurement filter's ``Tf`` (absent: no filter); the schedule runs ONE filter, so they must be
+the same at every grid point and for both channels (the generated C runs it with literal
+coefficients, as the simulator does; a grid whose filters differ is refused).
+
+Interpolation (the same operations, in the same order, as the generated C): for a value ``v``
+of a scheduling variable on an axis ``g[0] < ... < g[n-1]``, the cell is ``i`` with
+``g[i] <= v < g[i+1]`` and ``t = (v - g[i]) / (g[i+1] - g[i])``; below ``g[0]`` the cell is 0
+with ``t = 0``, at or above ``g[n-1]`` the cell is ``n-2`` with ``t = 1`` (clamped: no
+extrapolation); an axis of one point has ``t = 0``. A gain is then
+``(1 - ty) ((1 - tx) G[j][i] + tx G[j][i+1]) + ty ((1 - tx) G[j+1][i] + tx G[j+1][i+1])``,
+which is exactly the node's gain at a node; a parameter constant over the grid is that constant
+(no interpolation rounding). Interpolation is linear in the variable itself
+(also on an axis the sweep spaced geometrically). A NaN scheduling variable holds the last
+valid value (the lower edge of the axis before any valid value).
+
+The controller at a point is :class:`gpcpid.control.pid.DiscretePid` built from the interpolated
+gains
+(so the derived quantities, e.g. the back-calculation tracking time, follow the interpolated
+gains exactly as the simulator derives them), with the actuator limits of the default
+:class:`gpcpid.plant.RollPlant` (the plant the sweep designs for at every point).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gpcpid.control.measurement_filter import check_filter_tf
+from gpcpid.control.pid import ANTI_WINDUP_MODES, DiscretePid, PidGains
+from gpcpid.errors import InputError, check_finite, check_positive
+from gpcpid.plant.roll import RollPlant
+
+__all__ = ["SCHEDULE_PARAMS", "Schedule", "cell", "constant_value", "lerp2", "read_schedule"]
+
+SCHEDULE_PARAMS = ("kp", "ki", "kd", "tf", "b", "post", "overflow")
+_REQUIRED_GAINS = ("kp", "ki", "kd", "tf")
+_OPTIONAL = ("b", "post", "overflow", "filter_tf")
+DESIGN_CHANNELS = {"both": ("fin", "thruster"), "fin": ("fin",)}
+
+
+def cell(g: np.ndarray, v: float) -> tuple[int, int, float]:
+    """``(i, i1, t)``: the clamped interpolation cell of ``v`` on the increasing axis ``g``
+    (see the module docstring; ``i1 = i + 1`` except on a one-point axis)."""
+    n = len(g)
+    if n < 2 or v <= g[0]:
+        return 0, (1 if n > 1 else 0), 0.0
+    if v >= g[n - 1]:
+        return n - 2, n - 1, 1.0
+    i = 0
+    while v >= g[i + 1]:
+        i += 1
+    return i, i + 1, float((v - g[i]) / (g[i + 1] - g[i]))
+
+
+def constant_value(tab: np.ndarray) -> float | None:
+    """The value of a table that is the same at every node, else None."""
+    v = float(tab.flat[0])
+    return v if bool(np.all(tab == v)) else None
+
+
+def lerp2(tab: np.ndarray, i: int, i1: int, j: int, j1: int, tx: float, ty: float) -> float:
+    """Bilinear value of ``tab[iy, ix]`` on the cell ``(i..i1) x (j..j1)``."""
+    a = (1.0 - tx) * float(tab[j, i]) + tx * float(tab[j, i1])
+    b = (1.0 - tx) * float(tab[j1, i]) + tx * float(tab[j1, i1])
+    return (1.0 - ty) * a + ty * b
+
+
+@dataclass(frozen=True, eq=False)
+class Schedule:
+    """A validated gain schedule on a rectangular grid.
+
+    Attributes
+    ----------
+    x_name, y_name : str
+        The scheduling variables (grid axes), e.g. ``"A1", "A2"`` or ``"qbar", "speed"``.
+    x, y : ndarray
+        Strictly increasing grid values.
+    Ts : float
+        Sample time [s].
+    channels : tuple of str
+        Actuators in use (``("fin", "thruster")`` or ``("fin",)``).
+    tables : dict
+        ``tables[channel][param]``: ``(len(y), len(x))`` arrays for :data:`SCHEDULE_PARAMS`.
+    limits : dict
+        ``(u_min, u_max)`` per channel [deg].
+    anti_windup, tracking_time, derivative_on, rate_limit
+        The fixed (not scheduled) settings of every channel's :class:`DiscretePid`.
+    source : dict
+        Where it came from (file, design, sweep definition) for the generated header.
+    filter_tf : float
+        The measurement filter's ``Tf`` [s] (0: none), one for the whole schedule and both
+        channels: not scheduled (see the module docstring).
+    """
+
+    x_name: str
+    y_name: str
+    x: np.ndarray
+    y: np.ndarray
+    Ts: float
+    channels: tuple[str, ...]
+    tables: dict[str, dict[str, np.ndarray]]
+    limits: dict[str, tuple[float, float]]
+    anti_windup: str = "back-calculation"
+    tracking_time: float | None = None
+    derivative_on: str = "measurement"
+    rate_limit: dict[str, float] = field(default_factory=dict)
+    source: dict[str, Any] = field(default_factory=dict)
+    filter_tf: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_filter_tf(self.filter_tf)
+        if self.anti_windup not in ANTI_WINDUP_MODES:
+            raise InputError("anti_windup", f"must be one of {sorted(ANTI_WINDUP_MODES)}",
+                             self.anti_windup)
+        for ax, name in ((self.x, self.x_name), (self.y, self.y_name)):
+            if ax.ndim != 1 or ax.size < 1 or not np.all(np.isfinite(ax)) or np.any(
+                    np.diff(ax) <= 0):
+                raise InputError(f"schedule.{name}", "grid must be finite and strictly "
+                                 "increasing")
+        # every node must give a valid controller (and the same pair structure)
+        self.primary  # noqa: B018 - validates the pair structure
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (len(self.y), len(self.x))
+
+    @property
+    def primary(self) -> str | None:
+        """The channel that holds the pair's shared integral (overflow > 0 at every node), or
+        ``None`` (independent channels)."""
+        prim = []
+        for ch in self.channels:
+            ov = self.tables[ch]["overflow"]
+            if np.any(ov > 0):
+                if not np.all(ov > 0):
+                    raise InputError(f"schedule.{ch}_overflow", "must be > 0 at every grid "
+                                     "point or at none (pair mode cannot switch on the grid)")
+                prim.append(ch)
+        if len(self.channels) < 2:
+            return None
+        if len(prim) > 1:
+            raise InputError("schedule.overflow", "only one channel may hold the shared "
+                             "integral (overflow > 0)")
+        if prim:
+            other = next(ch for ch in self.channels if ch != prim[0])
+            if np.any(self.tables[other]["ki"] != 0):
+                raise InputError(f"schedule.{other}_ki", f"must be 0 at every grid point when "
+                                 f"the {prim[0]} holds the shared integral")
+        return prim[0] if prim else None
+
+    def pid_kwargs(self, ch: str) -> dict[str, Any]:
+        """The fixed :class:`DiscretePid` settings of channel ``ch``."""
+        lo, hi = self.limits[ch]
+        return {"u_min": lo, "u_max": hi,
+                "anti_windup": self.anti_windup, "tracking_time": self.tracking_time,
+                "rate_limit": self.rate_limit.get(ch, math.inf),
+                "derivative_on": self.derivative_on}
+
+    def values_at(self, sx: float, sy: float) -> dict[str, dict[str, float]]:
+        """Interpolated :data:`SCHEDULE_PARAMS` of every channel at ``(sx, sy)`` (clamped)."""
+        i, i1, tx = cell(self.x, float(sx))
+        j, j1, ty = cell(self.y, float(sy))
+        out = {}
+        for ch in self.channels:
+            out[ch] = {}
+            for k in SCHEDULE_PARAMS:
+                tab = self.tables[ch][k]
+                const = constant_value(tab)
+                out[ch][k] = const if const is not None else lerp2(tab, i, i1, j, j1, tx, ty)
+        return out
+
+    def controllers_at(self, sx: float, sy: float) -> dict[str, DiscretePid]:
+        """The controllers the schedule runs at ``(sx, sy)`` (the Python reference of the
+        generated C's interpolation)."""
+        out = {}
+        for ch, v in self.values_at(sx, sy).items():
+            out[ch] = DiscretePid(PidGains(v["kp"], v["ki"], v["kd"], v["tf"],
+                                           filter_tf=self.filter_tf), self.Ts,
+                                  setpoint_weight=v["b"], post=v["post"],
+                                  overflow=v["overflow"], **self.pid_kwargs(ch))
+        return out
+
+    def record(self) -> dict[str, Any]:
+        """Canonical description (hashed into the generated header; ``filter_tf`` only for a
+        schedule with a measurement filter)."""
+        extra = {"filter_tf": float(self.filter_tf)} if self.filter_tf > 0 else {}
+        return {**extra, "x_name": self.x_name, "y_name": self.y_name,
+                "x": [float(v) for v in self.x], "y": [float(v) for v in self.y],
+                "Ts": float(self.Ts), "channels": list(self.channels),
+                "tables": {ch: {k: [[float(v) for v in row] for row in self.tables[ch][k]]
+                                for k in SCHEDULE_PARAMS} for ch in self.channels},
+                "limits": {ch: [float(a) for a in self.limits[ch]] for ch in self.channels},
+                "anti_windup": self.anti_windup, "tracking_time": self.tracking_time,
+                "derivative_on": self.derivative_on,
+                "rate_limit": {ch: float(self.rate_limit.get(ch, math.inf))
+                               for ch in self.channels}}
+
+
+def _read_csv(path: Path):
+    import pandas as pd
+
+    if not path.is_file():
+        raise InputError("--schedule", "file not found", str(path))
+    try:
+        df = pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError) as err:
+        raise InputError("--schedule", f"cannot read as CSV ({err.__class__.__name__})",
+                         str(path)) from None
+    return df
+
+
+def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None = None,
+                  limits: bool = True, allow_unstable: bool = False,
+                  pid_kw: Mapping[str, Any] | None = None) -> Schedule:
+    """Read and validate ``schedule.csv`` of ``gpcpid sweep``.
+
+    Parameters
+    ----------
+    path : path of ``schedule.csv``
+    actuators : {"both", "fin"}
+        Which of the sweep's designs to schedule: the two-actuator design or the fin alone.
+    Ts : float, optional
+        Sample time [s]; by default the ``Ts`` of ``sweep.json`` beside the file (an explicit
+        value must agree with it).
+    limits : bool
+        Saturate each command at its actuator's limit (the default :class:`RollPlant`'s, as in
+        the sweep's simulations); False: no limits (the linear loop).
+    allow_unstable : bool
+        Accept grid points whose design the sweep found unstable (``{design}_stable``).
+    pid_kw : mapping, optional
+        Fixed :class:`DiscretePid` settings: ``anti_windup``, ``tracking_time``,
+        ``derivative_on``, ``setpoint_weight``, ``rate_limit`` (per channel mapping or number).
+
+    Raises
+    ------
+    InputError
+        Missing columns, non-finite values, an incomplete or non-monotone grid, unstable
+        points (unless allowed), a sample time that disagrees with ``sweep.json``.
+    """
+    p = Path(path)
+    if actuators not in DESIGN_CHANNELS:
+        raise InputError("--actuators", "a schedule holds the designs 'both' and 'fin'",
+                         actuators)
+    df = _read_csv(p)
+    chans = DESIGN_CHANNELS[actuators]
+    xn, yn, need = _columns(df, actuators, chans, p)
+    num = _numbers(df, need, actuators, chans, p)
+    order, nx, ny, xg, yg = _grid(num, len(df), xn, yn)
+
+    def grid(c: str) -> np.ndarray:
+        return num[c][order].reshape(ny, nx)
+
+    stable = np.asarray(df[f"{actuators}_stable"])
+    stab = np.array([str(s).strip().lower() in ("true", "1", "1.0") for s in stable])
+    if not allow_unstable and not np.all(stab):
+        k = int(np.nonzero(~stab)[0][0])
+        raise InputError(f"schedule.{actuators}_stable", "the design is unstable at a grid point "
+                         f"({xn}={num[xn][k]:g}, {yn}={num[yn][k]:g}); pass --allow-unstable to "
+                         "export it anyway")
+    kw_b = check_finite("setpoint_weight", (pid_kw or {}).get("setpoint_weight", 1.0))
+    tables: dict[str, dict[str, np.ndarray]] = {}
+    for ch in chans:
+        tables[ch] = {}
+        for k in SCHEDULE_PARAMS:
+            c = f"{actuators}_{ch}_{k}"
+            default = float(kw_b) if k == "b" else 0.0
+            tables[ch][k] = grid(c) if c in num else np.full((ny, nx), default)
+        if np.any(tables[ch]["tf"] < 0) or np.any(tables[ch]["overflow"] < 0):
+            raise InputError(f"schedule.{actuators}_{ch}_tf/overflow", "must be >= 0")
+    Ts, definition = _sample_time(p, Ts)
+    lim, rate_d, kw = _fixed_settings(num, chans, limits, pid_kw)
+    sched = Schedule(x_name=xn, y_name=yn, x=xg, y=yg, Ts=Ts, channels=chans, tables=tables,
+                     limits=lim, rate_limit=rate_d, filter_tf=_filter_tf(num, actuators, chans),
+                     source={"file": p.name, "design": actuators, "sweep": definition},
+                     **kw)
+    # every node must make a valid DiscretePid (same checks as the simulator's)
+    for jy in range(ny):
+        for jx in range(nx):
+            sched.controllers_at(xg[jx], yg[jy])
+    return sched
+
+
+def _filter_tf(num: Mapping[str, np.ndarray], actuators: str, chans: tuple[str, ...]
+               ) -> float:
+    """The schedule's one measurement filter ``Tf`` (optional columns
+    ``{design}_{channel}_filter_tf``; absent: 0): the same at every grid point and for every
+    channel, as the generated C runs one filter with literal coefficients."""
+    vals = [num[c] for c in (f"{actuators}_{ch}_filter_tf" for ch in chans) if c in num]
+    if not vals:
+        return 0.0
+    allv = np.concatenate(vals)
+    if np.any(allv != allv[0]):
+        raise InputError(f"schedule.{actuators}_<channel>_filter_tf", "must be the same at every "
+                         "grid point and for every channel (one measurement filter, not "
+                         "scheduled; see docs/flight-code.md)",
+                         sorted({float(v) for v in allv})[:4])
+    return check_filter_tf(float(allv[0]))
+
+
+def _columns(df: Any, actuators: str, chans: tuple[str, ...], p: Path
+             ) -> tuple[str, str, list[str]]:
+    """The grid coordinates' names and the columns a schedule needs (all checked present)."""
+    cols = list(df.columns)
+    need = ["ix", "iy"]
+    if len(cols) >= 4 and cols[:2] == ["ix", "iy"]:
+        xn, yn = str(cols[2]), str(cols[3])
+    else:
+        xn, yn = "A1", "A2"
+    for name in (xn, yn):  # they become C identifiers and strings in the generated code
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,63}", name):
+            raise InputError("--schedule", "grid coordinate names (third and fourth columns) "
+                             "must be identifiers (letters, digits, _)", name)
+    need += [*dict.fromkeys([xn, yn, "A1", "A2", "KA3"]), f"{actuators}_stable"]
+    need += [f"{actuators}_{ch}_{k}" for ch in chans for k in _REQUIRED_GAINS]
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise InputError("--schedule", "missing column(s) " + ", ".join(missing)
+                         + " (a schedule.csv of gpcpid sweep has ix, iy, the two grid "
+                         "coordinates, both_stable and {design}_{channel}_{kp,ki,kd,tf})")
+    if len(df) == 0:
+        raise InputError("--schedule", "has no rows", str(p))
+    return xn, yn, need
+
+
+def _numbers(df: Any, need: list[str], actuators: str, chans: tuple[str, ...], p: Path
+             ) -> dict[str, np.ndarray]:
+    """The numeric columns (the needed ones and the optional gains), checked finite."""
+    num = {}
+    for c in need:
+        if c == f"{actuators}_stable":
+            continue
+        v = np.asarray(df[c], dtype=object)
+        try:
+            a = np.array([float(x) for x in v], dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"schedule.{c}", "must be numbers", None) from None
+        bad = np.nonzero(~np.isfinite(a))[0]
+        if bad.size:
+            raise InputError(f"schedule.{c}", f"must be finite at every grid point (row "
+                             f"{int(bad[0]) + 2} of {p.name} is {v[bad[0]]!r})")
+        num[c] = a
+    for k in _OPTIONAL:
+        for ch in chans:
+            c = f"{actuators}_{ch}_{k}"
+            if c in df.columns:
+                a = np.asarray(df[c], dtype=float)
+                if not np.all(np.isfinite(a)):
+                    raise InputError(f"schedule.{c}", "must be finite at every grid point")
+                num[c] = a
+    return num
+
+
+def _grid(num: Mapping[str, np.ndarray], rows: int, xn: str, yn: str
+          ) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray]:
+    """``(order, nx, ny, x, y)``: the rows in grid order (iy-major), the grid's size and its
+    axes, checked complete, rectangular and strictly increasing."""
+    ix, iy = num["ix"], num["iy"]
+    if np.any(ix != np.round(ix)) or np.any(iy != np.round(iy)) or ix.min() < 0 or iy.min() < 0:
+        raise InputError("schedule.ix/iy", "must be non-negative integers")
+    nx, ny = int(ix.max()) + 1, int(iy.max()) + 1
+    seen = np.zeros((ny, nx), dtype=int)
+    np.add.at(seen, (iy.astype(int), ix.astype(int)), 1)
+    if rows != nx * ny or np.any(seen != 1):
+        raise InputError("schedule.ix/iy", f"must list every point of the {nx} x {ny} grid "
+                         "exactly once")
+    order = np.lexsort((ix, iy))  # iy-major
+
+    def grid(c: str) -> np.ndarray:
+        return num[c][order].reshape(ny, nx)
+
+    X, Y = grid(xn), grid(yn)
+    if np.any(X[0:1, :] != X) or np.any(Y[:, 0:1] != Y):
+        raise InputError(f"schedule.{xn}/{yn}", "must form a rectangular grid (one value per "
+                         "ix and one per iy)")
+    xg, yg = X[0].copy(), Y[:, 0].copy()
+    for g, name, idx in ((xg, xn, "ix"), (yg, yn, "iy")):
+        if np.any(np.diff(g) <= 0):
+            raise InputError(f"schedule.{name}", f"grid must be strictly increasing with {idx}",
+                             [float(v) for v in g])
+    return order, nx, ny, xg, yg
+
+
+def _sample_time(p: Path, Ts: float | None) -> tuple[float, dict[str, Any]]:
+    """The sample time (given, or the sweep's) and the sweep's definition (``sweep.json``
+    beside the schedule; empty without one)."""
+    definition: dict[str, Any] = {}
+    sj = p.parent / "sweep.json"
+    if sj.is_file():
+        try:
+            definition = json.loads(sj.read_text()).get("definition", {}) or {}
+        except (OSError, ValueError):
+            definition = {}
+    ts_file = definition.get("Ts")
+    if Ts is None:
+        if ts_file is None:
+            raise InputError("--ts", "unknown: no sweep.json beside the schedule; give the "
+                             "sample time the sweep designed for")
+        Ts = float(ts_file)
+    Ts = check_positive("--ts", Ts)
+    if ts_file is not None and float(ts_file) != Ts:
+        raise InputError("--ts", f"must agree with the sweep's Ts = {ts_file} (sweep.json)", Ts)
+    return Ts, definition
+
+
+def _fixed_settings(num: Mapping[str, np.ndarray], chans: tuple[str, ...], limits: bool,
+                    pid_kw: Mapping[str, Any] | None
+                    ) -> tuple[dict[str, tuple[float, float]], dict[str, float], dict[str, Any]]:
+    """The limits and rate limits of each channel and the other fixed PID settings."""
+    # the sweep designs every point for RollPlant(A1, A2, KA3) with the default actuators
+    plant = RollPlant(A1=float(num["A1"][0]), A2=float(num["A2"][0]), KA3=float(num["KA3"][0]))
+    lim = {}
+    for ch in chans:
+        L = plant.actuator(ch).limit if limits else math.inf
+        lim[ch] = (-L, L)
+    kw = dict(pid_kw or {})
+    kw.pop("setpoint_weight", None)  # the default of the b table (above)
+    rate = kw.pop("rate_limit", math.inf)
+    rate_d = ({ch: float(rate.get(ch, math.inf)) for ch in chans} if isinstance(rate, Mapping)
+              else {ch: float(rate) for ch in chans})
+    if not limits:
+        rate_d = dict.fromkeys(chans, math.inf)
+    unknown = set(kw) - {"anti_windup", "tracking_time", "derivative_on", "setpoint_weight"}
+    if unknown:
+        raise InputError("pid_kw", "allowed keys: anti_windup, tracking_time, derivative_on, "
+                         "setpoint_weight, rate_limit", sorted(unknown))
+    return lim, rate_d, kw
