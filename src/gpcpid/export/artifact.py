@@ -16,11 +16,11 @@ import numpy as np
 
 from gpcpid.control.measurement_filter import measurement_filter_coefficients
 from gpcpid.control.pid import DiscretePid
+from gpcpid.control.schedule import Schedule
 from gpcpid.errors import InputError
 from gpcpid.export.feedforward_c import feedforward_signals
 from gpcpid.export.literals import c_real, comment_block, double_array
 from gpcpid.export.replay import initial_reading, replay_controllers, replay_schedule
-from gpcpid.control.schedule import Schedule
 from gpcpid.export.templates import render, template
 from gpcpid.plant.roll import CHANNELS
 from gpcpid.version import VERSION

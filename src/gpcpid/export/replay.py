@@ -37,8 +37,8 @@ from gpcpid.control.pid import (
     pid_step,
     pid_update,
 )
-from gpcpid.errors import InputError
 from gpcpid.control.schedule import Schedule
+from gpcpid.errors import InputError
 from gpcpid.plant.roll import CHANNELS
 
 __all__ = ["compare_commands", "filtered_measurement", "initial_reading", "read_trace",

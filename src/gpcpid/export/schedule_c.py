@@ -9,6 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from gpcpid.control.pid import ANTI_WINDUP_MODES
+from gpcpid.control.schedule import SCHEDULE_PARAMS, Schedule, constant_value
 from gpcpid.export.artifact import (
     FILES,
     FORMAT,
@@ -29,7 +30,6 @@ from gpcpid.export.artifact import (
     with_selftest,
 )
 from gpcpid.export.literals import axis_literal, c_identifier, c_number, c_real, table_literal
-from gpcpid.control.schedule import SCHEDULE_PARAMS, Schedule, constant_value
 from gpcpid.export.templates import blocks, render, template
 from gpcpid.plant.roll import CHANNELS
 
