@@ -51,6 +51,12 @@ MIL_PHASE_MARGIN_DEG = 45.0
 DEFAULT_OVERSHOOT = 0.05
 """The specification's cap on the linear loop's overshoot of a unit set-point step (a fraction;
 ``--overshoot``)."""
+DEFAULT_SETTLE_FACTOR = 2.0
+"""A flight phase's roll command settles (2 % band) within this multiple of the time-optimal
+bound of the frozen plant at the command (``gpcpid fly``'s tracking specification; issue 19's
+criterion for the three conditions)."""
+DEFAULT_SETTLING_BAND = 0.02
+"""The settling band as a fraction of the step (the simulator's metrics use the same 2 %)."""
 AMIGO_FILTER_N = 10.0
 """AMIGO's measurement filter rule in ``tune``: ``Tf = Ti/N`` (PI) or ``Td/N`` (PID) with the
 second-order filter (Åström & Hägglund 2006, N = 2..20; docs/tuning.md says why 10)."""

@@ -82,6 +82,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from gpcpid.defaults import DEFAULT_SETTLING_BAND
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 from gpcpid.sim.layout import ACC
 
@@ -102,7 +103,7 @@ class MetricOptions:
 
     rise_low: float = 0.1
     rise_high: float = 0.9
-    settling_band: float = 0.02
+    settling_band: float = DEFAULT_SETTLING_BAND
     steady_window: float = 10.0
     variance_window: tuple[float, float | None] = (20.0, None)
 
