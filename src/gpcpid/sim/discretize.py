@@ -12,7 +12,7 @@ from gpcpid.plant.roll import RollPlant
 from gpcpid.sim.expm import expm_stack
 from gpcpid.sim.layout import IX_MEAS, IX_ROLL, NX, NZ, PATTERN
 
-__all__ = ["discretize_plants"]
+__all__ = ["discretize_matrices", "discretize_plants"]
 
 
 def discretize_plants(plants: Sequence[RollPlant], Ts: float
@@ -59,17 +59,31 @@ def discretize_plants(plants: Sequence[RollPlant], Ts: float
                 sp = splits[dl[ch]] = split_delay(dl[ch], Ts)
             dint[j, ch], eps[j, ch] = sp
 
-    def block_expm(Am: np.ndarray, Bm: np.ndarray, t: np.ndarray) -> tuple[np.ndarray,
-                                                                           np.ndarray]:
-        n, m = Am.shape[1], Bm.shape[2]
-        M = np.zeros((Am.shape[0], n + m, n + m))
-        M[:, :n, :n] = Am
-        M[:, :n, n:] = Bm
-        Mt = M * t[:, None, None]
-        E = expm_stack(Mt)
-        return E[:, :n, :n], E[:, :n, n:]
+    W = discretize_matrices(A, B, eps, Ts)
+    return W[inv], dint[inv]
 
-    Phi, Gfull = block_expm(A, B, np.full(nu, Ts))
+
+def _block_expm(Am: np.ndarray, Bm: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(e^{A t}, int_0^t e^{A s} ds B)`` per matrix of the stacks, one block exponential."""
+    n, m = Am.shape[1], Bm.shape[2]
+    M = np.zeros((Am.shape[0], n + m, n + m))
+    M[:, :n, :n] = Am
+    M[:, :n, n:] = Bm
+    Mt = M * t[:, None, None]
+    E = expm_stack(Mt)
+    return E[:, :n, :n], E[:, :n, n:]
+
+
+def discretize_matrices(A: np.ndarray, B: np.ndarray, eps: np.ndarray, Ts: float
+                        ) -> np.ndarray:
+    """The packed ``W`` (``(n, NZ, NX)``) of a stack of continuous models in the layout of
+    ``RollPlant.state_space`` (``A`` ``(n, NX, NX)``, ``B`` ``(n, NX, 3)``) whose fin and
+    thruster inputs have the fractional delays ``eps`` (``(n, 2)``, the ``eps`` of
+    :func:`gpcpid.lti.zoh.split_delay`; the disturbance moment has none): the arithmetic of
+    :func:`discretize_plants` (which calls it on its distinct plants), so that a plant gives
+    the same ``W`` bit for bit through either."""
+    nu = A.shape[0]
+    Phi, Gfull = _block_expm(A, B, np.full(nu, Ts))
     G0 = Gfull.copy()
     G1 = np.zeros_like(G0)
     for ch in range(2):
@@ -77,8 +91,8 @@ def discretize_plants(plants: Sequence[RollPlant], Ts: float
         if frac.size:
             Bi = B[frac][:, :, ch:ch + 1]
             e = eps[frac, ch]
-            Ptm, g0 = block_expm(A[frac], Bi, Ts - e)
-            _, ge = block_expm(A[frac], Bi, e)
+            Ptm, g0 = _block_expm(A[frac], Bi, Ts - e)
+            _, ge = _block_expm(A[frac], Bi, e)
             G0[frac, :, ch] = g0[:, :, 0]
             G1[frac, :, ch] = (Ptm @ ge)[:, :, 0]
     W = np.empty((nu, NZ, NX))
@@ -93,4 +107,4 @@ def discretize_plants(plants: Sequence[RollPlant], Ts: float
     if np.any(np.abs(off) > 1e-14 * scale[:, None]):  # pragma: no cover - structural
         raise RuntimeError("discretised plant lost its block structure")
     W[:, ~PATTERN] = 0.0
-    return W[inv], dint[inv]
+    return W
