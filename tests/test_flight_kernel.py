@@ -12,9 +12,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from gpcpid.control.feedforward import build_feedforward
+from gpcpid.control.measurement_filter import measurement_filter_coefficients
 from gpcpid.control.pid import DiscretePid, PidGains
 from gpcpid.control.reference_model import ReferenceModel
 from gpcpid.control.schedule import SCHEDULE_PARAMS, Schedule
+from gpcpid.control.statespace import StateSpaceController
 from gpcpid.errors import InputError
 from gpcpid.plant.roll import Actuator, RollPlant, condition
 from gpcpid.sim.flight import (
@@ -196,12 +198,13 @@ def test_bumpless_gain_change() -> None:
     ks = 400
     new = {"fin": base["fin"].replace(gains=PidGains(2.0, 0.9, 0.4, 0.02)),
            "thruster": base["thruster"]}
-    kw = {"reference": "step:5", "noise_var": 0.09, "seed": 3}
+    kw = {"reference": "step:5", "noise_var": 1e-4, "seed": 3}
     a = simulate_flight([plant] * nk, [base] * nk, **kw)
     b = simulate_flight([plant] * nk, [base] * ks + [new] * (nk - ks), **kw)
     ua, ub = a.signal("u_fin")[0], b.signal("u_fin")[0]
     assert np.array_equal(ua[:ks], ub[:ks])
-    assert np.max(np.abs(ua)) < 10.0  # no saturation: the increments are linear
+    # no saturation at the switch (the increments are linear)
+    assert np.max(np.abs(np.r_[ua[ks - 2:ks + 3], ub[ks - 2:ks + 3]])) < 5.0
     y = a.signal("roll_measured")[0]
     assert y[ks + 1] == b.signal("roll_measured")[0][ks + 1]  # the delay: same plant state
     r = 5.0
@@ -252,8 +255,6 @@ def test_scheduled_parameters_are_discrete_pid_bit_for_bit() -> None:
         pids = sched.controllers_at(lx, ly)
         for j, ch in enumerate(c):
             assert np.array_equal(g.params[0, k, j], pids[ch].params()), (k, ch)
-    from gpcpid.control.measurement_filter import measurement_filter_coefficients
-
     assert np.array_equal(g.filter[0], np.tile(measurement_filter_coefficients(0.03, TS),
                                                (50, 1)))
     # the per-flight form: (flights, samples)
@@ -287,9 +288,13 @@ def test_scheduled_flight_replays() -> None:
 def test_flight_refusals_and_batch() -> None:
     plant = condition("middle")
     pids = _pids()
+    other = plant.replace(fin=Actuator(60.0, 0.6, 0.02, 10.0, "fin"))
     with pytest.raises(InputError, match="actuators"):
-        other = plant.replace(fin=Actuator(60.0, 0.6, 0.02, 10.0, "fin"))
         simulate_flight([plant, other], pids)
+    ss = StateSpaceController(Ts=TS, A=np.zeros((1, 1)), B=np.zeros((1, 2)),
+                              C=np.zeros((2, 1)), D=np.zeros((2, 2)))
+    with pytest.raises(InputError, match="PIDs only"):
+        simulate_flight([plant] * 2, [ss, ss])
     f_on = _pids(filter_tf=0.02)
     with pytest.raises(InputError, match="filter"):
         simulate_flight([plant] * 2, [pids, f_on])

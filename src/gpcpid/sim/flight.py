@@ -44,7 +44,7 @@ from gpcpid.sim.discretize import discretize_matrices
 from gpcpid.sim.flight_kernel import fly
 from gpcpid.sim.layout import ACC, MF_COLS, NSIG, NX, SIGNALS, WJ, WQ
 from gpcpid.sim.metrics import MetricOptions, Metrics, finalize
-from gpcpid.sim.pack import broadcast, check_seed, resolve_controllers
+from gpcpid.sim.pack import as_statespace, broadcast, check_seed, resolve_controllers
 from gpcpid.sim.rng import seed_to_state, zig
 from gpcpid.sim.signals import Disturbances, parse_reference
 
@@ -273,6 +273,10 @@ def pid_parameters(controllers: Sequence[Any] | Mapping[str, DiscretePid]) -> Fl
     for k, c in enumerate(seq):
         key = id(c)
         if key not in memo:
+            if as_statespace(c) is not None:
+                raise InputError("controllers", "a flight runs PIDs only (no state-space "
+                                 "controller: its state has no bumpless transfer here)",
+                                 type(c).__name__)
             pids = resolve_controllers(c)
             ch_k = tuple(ch for ch in CHANNELS if ch in pids)
             if chans is None:

@@ -83,17 +83,52 @@ def _params(q):
             q[13])
 
 
+@nb.njit(inline="always")
+def _row(a, i):
+    """The row of flight ``i`` in an array shared by the batch (leading axis 1) or not."""
+    return np.int64(i) if a.shape[0] > 1 else np.int64(0)
+
+
+@nb.njit(inline="always")
+def _controllers(pair, act1, act2, p1, p2, f0, f1, f2, f3, f4, t0, t1, t2, t3, t4, rc, yc, ff1,
+                 ff2):
+    """This sample's commands and the PIDs' next states (:func:`gpcpid.sim.kernel.run_one`'s
+    step 3 for PIDs): ``(u1, f0..f4, u2, t0..t4)``."""
+    u1 = 0.0
+    u2 = 0.0
+    if pair == 1:
+        u1, f0, f1, f2, f3, f4, u2, t0, t1, t2, t3, t4 = pair_update(
+            p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, yc, ff1, ff2)
+    elif pair == 2:
+        u2, t0, t1, t2, t3, t4, u1, f0, f1, f2, f3, f4 = pair_update(
+            p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, yc, ff2, ff1)
+    else:
+        if act1:
+            u1, f0, f1, f2, f3, f4 = pid_update(p1, f0, f1, f2, f3, f4, rc, yc, ff1)
+        if act2:
+            u2, t0, t1, t2, t3, t4 = pid_update(p2, t0, t1, t2, t3, t4, rc, yc, ff2)
+    return u1, f0, f1, f2, f3, f4, u2, t0, t1, t2, t3, t4
+
+
+@nb.njit(inline="always")
+def _record(traces, i, k, r, phi, rate, ym, u1, u2, af, at):
+    traces[i, k, S_REF] = r
+    traces[i, k, S_ROLL] = phi
+    traces[i, k, S_RATE] = rate
+    traces[i, k, S_MEAS] = ym
+    traces[i, k, S_UF] = u1
+    traces[i, k, S_UT] = u2
+    traces[i, k, S_AF] = af
+    traces[i, k, S_AT] = at
+
+
 @nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
 def fly_one(i, W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, seed, zx, zr, cfg,
             record, traces, acc):
     """Flight ``i`` of the batch (module docstring; arrays as :func:`fly_batch`)."""
     nk = W.shape[1]
-    ri = np.int64(i) if ref.shape[0] > 1 else np.int64(0)
-    ci = np.int64(i) if rctl.shape[0] > 1 else np.int64(0)
-    pi = np.int64(i) if pidp.shape[0] > 1 else np.int64(0)
-    di = np.int64(i) if dis.shape[0] > 1 else np.int64(0)
-    fi = np.int64(i) if uff.shape[0] > 1 else np.int64(0)
-    mi = np.int64(i) if mf.shape[0] > 1 else np.int64(0)
+    ri, ci, pi = _row(ref, i), _row(rctl, i), _row(pidp, i)
+    di, fi, mi = _row(dis, i), _row(uff, i), _row(mf, i)
     hasff = uff.shape[1] == nk
     Ts = cfg[C_TS]
     bound = cfg[C_BOUND]
@@ -180,21 +215,9 @@ def fly_one(i, W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, see
         ff2 = uff[fi, k, 1] if hasff else 0.0
         q1 = pidp[pi, k, 0]
         q2 = pidp[pi, k, 1]
-        p1 = _params(q1)
-        p2 = _params(q2)
-        u1 = 0.0
-        u2 = 0.0
-        if pair == 1:
-            u1, f0, f1, f2, f3, f4, u2, t0, t1, t2, t3, t4 = pair_update(
-                p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, yc, ff1, ff2)
-        elif pair == 2:
-            u2, t0, t1, t2, t3, t4, u1, f0, f1, f2, f3, f4 = pair_update(
-                p2, t0, t1, t2, t3, t4, p1, f0, f1, f2, f3, f4, rc, yc, ff2, ff1)
-        else:
-            if act1:
-                u1, f0, f1, f2, f3, f4 = pid_update(p1, f0, f1, f2, f3, f4, rc, yc, ff1)
-            if act2:
-                u2, t0, t1, t2, t3, t4 = pid_update(p2, t0, t1, t2, t3, t4, rc, yc, ff2)
+        p1, p2 = _params(q1), _params(q2)
+        u1, f0, f1, f2, f3, f4, u2, t0, t1, t2, t3, t4 = _controllers(
+            pair, act1, act2, p1, p2, f0, f1, f2, f3, f4, t0, t1, t2, t3, t4, rc, yc, ff1, ff2)
 
         # --- streaming metrics (error on the true roll angle; the limits in force now)
         macc = accumulate(macc, True, tk, k >= k_ss0, (k >= k_v0) & (k < k_v1), k == k_v0, r,
@@ -203,14 +226,7 @@ def fly_one(i, W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, see
         tk += 1.0
 
         if record:
-            traces[i, k, S_REF] = r
-            traces[i, k, S_ROLL] = phi
-            traces[i, k, S_RATE] = x1
-            traces[i, k, S_MEAS] = ym
-            traces[i, k, S_UF] = u1
-            traces[i, k, S_UT] = u2
-            traces[i, k, S_AF] = x2
-            traces[i, k, S_AT] = x4
+            _record(traces, i, k, r, phi, x1, ym, u1, u2, x2, x4)
 
         # --- actuators (input disturbance adds after saturation) and plant update with the
         # coefficients of this sample
@@ -224,14 +240,8 @@ def fly_one(i, W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, see
         wc = plant_coeffs(Wi, k * NW, 1)
         n0, n1, n2, n3, n4, n5, n6, n7 = plant_rows(wc, x0, x1, x2, x3, x4, x5, x6, x7, a1,
                                                     b1, a2, b2, m)
-        x0 = flush(n0)
-        x1 = flush(n1)
-        x2 = flush(n2)
-        x3 = flush(n3)
-        x4 = flush(n4)
-        x5 = flush(n5)
-        x6 = flush(n6)
-        x7 = flush(n7)
+        x0, x1, x2, x3 = flush(n0), flush(n1), flush(n2), flush(n3)
+        x4, x5, x6, x7 = flush(n4), flush(n5), flush(n6), flush(n7)
 
     a = acc[i]
     acc_store(a, macc, diverged, phi0, f0, t0, Ts, rf, rlo, rhi, k_ss0, k_v0, k_v1)
