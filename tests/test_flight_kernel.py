@@ -147,18 +147,19 @@ def test_time_varying_plant_matches_the_ode() -> None:
     the error of the plant frozen over each sample is within its bound and shrinks ~Ts
     (frozen at the left end ``t_k``) and ~Ts^2 (at the midpoint ``t_k + Ts/2``).
 
-    Bound (docs/flight.md): over a sample the frozen model's state ``z`` and the exact ``x``
-    differ by ``e = z - x``, ``e' = A_k e - (A(t) - A_k) x``. The actuators do not depend on
-    the condition (their error is 0) and ``A(t) - A_k`` is non-zero only in the rate row, so
-    ``e_p' = -A2_k e_p - g``, ``g = dA1(t) delta_a - dA2(t) p``, ``e_phi' = e_p``. With
-    ``A2 > 0`` the decay only helps: ``|e_p(t)| <= int_0^t |g|``. Frozen at ``t_k``,
-    ``|dA(t)| <= max|A'| (t - t_k)``: per sample ``int |g| <= Ts^2 / 2 c1``, ``c1 = max|A1'|
-    max|delta_a| + max|A2'| max|p|``, so after ``T``: ``|e_p| <= T Ts c1 / 2`` and
-    ``|e_phi| <= T^2 Ts c1 / 4`` (first order; rigorous). Frozen at the midpoint the
-    first-order term of ``dA`` is odd about the midpoint and integrates to the products of
-    the derivatives: per sample ``|int g| <= Ts^3 c2`` to leading order, ``c2 = (|A1'|
-    (|delta_a'| + A2 |delta_a|) + |A2'| (|p'| + A2 |p|)) / 12 + (|A1''| |delta_a| + |A2''|
-    |p|) / 24``: ``|e_p| <= T Ts^2 c2``, ``|e_phi| <= T^2 Ts^2 c2 / 2`` (second order)."""
+    Bound (gpcpid.sim.flight's docstring): over a sample the frozen model's state ``z`` and the
+    exact ``x`` differ by ``e = z - x``, ``e' = A_k e - (A(t) - A_k) x``. The actuators do not
+    depend on the condition (their error is 0) and ``A(t) - A_k`` is non-zero only in the rate
+    row, so ``e_p' = -A2_k e_p - g``, ``g = dA1(t) delta_a - dA2(t) p``, ``e_phi' = e_p``. With
+    ``A2 > 0`` the decay only helps: ``|e_p(t)| <= int_0^t |g|``. Frozen at ``t_k``, ``|dA(t)|
+    <= max|A'| (t - t_k)``: per sample ``int |g| <= Ts^2 / 2 c1``, ``c1 = max|A1'| max|delta_a|
+    + max|A2'| max|p|``, so after ``T``: ``|e_p| <= T Ts c1 / 2`` and ``|e_phi| <= T^2 Ts c1 /
+    4`` (first order; rigorous). Frozen at the midpoint the first-order term of ``dA`` is odd
+    about the midpoint and integrates to the products of the derivatives: per sample ``|int g|
+    <= Ts^3 c2`` to leading order, ``c2 = (|A1'| (|delta_a'| + A2 |delta_a|) + |A2'| (|p'| + A2
+    |p|)) / 12 + (|A1''| |delta_a| + |A2''| |p|) / 24``: ``|e_p| <= T Ts^2 c2``, ``|e_phi| <=
+    T^2 Ts^2 c2 / 2``
+    (second order)."""
     plant = condition("low")
     T = 2.0
     w = 2 * math.pi
@@ -310,3 +311,37 @@ def test_flight_refusals_and_batch() -> None:
     one = simulate_flight(PlantPath(plant, A1[2], 0.1, 0.35), gains, noise_var=0.09, seed=3)
     assert np.array_equal(bat.traces[2], one.traces[0])
     assert bat.metrics.iae[2] == one.metrics.iae[0]
+
+
+def test_filter_coefficients_per_sample() -> None:
+    """A measurement filter whose Tf moves every sample (the schedule's filter scheduled per
+    node): the kernel's commands are those of a Python loop over the project's own steps
+    (mfilter_update, pid_update) on the recorded measurement, the filter's states carried
+    over while its coefficients change, from rest at the initial reading."""
+    from gpcpid.control.measurement_filter import mfilter_rest, mfilter_update
+    from gpcpid.control.pid import pid_update
+
+    plant = condition("middle")
+    pids = {"fin": _pids()["fin"]}
+    nk = 601
+    tf = np.linspace(0.01, 0.06, nk)
+    coef = np.array([measurement_filter_coefficients(v, TS) for v in tf])
+    base = pid_parameters(pids)
+    g = FlightGains(params=np.repeat(base.params, nk, axis=1), channels=("fin",), Ts=TS,
+                    filter=coef)
+    fl = simulate_flight([plant] * nk, g, reference="step:8", noise_var=0.09, seed=9)
+    ym = fl.signal("roll_measured")[0]
+    p = tuple(float(v) for v in fl.gains.params[0, 0, 0])
+    s = (0.0, 0.0, 0.0, 0.0, 0.0)  # integral 0, previous measurement = y0 = 0
+    w1, w2 = mfilter_rest(*coef[0, 1:], 0.0)
+    u = np.empty(nk)
+    for k in range(nk):
+        yf, w1, w2 = mfilter_update(*coef[k], w1, w2, float(ym[k]))
+        u[k], *s = pid_update(p, *s, 8.0, yf, 0.0)
+    got = fl.signal("u_fin")[0]
+    assert np.max(np.abs(got - u)) <= 1e-12 * np.ptp(u)
+    assert np.all(fl.signal("u_thruster") == 0.0)
+    # the same flight with the filter of the first sample held differs: the coefficients act
+    g0 = FlightGains(params=g.params, channels=("fin",), Ts=TS, filter=np.tile(coef[:1], (nk, 1)))
+    f0 = simulate_flight([plant] * nk, g0, reference="step:8", noise_var=0.09, seed=9)
+    assert np.max(np.abs(f0.signal("u_fin")[0] - got)) > 1e-3

@@ -7,21 +7,43 @@ equations, same noise stream). At each sample ``k`` (``t_k = k Ts``):
 * the plant is frozen over ``[t_k, t_k + Ts)`` at the coefficients given for sample ``k``
   and discretised exactly for it (zero-order hold with the fractional input delays,
   :func:`gpcpid.sim.discretize.discretize_matrices`); the actuators, the sensor and the delays
-  are those of the whole flight. Where the caller samples the continuous condition inside the
-  interval sets the error of this frozen-per-sample model against the continuously varying
-  plant: at ``t_k`` (the left end) the error is first order in ``Ts``, at the midpoint
-  ``t_k + Ts/2`` second order (docs/flight.md, "The time-varying plant"; tested against an
-  ODE integration in tests/test_flight_kernel.py);
+  are those of the whole flight (refused if they change: only ``A1, A2, KA3`` move);
 * the PIDs run with the parameters of sample ``k`` (:class:`FlightGains`, e.g. a gain
   schedule interpolated at the scheduling variables of that sample,
   :func:`scheduled_parameters`), their states carried over (bumpless: see
   :mod:`gpcpid.sim.flight_kernel`), on the reference they see and with the feedforward of
   that sample.
 
-Cost: the discretisation dominates, one ``11 x 11`` matrix exponential per distinct plant of a
-flight (two more per actuator with a fractional delay): ~20-50 us each compiled, so a 100-s
-flight at ``Ts = 0.01`` (10 001 distinct plants) costs a fraction of a second; a trajectory that
-is piecewise constant costs one exponential per distinct condition (docs/performance.md).
+The error of the frozen-per-sample plant against the continuously varying one (``A(t)``
+continuous, inputs held per sample behind their delays): over a sample the frozen model's
+state ``z`` and the exact ``x`` differ by ``e = z - x`` with ``e' = A_k e - (A(t) - A_k) x``.
+The actuators do not depend on the flight condition (their error is 0) and ``A(t) - A_k``
+is non-zero only in the rate row, so ``e_p' = -A2_k e_p - g``, ``g = dA1(t) delta_a + dKA3(t)
+F - dA2(t) p`` and ``e_phi' = e_p``; with ``A2 >= 0`` the body's damping only shrinks it,
+``|e_p(t)| <= int_0^t |g|`` (the sensor follows the roll: its error is the roll's, filtered).
+
+* Coefficients taken at ``t_k`` (the sample's left end): ``|dA(t)| <= max|A'| (t - t_k)``,
+  per sample ``int |g| <= c1 Ts^2 / 2`` with ``c1 = max|A1'| max|delta_a| + max|KA3'| max|F|
+  + max|A2'| max|p|``; after a flight of duration ``T``: ``|e_p| <= c1 T Ts / 2`` and
+  ``|e_phi| <= c1 T^2 Ts / 4``: first order in ``Ts`` (and in the rate of change).
+* Coefficients taken at the midpoint ``t_k + Ts/2``: the first-order part of ``dA`` is odd
+  about the midpoint and cancels to leading order, leaving per sample ``|int g| <= c2 Ts^3``
+  with ``c2 = (|A1'| (|delta_a'| + A2 |delta_a|) + |A2'| (|p'| + A2 |p|)) / 12 + (|A1''|
+  |delta_a| + |A2''| |p|) / 24`` (maxima over the flight; ``KA3`` terms alike):
+  ``|e_p| <= c2 T Ts^2``, ``|e_phi| <= c2 T^2 Ts^2 / 2``: second order.
+
+Both bounds and both orders are tested against an ODE integration (solve_ivp, rtol 1e-10)
+of the continuous system with ``A1`` changing by 16 and ``A2`` by 1.6 within half a second
+(tests/test_flight_kernel.py; measured at ``Ts = 0.01``: roll error 0.060 deg at the left end,
+5.1e-4 deg at the midpoint, halving ``Ts`` halves / quarters them). The midpoint is the
+better sampling of a trajectory for the plant; the controller's scheduling variables are
+whatever the flight computer measures at ``t_k``.
+
+Cost: the discretisation dominates, one ``11 x 11`` matrix exponential per distinct
+``(A1, A2, KA3)`` (two more per actuator with a fractional delay; compiled, ~20-80 us each,
+parallel over a batch). Measured on a busy 2-core machine: a 100-s flight at ``Ts = 0.01``
+(10 001 distinct plants) 0.65-0.8 s, almost all of it the discretisation; a piecewise-constant
+trajectory (100 distinct conditions) 0.07 s.
 """
 
 from __future__ import annotations
@@ -563,18 +585,14 @@ def simulate_flight(plants: Any, controllers: Any, *, reference: Any = DEFAULT_R
     traces = np.empty((n, nk, NSIG)) if record else np.zeros((0, 0, NSIG))
     zx, zr = zig()
     per = max(1, FLIGHT_CHUNK_BYTES // (nk * len(WJ) * 8))
-    Ac = (A1, A2, KA3)
+    W1 = _coefficients(base, A1, A2, KA3, Ts) if A1.shape[0] == 1 else None  # shared
     for s in range(0, n, per):
         e = min(n, s + per)
 
         def rows(a: np.ndarray, s: int = s, e: int = e) -> np.ndarray:
             return a if a.shape[0] == 1 else a[s:e]
 
-        if A1.shape[0] == 1:
-            W1 = _coefficients(base, A1, A2, KA3, Ts)
-            W = np.ascontiguousarray(np.broadcast_to(W1, (e - s, *W1.shape[1:])))
-        else:
-            W = _coefficients(base, *(a[s:e] for a in Ac), Ts)
+        W = W1 if W1 is not None else _coefficients(base, A1[s:e], A2[s:e], KA3[s:e], Ts)
         fly(W, np.ascontiguousarray(np.broadcast_to(dint, (e - s, 2))), rows(pidp),
             active[s:e], xinit[s:e], rows(ref), rows(rctl), rows(uff), rows(dis), rows(mf),
             sigma[s:e], kseed[s:e], zx, zr, cfg, record, traces[s:e] if record else traces,

@@ -140,7 +140,7 @@ def fly_one(i, W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, see
     k_v1 = np.int64(cfg[C_KV1])
     rf = ref[ri, nk - 1]
 
-    Wi = W[i].reshape(nk * NW)
+    Wi = W[_row(W, i)].reshape(nk * NW)
     x0_ = xinit[i]
     x0, x1, x2, x3 = x0_[0], x0_[1], x0_[2], x0_[3]
     x4, x5, x6, x7 = x0_[4], x0_[5], x0_[6], x0_[7]
@@ -256,7 +256,7 @@ def fly_batch(W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, seed
               record, traces, acc):
     """Every flight of a batch (``prange``). ``n`` flights of ``nk`` samples:
 
-    W : ``(n, nk, NW)`` plant coefficients per sample (C-contiguous); dint ``(n, 2)`` int64
+    W : ``(n | 1, nk, NW)`` plant coefficients per sample (C-contiguous); dint ``(n, 2)``
     pidp : ``(n | 1, nk, 2, P_LEN)`` PID parameters per sample; active ``(n, 2)`` bool
     xinit : ``(n, NX)``; ref, rctl ``(n | 1, nk)``; uff ``(n | 1, nk | 1, 2)``
     dis : ``(n | 1, nk, 3)`` input disturbances of the fin, the thruster and the moment
@@ -264,7 +264,7 @@ def fly_batch(W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, seed
     ziggurat tables; cfg :data:`gpcpid.sim.layout.CFG` (its ``r_final`` is not read: each
     flight's is the last sample of its ``ref``); traces ``(n, nk, NSIG)`` if ``record``;
     acc ``(n, len(ACC))``, written in place."""
-    for i in nb.prange(W.shape[0]):
+    for i in nb.prange(acc.shape[0]):
         fly_one(np.int64(i), W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, seed,
                 zx, zr, cfg, record, traces, acc)
 
@@ -279,8 +279,8 @@ def fly(W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, seed, zx, 
     """:func:`fly_one` per flight for a small batch, :func:`fly_batch` otherwise."""
     args = (W, dint, pidp, active, xinit, ref, rctl, uff, dis, mf, sigma, seed, zx, zr, cfg,
             record, traces, acc)
-    if W.shape[0] <= FLY_SERIAL_MAX:
-        for i in range(W.shape[0]):
+    if acc.shape[0] <= FLY_SERIAL_MAX:
+        for i in range(acc.shape[0]):
             fly_one(i, *args)
     else:
         fly_batch(*args)
