@@ -301,16 +301,20 @@ def test_flight_refusals_and_batch() -> None:
         simulate_flight([plant] * 2, [pids, f_on])
     with pytest.raises(InputError, match="pair mode"):
         simulate_flight([plant] * 2, [pids, _pids(pair=True)])
-    # a batch: three flights in one call, each the same as alone
+    # a batch in one call (the parallel kernel), each flight the same as alone
     nk = 301
-    A1 = np.stack([np.linspace(1.0, 5.0, nk), np.full(nk, 1.0), np.linspace(5.0, 1.0, nk)])
+    A1 = np.stack([np.linspace(1.0, 5.0, nk), np.full(nk, 1.0), np.linspace(5.0, 1.0, nk),
+                   np.full(nk, 2.0), np.full(nk, 3.0)])
     gains = pid_parameters(pids)
     assert isinstance(gains, FlightGains)
     bat = simulate_flight(PlantPath(plant, A1, 0.1, 0.35), gains, noise_var=0.09,
-                          seed=[1, 2, 3])
+                          seed=[1, 2, 3, 4, 5])
     one = simulate_flight(PlantPath(plant, A1[2], 0.1, 0.35), gains, noise_var=0.09, seed=3)
     assert np.array_equal(bat.traces[2], one.traces[0])
     assert bat.metrics.iae[2] == one.metrics.iae[0]
+    cols = bat.columns(2)
+    assert np.array_equal(cols["A1"], A1[2]) and np.all(cols["kp_thruster"] == 2.0)
+    assert np.array_equal(cols["u_fin"], one.signal("u_fin")[0])
 
 
 def test_filter_coefficients_per_sample() -> None:

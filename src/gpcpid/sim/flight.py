@@ -392,6 +392,26 @@ class FlightResult:
             raise InputError("signal", f"must be one of {list(self.signals)}", name)
         return self.traces[:, :, self.signals.index(name)]
 
+    def columns(self, flight: int = 0) -> dict[str, np.ndarray]:
+        """One flight's trace as named columns (a ``trace.csv``'s): ``t``, the signals
+        (:data:`gpcpid.sim.layout.SIGNALS`), ``reference_seen``, the plant's ``A1, A2, KA3``
+        and the gains in use ``{kp, ki, kd, tf, b}_{channel}`` of each channel in use."""
+        if not 0 <= flight < self.n_flights:
+            raise InputError("flight", f"must be in [0, {self.n_flights})", flight)
+
+        def row(a: np.ndarray) -> np.ndarray:
+            return a[0 if a.shape[0] == 1 else flight]
+
+        out = {"t": self.t}
+        for name in self.signals:
+            out[name] = self.signal(name)[flight]
+        out["reference_seen"] = row(self.reference_seen)
+        out.update({"A1": row(self.A1), "A2": row(self.A2), "KA3": row(self.KA3)})
+        for ch in self.gains.channels:
+            for g in ("kp", "ki", "kd", "tf", "b"):
+                out[f"{g}_{ch}"] = row(self.gains.gain(g, ch))
+        return out
+
 
 def _flight_plants(plants: Any, Ts: float) -> tuple[RollPlant, Any]:
     """The flight's fixed plant parts and what gives its coefficients: a :class:`PlantPath`
