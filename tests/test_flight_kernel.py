@@ -349,3 +349,27 @@ def test_filter_coefficients_per_sample() -> None:
     g0 = FlightGains(params=g.params, channels=("fin",), Ts=TS, filter=np.tile(coef[:1], (nk, 1)))
     f0 = simulate_flight([plant] * nk, g0, reference="step:8", noise_var=0.09, seed=9)
     assert np.max(np.abs(f0.signal("u_fin")[0] - got)) > 1e-3
+
+
+def test_chunks_streaming_and_divergence(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chunked batches and record=False give the same flights; a diverging flight stops,
+    flagged, its remaining samples NaN."""
+    import gpcpid.sim.flight as flight
+
+    plant = condition("middle")
+    nk = 201
+    A1 = np.stack([np.linspace(1.0, 1.0 + j, nk) for j in range(6)])
+    gains = pid_parameters(_pids())
+    full = simulate_flight(PlantPath(plant, A1, 0.1, 0.35), gains, noise_var=0.09, seed=7)
+    monkeypatch.setattr(flight, "FLIGHT_CHUNK_BYTES", 2 * nk * 64 * 8)  # 2 flights a chunk
+    part = simulate_flight(PlantPath(plant, A1, 0.1, 0.35), gains, noise_var=0.09, seed=7,
+                           record=False)
+    assert part.traces is None
+    assert np.array_equal(part.metrics.iae, full.metrics.iae)
+    assert np.array_equal(part.integrators, full.integrators)
+    bad = {"fin": DiscretePid(PidGains(-50.0, 0.0, 0.0), TS)}
+    div = simulate_flight([plant] * nk, bad, reference="step:10", limits=False)
+    assert div.metrics.diverged[0]
+    roll = div.signal("roll")[0]
+    k = int(np.argmax(np.isnan(roll)))
+    assert k > 0 and np.all(np.isnan(roll[k:])) and np.all(np.isfinite(roll[:k]))
