@@ -296,6 +296,8 @@ def test_flight_refusals_and_batch() -> None:
                               C=np.zeros((2, 1)), D=np.zeros((2, 2)))
     with pytest.raises(InputError, match="PIDs only"):
         simulate_flight([plant] * 2, [ss, ss])
+    with pytest.raises(InputError, match="Ts"):
+        simulate_flight([plant] * 2, pids, Ts=0.02)
     f_on = _pids(filter_tf=0.02)
     with pytest.raises(InputError, match="filter"):
         simulate_flight([plant] * 2, [pids, f_on])

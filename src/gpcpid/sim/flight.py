@@ -511,7 +511,8 @@ def _reference(reference: Any, t: np.ndarray) -> np.ndarray:
     return _per_flight("reference", reference, t.size, ())
 
 
-def simulate_flight(plants: Any, controllers: Any, *, reference: Any = DEFAULT_REFERENCE,
+def simulate_flight(plants: Any, controllers: Any, *, Ts: float | None = None,
+                    reference: Any = DEFAULT_REFERENCE,
                     reference_seen: Any = None, feedforward: Any = None,
                     noise_var: float | Sequence[float] = 0.0, seed: int | Sequence[int] = 0,
                     disturbances: Any = None, limits: bool = True, record: bool = True,
@@ -527,6 +528,7 @@ def simulate_flight(plants: Any, controllers: Any, *, reference: Any = DEFAULT_R
     controllers : :class:`FlightGains` (:func:`scheduled_parameters`), or the controllers per
         sample (a sequence of mappings ``channel -> DiscretePid``; one mapping: the same at
         every sample); ``nk`` samples or 1 (the same at every sample)
+    Ts : the sample time [s]; None: the controllers' (a given one must agree with theirs)
     reference : what the metrics compare the roll with: a reference spec (``"step:20"``, a
         number, a reference object of :mod:`gpcpid.sim.signals`, sampled at ``t_k = k Ts``) or
         the samples ``(nk,)`` / ``(n, nk)``
@@ -542,6 +544,8 @@ def simulate_flight(plants: Any, controllers: Any, *, reference: Any = DEFAULT_R
         :func:`gpcpid.sim.simulate.simulate`'s
     """
     gains = controllers if isinstance(controllers, FlightGains) else pid_parameters(controllers)
+    if Ts is not None and check_positive("Ts", Ts) != float(gains.Ts):
+        raise InputError("Ts", f"must be the controllers' sample time ({gains.Ts})", Ts)
     Ts = float(gains.Ts)
     base, path = _flight_plants(plants, Ts)
     A1, A2, KA3 = path.arrays()
