@@ -128,3 +128,37 @@ GPC and the MPC, whose model holds every delay sample: bounds their sample time 
 MAX_PWPF_MIN_ON = 1000.0
 """Largest minimum on-time [s] of the PWPF valve (a run's duration bounds it further); keeps
 its count of modulator samples an exact machine integer."""
+
+# --- trajectories and the along-flight analysis (gpcpid trajectory, gpcpid.flight) -----------
+DEFAULT_TRAJECTORY_PROFILE = "descent"
+"""The point-mass profile of ``gpcpid trajectory`` (``descent``, ``ascent`` or ``glide``)."""
+DEFAULT_TRAJECTORY_H0 = 48000.0
+"""Initial altitude [m] of a generated trajectory (the paper flight's)."""
+DEFAULT_TRAJECTORY_V0 = 300.0
+"""Initial speed [m/s] of a generated trajectory (the paper flight's)."""
+DEFAULT_TRAJECTORY_GAMMA: dict[str, float] = {"descent": -45.0, "ascent": 45.0, "glide": -3.0}
+"""Flight-path angle [deg] of each profile when none is given (descent: the paper flight's)."""
+DEFAULT_TRAJECTORY_BETA = 20000.0
+"""Ballistic coefficient ``m / (C_D S)`` [kg/m^2] (the paper flight's)."""
+DEFAULT_TRAJECTORY_THRUST_ACCEL = 0.0
+"""Thrust per unit mass [m/s^2] along the velocity (0: unpowered)."""
+DEFAULT_TRAJECTORY_MAX_DURATION = 3600.0
+"""Longest generated flight [s] (the end when neither a final altitude nor a duration stops
+it first)."""
+DEFAULT_TRAJECTORY_DT = 0.1
+"""Row spacing [s] of a generated trajectory (linear interpolation between rows is then
+accurate to ~1e-5 relative in qbar on the paper flight)."""
+TRAJECTORY_QBAR_TOLERANCE = 0.05
+"""A trajectory file giving both ``qbar`` and ``altitude``: the largest relative difference
+between its ``qbar`` and ``rho(altitude) speed^2 / 2`` of the atmosphere."""
+MAX_TRAJECTORY_ROWS = 2_000_000
+"""Most rows of a trajectory (file or generated)."""
+DEFAULT_ALONG_POINTS = 2000
+"""Frequencies of the along-flight analysis' grid per analysed sample (log-spaced, ``1e-4``
+rad/s to ``pi/Ts``; the frozen-time margins are read on it as the exact check reads its own)."""
+DEFAULT_ALONG_STRIDE = 10
+"""Samples between two analysed samples of a flight (``gpcpid.flight.along``), the schedule's
+nodes added."""
+SCHEDULING_RATE_RULE = 0.1
+"""The slowly-varying rule of thumb: the scheduling variables' relative rate of change over the
+loop's crossover frequency should stay below ~0.1."""

@@ -15,11 +15,13 @@ from gpcpid.cli.root import main
 from gpcpid.cli.serve import serve_cmd
 from gpcpid.cli.simulate import simulate_cmd
 from gpcpid.cli.sweep import sweep_cmd
+from gpcpid.cli.trajectory import trajectory_cmd
 from gpcpid.cli.tune import tune_cmd
 
 for _cmd in (design_cmd, tune_cmd, simulate_cmd, campaign_cmd, reproduce_cmd, sweep_cmd,
              serve_cmd, export_cmd, compare_cmd, analyze_cmd):
     main.add_command(_cmd)
 del _cmd
+main.add_command(trajectory_cmd)
 
 __all__ = ["main"]
