@@ -1,0 +1,116 @@
+"""Figures of the along-flight analysis (:mod:`gpcpid.flight.along` computes, this module only
+draws; matplotlib's object-oriented API, no pyplot, no backend chosen)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gpcpid.defaults import SCHEDULING_RATE_RULE
+from gpcpid.flight.along import AlongFlight
+
+__all__ = ["along_figure", "scheduling_rate_figure"]
+
+COLORS = {"sensor": "C0", "fin": "C1", "thruster": "C2"}
+
+
+def _figure(figsize: tuple[float, float]) -> Any:
+    # heavy: matplotlib (~0.3 s), only when a figure is drawn
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
+def _label(where: str) -> str:
+    return "at the sensor" if where == "sensor" else f"at the {where} input"
+
+
+def _mark_failures(ax: Any, a: AlongFlight) -> None:
+    bad = ~a.passes
+    if np.any(bad):
+        ax.plot(a.t[bad], np.zeros(int(bad.sum())), "|", color="red", ms=10,
+                transform=ax.get_xaxis_transform(), label="misses the specification")
+
+
+def along_figure(a: AlongFlight, path: str | Path | None = None, *, title: str = "",
+                 dpi: int = 110) -> Any:
+    """Frozen-time ``Ms``, the gain and phase margins at each break point and the disk margins
+    against time, with the specification's limits drawn (``Ms`` target, MIL gain and phase
+    margins) and the samples that miss it marked; the scheduling rate below. Writes ``path``
+    if given; returns the figure."""
+    fig = _figure((8, 10))
+    ax_ms, ax_gm, ax_pm, ax_dm, ax_r = fig.subplots(5, 1, sharex=True)
+    spec = a.spec
+    ax_ms.plot(a.t, a.ms, color="C0", lw=1.3, label="Ms (sensor)")
+    if spec is not None:
+        ax_ms.axhline(spec.ms, color="k", ls="--", lw=0.9, label=f"Ms <= {spec.ms:g}")
+    ax_ms.set_ylabel("Ms")
+    _mark_failures(ax_ms, a)
+    for where in a.breaks:
+        c = COLORS.get(where)
+        ax_gm.plot(a.t, np.where(np.isfinite(a.gm_db[where]), a.gm_db[where], np.nan),
+                   color=c, lw=1.2, label=_label(where))
+        ax_pm.plot(a.t, np.where(np.isfinite(a.pm_deg[where]), a.pm_deg[where], np.nan),
+                   color=c, lw=1.2, label=_label(where))
+        ax_dm.plot(a.t, a.disk[where], color=c, lw=1.2, label=_label(where))
+    if spec is not None and spec.margins_active:
+        ax_gm.axhline(spec.gain_margin_db, color="k", ls="--", lw=0.9,
+                      label=f">= {spec.gain_margin_db:g} dB")
+        ax_pm.axhline(spec.phase_margin_deg, color="k", ls="--", lw=0.9,
+                      label=f">= {spec.phase_margin_deg:g} deg")
+    ax_gm.set_ylabel("gain margin [dB]")
+    ax_pm.set_ylabel("phase margin [deg]")
+    ax_dm.set_ylabel("disk margin alpha")
+    _rate_axis(ax_r, a)
+    for ax in (ax_ms, ax_gm, ax_pm, ax_dm, ax_r):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=7)
+    ax_r.set_xlabel("t [s]")
+    ax_ms.set_title(title or "Frozen-time loop along the flight")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig
+
+
+def _rate_axis(ax: Any, a: AlongFlight) -> None:
+    with np.errstate(all="ignore"):
+        ok = np.isfinite(a.ratio) & (a.ratio > 0)
+    ax.semilogy(a.t[ok], a.ratio[ok], color="C3", lw=1.2,
+                label="|d ln G(j wc)/dt| / wc")
+    ax.axhline(SCHEDULING_RATE_RULE, color="k", ls="--", lw=0.9,
+               label=f"slowly varying: <= {SCHEDULING_RATE_RULE:g}")
+    ax.set_ylabel("scheduling rate")
+
+
+def scheduling_rate_figure(a: AlongFlight, path: str | Path | None = None, *,
+                           title: str = "", dpi: int = 110) -> Any:
+    """The plant's rates of change at every sample (``|d ln A1/dt|``, ``|dA2/dt|``,
+    ``|d ln KA3/dt|``, top) and, at the analysed samples, the plant's rate at the crossover
+    against the crossover frequency (bottom, with the rule of thumb's 0.1). Writes ``path``
+    if given; returns the figure."""
+    fig = _figure((8, 6))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    r = a.rate
+    for name, y, c in (("|d ln A1/dt| [1/s]", r.rate_A1, "C1"),
+                       ("|dA2/dt| [1/s^2]", r.rate_A2, "C0"),
+                       ("|d ln KA3/dt| [1/s]", r.rate_KA3, "C2")):
+        pos = y > 0
+        if np.any(pos):
+            ax1.semilogy(r.t[pos], y[pos], color=c, lw=1.1, label=name)
+    ax1.set_ylabel("rate of change")
+    _rate_axis(ax2, a)
+    ax2b = ax2.twinx()
+    ax2b.plot(a.t, a.wc, color="0.5", lw=0.9, ls=":")
+    ax2b.set_ylabel("wc [rad/s] (dotted)")
+    for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="best", fontsize=7)
+    ax2.set_xlabel("t [s]")
+    ax1.set_title(title or "Scheduling rate along the flight")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig
