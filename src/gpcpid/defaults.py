@@ -156,9 +156,10 @@ MAX_TRAJECTORY_ROWS = 2_000_000
 DEFAULT_ALONG_POINTS = 2000
 """Frequencies of the along-flight analysis' grid per analysed sample (log-spaced, ``1e-4``
 rad/s to ``pi/Ts``; the frozen-time margins are read on it as the exact check reads its own)."""
-DEFAULT_ALONG_STRIDE = 10
-"""Samples between two analysed samples of a flight (``gpcpid.flight.along``), the schedule's
-nodes added."""
+DEFAULT_ALONG_MAX_POINTS = 400
+"""A flight of at most this many samples is analysed at every sample by the along-flight
+analysis; a longer one at the stride ``ceil(n / DEFAULT_ALONG_MAX_POINTS)``, the schedule's
+nodes added (~20-60 ms per analysed sample)."""
 SCHEDULING_RATE_RULE = 0.1
 """The slowly-varying rule of thumb: the scheduling variables' relative rate of change over the
 loop's crossover frequency should stay below ~0.1."""

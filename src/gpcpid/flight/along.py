@@ -73,16 +73,17 @@ from gpcpid.analysis.freqresp import (
 from gpcpid.analysis.peaks import refine_peak_parabola
 from gpcpid.analysis.specification import LoopSpecification, grid_margins, noise_ratio
 from gpcpid.control.pid import DiscretePid, pid_tf_coefficients
-from gpcpid.defaults import DEFAULT_ALONG_POINTS, SCHEDULING_RATE_RULE
+from gpcpid.defaults import DEFAULT_ALONG_MAX_POINTS, DEFAULT_ALONG_POINTS, SCHEDULING_RATE_RULE
 from gpcpid.errors import InputError, check_positive
 from gpcpid.plant.roll import CHANNELS, RollPlant
 
 __all__ = ["MAX_POINTS", "W_MIN", "AlongFlight", "SchedulingRate", "along_flight",
            "analysis_indices", "node_indices", "scheduling_rate", "write_along_csv"]
 
-MAX_POINTS = 400
+MAX_POINTS = DEFAULT_ALONG_MAX_POINTS
 """A flight of at most this many samples is analysed at every sample; a longer one at a stride
-that keeps about this many (:func:`analysis_indices`)."""
+that keeps about this many (:func:`analysis_indices`;
+:data:`~gpcpid.defaults.DEFAULT_ALONG_MAX_POINTS`)."""
 W_MIN = 1e-4
 """Lowest frequency [rad/s] of the analysis grid (the exact check's)."""
 

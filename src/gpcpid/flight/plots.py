@@ -30,8 +30,26 @@ def _label(where: str) -> str:
 def _mark_failures(ax: Any, a: AlongFlight) -> None:
     bad = ~a.passes
     if np.any(bad):
-        ax.plot(a.t[bad], np.zeros(int(bad.sum())), "|", color="red", ms=10,
+        ax.plot(a.t[bad], np.zeros(int(bad.sum())), "|", color="red", ms=8,
                 transform=ax.get_xaxis_transform(), label="misses the specification")
+
+
+def _shade_unstable(ax: Any, a: AlongFlight) -> None:
+    """Grey spans over the analysed samples whose frozen loop is unstable."""
+    bad = ~a.stable
+    if not np.any(bad) or a.t.size < 2:
+        return
+    edges = np.concatenate([[a.t[0]], 0.5 * (a.t[1:] + a.t[:-1]), [a.t[-1]]])
+    k = 0
+    while k < bad.size:
+        if bad[k]:
+            j = k
+            while j + 1 < bad.size and bad[j + 1]:
+                j += 1
+            ax.axvspan(edges[k], edges[j + 1], color="0.85", lw=0, zorder=0)
+            k = j + 1
+        else:
+            k += 1
 
 
 def along_figure(a: AlongFlight, path: str | Path | None = None, *, title: str = "",
@@ -43,7 +61,8 @@ def along_figure(a: AlongFlight, path: str | Path | None = None, *, title: str =
     fig = _figure((8, 10))
     ax_ms, ax_gm, ax_pm, ax_dm, ax_r = fig.subplots(5, 1, sharex=True)
     spec = a.spec
-    ax_ms.plot(a.t, a.ms, color="C0", lw=1.3, label="Ms (sensor)")
+    ax_ms.semilogy(a.t, np.where(np.isfinite(a.ms), a.ms, np.nan), color="C0", lw=1.3,
+                   label="Ms (sensor; grey: unstable)")
     if spec is not None:
         ax_ms.axhline(spec.ms, color="k", ls="--", lw=0.9, label=f"Ms <= {spec.ms:g}")
     ax_ms.set_ylabel("Ms")
@@ -65,6 +84,7 @@ def along_figure(a: AlongFlight, path: str | Path | None = None, *, title: str =
     ax_dm.set_ylabel("disk margin alpha")
     _rate_axis(ax_r, a)
     for ax in (ax_ms, ax_gm, ax_pm, ax_dm, ax_r):
+        _shade_unstable(ax, a)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=7)
     ax_r.set_xlabel("t [s]")
