@@ -88,7 +88,7 @@ W_MIN = 1e-4
 """Lowest frequency [rad/s] of the analysis grid (the exact check's)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SchedulingRate:
     """How fast the plant moves, at every sample (module docstring).
 
@@ -189,7 +189,7 @@ def analysis_indices(n: int, stride: int | None = None, nodes: Any = ()) -> np.n
     return np.unique(np.concatenate([np.arange(0, n, int(stride)), [n - 1], nd]))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AlongFlight:
     """The frozen-time loop at the analysed samples of a flight (module docstring).
 

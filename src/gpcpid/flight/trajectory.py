@@ -35,6 +35,7 @@ import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -77,7 +78,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Trajectory:
     """The flight condition at the times ``t`` (module docstring).
 
@@ -95,7 +96,9 @@ class Trajectory:
         Where it comes from (a file's path, ``"descent(h0=..., ...)"``).
     extra : mapping of str to numpy.ndarray
         Further columns of the file (numbers, or text where a column is not numeric), kept and
-        written back, not interpolated.
+        written back, not interpolated (read-only).
+
+    Equality is identity (the arrays make value equality ambiguous).
     mach : numpy.ndarray or None
         ``speed / a(altitude)`` (computed; None without altitude).
     """
@@ -140,7 +143,7 @@ class Trajectory:
                 raise InputError(f"extra.{name}", f"must have {n} values (one per time)")
             c.setflags(write=False)
             extra[str(name)] = c
-        object.__setattr__(self, "extra", extra)
+        object.__setattr__(self, "extra", MappingProxyType(extra))
         if not isinstance(self.source, str):
             raise InputError("source", "must be a string", type(self.source).__name__)
 
