@@ -9,7 +9,8 @@ them; their linear part ``u = Cr r - Cy y`` from
 quantities are those of the single-point analysis, by the same functions:
 
 * ``stable``: the closed-loop eigenvalues of the full-order loop inside the unit circle
-  (:func:`gpcpid.analysis.closed_loop.closed_loop_poles`, the test of
+  (:meth:`gpcpid.analysis.freqresp.RollPlantResponse.closed_loop_poles`, the realisation of
+  :func:`gpcpid.analysis.closed_loop.closed_loop_poles`, the test of
   :attr:`gpcpid.gpc.autopilot.AutopilotDesign.stable`);
 * ``ms`` / ``mt``: the peaks of ``|S|`` and ``|T|`` of the loop broken at the sensor on the
   grid, ``Ms`` refined by :func:`gpcpid.analysis.peaks.refine_peak_parabola`;
@@ -61,7 +62,7 @@ from typing import Any
 
 import numpy as np
 
-from gpcpid.analysis.closed_loop import closed_loop_poles, spectral_radius
+from gpcpid.analysis.closed_loop import spectral_radius
 from gpcpid.analysis.disk_margins import disk_margin
 from gpcpid.analysis.freqresp import (
     ControllerResponse,
@@ -351,7 +352,7 @@ def _one(plant: RollPlant, cy: dict[str, tuple[np.ndarray, np.ndarray]], Ts: flo
          w: np.ndarray, spec: LoopSpecification | None) -> dict[str, Any]:
     """Every quantity of one frozen sample (module docstring)."""
     resp = RollPlantResponse(plant, Ts)
-    stable = bool(spectral_radius(closed_loop_poles(plant, cy, Ts)) < 1.0)
+    stable = bool(spectral_radius(resp.closed_loop_poles(cy)) < 1.0)
     _, G2 = resp.at(w)
     chans = list(cy)
     G = G2[[0 if ch == "fin" else 1 for ch in chans]]
