@@ -23,6 +23,17 @@ def _figure(figsize: tuple[float, float]) -> Any:
     return Figure(figsize=figsize)
 
 
+def _log_limits(ax: Any, y: np.ndarray, line: float | None = None) -> None:
+    """Limits of a log axis (set before it turns logarithmic): the positive finite data and the
+    limit ``line``, widened by 3x (a frozen flight's constant is no singular range)."""
+    f = y[np.isfinite(y) & (y > 0)]
+    if line is not None:
+        f = np.append(f, line)
+    if f.size:
+        ax.set_ylim(float(f.min()) / 3.0 if f.min() == f.max() else float(f.min()) / 1.2,
+                    float(f.max()) * 3.0 if f.min() == f.max() else float(f.max()) * 1.2)
+
+
 def _label(where: str) -> str:
     return "at the sensor" if where == "sensor" else f"at the {where} input"
 
@@ -61,10 +72,12 @@ def along_figure(a: AlongFlight, path: str | Path | None = None, *, title: str =
     fig = _figure((8, 10))
     ax_ms, ax_gm, ax_pm, ax_dm, ax_r = fig.subplots(5, 1, sharex=True)
     spec = a.spec
-    ax_ms.semilogy(a.t, np.where(np.isfinite(a.ms), a.ms, np.nan), color="C0", lw=1.3,
-                   label="Ms (sensor; grey: unstable)")
+    ax_ms.plot(a.t, np.where(np.isfinite(a.ms), a.ms, np.nan), color="C0", lw=1.3,
+               label="Ms (sensor; grey: unstable)")
     if spec is not None:
         ax_ms.axhline(spec.ms, color="k", ls="--", lw=0.9, label=f"Ms <= {spec.ms:g}")
+    _log_limits(ax_ms, a.ms, None if spec is None else spec.ms)
+    ax_ms.set_yscale("log")
     ax_ms.set_ylabel("Ms")
     _mark_failures(ax_ms, a)
     for where in a.breaks:
@@ -98,10 +111,14 @@ def along_figure(a: AlongFlight, path: str | Path | None = None, *, title: str =
 def _rate_axis(ax: Any, a: AlongFlight) -> None:
     with np.errstate(all="ignore"):
         ok = np.isfinite(a.ratio) & (a.ratio > 0)
-    ax.semilogy(a.t[ok], a.ratio[ok], color="C3", lw=1.2,
-                label="|d ln G(j wc)/dt| / wc")
+    if np.any(ok):
+        ax.plot(a.t[ok], a.ratio[ok], color="C3", lw=1.2, label="|d ln G(j wc)/dt| / wc")
     ax.axhline(SCHEDULING_RATE_RULE, color="k", ls="--", lw=0.9,
                label=f"slowly varying: <= {SCHEDULING_RATE_RULE:g}")
+    y = np.append(a.ratio[ok], SCHEDULING_RATE_RULE)
+    lo, hi = float(y.min()), float(y.max())
+    ax.set_ylim(min(lo, SCHEDULING_RATE_RULE / 10.0) / 2.0, max(hi, SCHEDULING_RATE_RULE) * 2.0)
+    ax.set_yscale("log")
     ax.set_ylabel("scheduling rate")
 
 
@@ -120,6 +137,9 @@ def scheduling_rate_figure(a: AlongFlight, path: str | Path | None = None, *,
         pos = y > 0
         if np.any(pos):
             ax1.semilogy(r.t[pos], y[pos], color=c, lw=1.1, label=name)
+    if not ax1.get_lines():
+        ax1.text(0.5, 0.5, "the plant does not change", ha="center", va="center",
+                 transform=ax1.transAxes)
     ax1.set_ylabel("rate of change")
     _rate_axis(ax2, a)
     ax2b = ax2.twinx()
@@ -127,7 +147,8 @@ def scheduling_rate_figure(a: AlongFlight, path: str | Path | None = None, *,
     ax2b.set_ylabel("wc [rad/s] (dotted)")
     for ax in (ax1, ax2):
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(loc="best", fontsize=7)
+        if ax.get_lines():
+            ax.legend(loc="best", fontsize=7)
     ax2.set_xlabel("t [s]")
     ax1.set_title(title or "Scheduling rate along the flight")
     fig.tight_layout()
