@@ -114,7 +114,7 @@ def test_scheduling_rate_against_the_closed_form_and_a_finite_difference():
     r = scheduling_rate(plants, t)
     np.testing.assert_allclose(r.rate_A1, 1.0 / tau, rtol=1e-4)
     np.testing.assert_allclose(r.rate_A2, r.A2 * np.abs(1.0 / tau - c / V), rtol=1e-4)
-    np.testing.assert_allclose(r.rate_KA3, 0.0, atol=1e-12)
+    np.testing.assert_array_equal(r.rate_KA3, 0.0)  # a constant does not move
     # d ln G(j wc)/dt of G = A1 / (s (s + A2)) by a central difference of the log response
     wc = np.full(t.size, 2.0)
     G = r.A1 / (1j * wc * (1j * wc + r.A2))

@@ -129,8 +129,9 @@ class SchedulingRate:
 
 
 def _gradient(x: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """``dx/dt`` by :func:`numpy.gradient` (second order inside and at the ends)."""
-    if t.size < 2:
+    """``dx/dt`` by :func:`numpy.gradient` (second order inside and at the ends); exactly 0
+    for a constant ``x`` (not the rounding of unevenly rounded sample times)."""
+    if t.size < 2 or np.all(x == x[0]):
         return np.zeros_like(x)
     return np.gradient(x, t, edge_order=2 if t.size > 2 else 1)
 
