@@ -483,7 +483,8 @@ def generate_trajectory(profile: str = DEFAULT_TRAJECTORY_PROFILE, *,
     if sol.t_events[0].size:
         raise InputError("thrust_accel" if a["profile"] == "ascent" else "v0",
                          f"the {a['profile']} stalls (speed to 0) at t = {t_stop:.4g} s before "
-                         "its stop: more thrust, a shallower angle or a lower --h-end", a["v0"])
+                         "its stop: more thrust, a shallower angle or a lower --h-end",
+                         a["thrust_accel"] if a["profile"] == "ascent" else a["v0"])
     if sol.t_events[1].size:
         raise InputError("duration", f"the {a['profile']} leaves the ICAO 1993 atmosphere "
                          f"({lo:g} .. {hi:g} m) at t = {t_stop:.4g} s: give --h-end within it "
