@@ -46,7 +46,7 @@ def test_state_space_equals_channel_transfer_functions():
 
 def test_from_physical_eq2_3():
     p = from_physical(qbar=2e4, S=0.03, d=0.2, V=500.0, Ixx=10.0, Cl_omega=-5.0,
-                      Cl_delta_a=0.1)
+                      Cl_delta_a=0.1, arm=0.35, force_gain=10.0)
     assert p.A2 == pytest.approx(2e4 * 0.03 * 0.04 * 5.0 / (2 * 500.0 * 10.0))
     assert p.A1 == pytest.approx(2e4 * 0.03 * 0.2 * 0.1 / 10.0)
     assert p.KA3 == pytest.approx(10 * 0.35 / 10)
@@ -70,7 +70,8 @@ def test_bad_actuator_and_condition():
     with pytest.raises(InputError, match="condition"):
         condition("space")
     with pytest.raises(InputError, match="qbar"):
-        from_physical(qbar=-1, S=1, d=1, V=1, Ixx=1, Cl_omega=-1, Cl_delta_a=1)
+        from_physical(qbar=-1, S=1, d=1, V=1, Ixx=1, Cl_omega=-1, Cl_delta_a=1, arm=1,
+                      force_gain=1)
 
 
 def test_frozen_and_replace():

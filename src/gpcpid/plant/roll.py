@@ -229,15 +229,31 @@ def condition(name: str) -> RollPlant:
 
 
 def from_physical(*, qbar: float, S: float, d: float, V: float, Ixx: float,
-                  Cl_omega: float, Cl_delta_a: float, arm: float = 0.35,
-                  force_gain: float = 10.0, **kw: object) -> RollPlant:
-    """Build the plant from physical parameters (paper eq. 2-3, 9).
+                  Cl_omega: float, Cl_delta_a: float, arm: float, force_gain: float,
+                  **kw: object) -> RollPlant:
+    """Build the plant from physical parameters (paper eq. 2-3, 9); every parameter is required.
 
-    ``A2 = -qbar S d^2 Cl_omega / (2 V Ixx)`` (``Cl_omega < 0`` gives damping ``A2 > 0``),
-    ``A1 = qbar S d Cl_delta_a / Ixx``, ``KA3 = force_gain * arm / Ixx``.
+    Parameters (SI units; the derivatives are dimensionless, per radian)
+    ----------
+    qbar : dynamic pressure [Pa] (>= 0)
+    S : reference area [m^2]
+    d : reference length (diameter) [m]
+    V : airspeed [m/s]
+    Ixx : roll inertia [kg m^2]
+    Cl_omega : roll damping derivative [1/rad] w.r.t. the reduced roll rate ``p d / (2 V)``
+        (``Cl_omega < 0`` gives damping ``A2 > 0``)
+    Cl_delta_a : roll moment derivative of the fin deflection [1/rad]
+    arm : thruster moment arm [m]
+    force_gain : thruster force per unit valve command [N]
+    kw : further :class:`RollPlant` fields (``fin``, ``thruster``, ``sensor``, ``name``)
+
+    ``A1 = qbar S d Cl_delta_a / Ixx`` [1/s^2], ``A2 = -qbar S d^2 Cl_omega / (2 V Ixx)``
+    [1/s], ``KA3 = force_gain * arm / Ixx``. As in the paper's eq. 9 the coefficients are
+    used with the roll angle and the fin deflection in the same unit (degrees in gpcpid), so
+    the per-radian derivatives enter unchanged (docs/vehicle.md).
 
     >>> p = from_physical(qbar=1e3, S=0.05, d=0.25, V=300, Ixx=10, Cl_omega=-2.0,
-    ...                   Cl_delta_a=0.004)
+    ...                   Cl_delta_a=0.004, arm=0.35, force_gain=10.0)
     >>> round(p.A1, 4), round(p.A2, 6), round(p.KA3, 3)
     (0.005, 0.001042, 0.35)
     """
