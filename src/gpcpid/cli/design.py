@@ -21,10 +21,12 @@ from gpcpid.cli.options import (
     channel_table,
     emit,
     fmt,
+    given_options,
     help_number,
     margin_lines,
     spec_kwargs,
     spec_options,
+    vehicle_options,
 )
 from gpcpid.cli.root import guarded
 from gpcpid.cli.validate import (
@@ -34,8 +36,10 @@ from gpcpid.cli.validate import (
     check_controller_design,
     check_design,
     check_design_flags,
+    check_design_plant,
     flag_names,
     plant_condition,
+    resolve_vehicle,
     unread_flags_line,
 )
 from gpcpid.defaults import DEFAULT_KAPPA, DEFAULT_MS, DEFAULT_Q_INTEGRAL, DEFAULT_TS
@@ -44,7 +48,7 @@ from gpcpid.files.jsonio import dumps
 # (the design and the controllers compile numba code: they are imported inside the functions,
 # so that gpcpid --help stays fast)
 
-__all__ = ["build_design", "design_cmd", "design_table"]
+__all__ = ["build_design", "design_cmd", "design_table", "vehicle_line", "with_vehicle"]
 
 
 def design_table(d: dict[str, Any]) -> str:
@@ -52,6 +56,8 @@ def design_table(d: dict[str, Any]) -> str:
     pl = d["plant"]
     lines = [f"gpcpid design: condition={d['condition']} Ts={d['Ts']} p={d['p']} m={d['m']}"
              f"  A1={pl['A1']} A2={pl['A2']} KA3={pl['KA3']}"]
+    if d.get("vehicle"):
+        lines.append(vehicle_line(d["vehicle"]))
     two = len(d["channels"]) > 1
     for name, ch in d["channels"].items():
         lines += channel_table(name + (" (margins at its input, the other loop closed)" if two
@@ -77,6 +83,27 @@ def design_table(d: dict[str, Any]) -> str:
                      + (f"  reference model accel={fmt(rm['accel'])} deg/s^2" if rm else
                         "  no reference model"))
     return "\n".join(lines)
+
+
+def vehicle_line(v: dict[str, Any]) -> str:
+    """The ``[vehicle]`` line of a table: the file and the flight condition."""
+    alt = v.get("altitude")
+    return (f"[vehicle] {v['file']}" + (f" point={v['point']}" if v.get("point") else "")
+            + f"  qbar={fmt(v['qbar'])} Pa  speed={fmt(v['speed'])} m/s"
+            + (f"  altitude={fmt(alt)} m" if alt is not None else ""))
+
+
+def with_vehicle(d: dict[str, Any], rec: dict[str, Any] | None) -> dict[str, Any]:
+    """The design's JSON with ``vehicle`` (the record of ``--vehicle``) after ``condition``."""
+    if rec is None:
+        return d
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out[k] = v
+        if k == "condition":
+            out["vehicle"] = rec
+    out.setdefault("vehicle", rec)
+    return out
 
 
 def spec_lines(d: dict[str, Any]) -> list[str]:
@@ -159,6 +186,7 @@ def _describe(s: dict[str, Any]) -> str:
                    "weights, none with manual ones), none, or a fraction in (0, 1] of the "
                    "actuators' authority.")
 @spec_options
+@vehicle_options
 @JSON
 @CONTROLLER
 @guarded
@@ -169,20 +197,30 @@ def design_cmd(condition: str, actuators: str, p: int | None, m: int | None, ts:
                reference_model: str, as_json: bool, controller: str | None = None,
                sensor_noise: float | None = None, noise_cap: float | None = None,
                margins: str | None = None, overshoot: str | None = None,
-               filter_tf: str | None = None) -> None:
-    """Design the GPC-based PID of each actuator for a flight condition."""
+               filter_tf: str | None = None, vehicle: str | None = None,
+               point: str | None = None, qbar: float | None = None,
+               speed: float | None = None, altitude: float | None = None) -> None:
+    """Design the GPC-based PID of each actuator for a flight condition (--condition) or for
+    a vehicle file's flight point (--vehicle FILE --point NAME, docs/vehicle.md)."""
     kind = check_controller(controller)
+    ctx = click.get_current_context()
+    res, _veh, rec = resolve_vehicle(
+        {"vehicle": vehicle, "point": point, "qbar": qbar, "speed": speed,
+         "altitude": altitude, "condition": condition, "ts": ts, "sensor_noise": sensor_noise},
+        given_options(ctx, ("condition", "ts")))
+    condition, ts, sensor_noise = res["condition"], res["ts"], res["sensor_noise"]
+    plant = res.get("plant")
     if kind != "gpc-pid":
         opts = {"p": p, "m": m, "r_fin": r_fin, "r_thruster": r_thruster,
                 "reduction": reduction, "numerator": numerator, "weights": weights, "ms": ms,
                 "allocation": allocation, "integral": integral, "q_integral": q_integral,
                 "kappa": kappa, "q_scale": q_scale, "reference_model": reference_model}
         check_design_flags(opts)  # the GPC-PID's checks, whichever controller runs
-        ctx = click.get_current_context()
         given = {k: v for k, v in opts.items()
                  if (src := ctx.get_parameter_source(k)) is not None
                  and src.name in ("COMMANDLINE", "ENVIRONMENT")}
-        _design_controller(kind, condition, actuators, ts, as_json, given)
+        _design_controller(kind, condition, actuators, ts, as_json, given, plant=plant,
+                           vehicle=rec)
         return
     with flag_names(DESIGN_FLAGS):
         d = build_design(condition=condition, actuators=actuators, p=p, m=m, ts=ts,
@@ -191,26 +229,33 @@ def design_cmd(condition: str, actuators: str, p: int | None, m: int | None, ts:
                          integral=integral, q_integral=q_integral, kappa=kappa,
                          q_scale=q_scale, reference_model=reference_model,
                          sensor_noise=sensor_noise, noise_cap=noise_cap, margins=margins,
-                         overshoot=overshoot, filter_tf=filter_tf)
-        emit(d.to_dict(), as_json, design_table)
+                         overshoot=overshoot, filter_tf=filter_tf, plant=plant)
+        emit(with_vehicle(d.to_dict(), rec), as_json, design_table)
 
 
 def build_design(**opts: Any) -> Any:
     """The ``AutopilotDesign`` of ``gpcpid design``'s options (keyword = option name, ``--json``
     and ``--controller`` excluded); ``gpcpid export`` takes the same options and builds its
-    design here."""
+    design here. ``plant``: the plant to design for (``--vehicle``, see
+    :func:`gpcpid.cli.validate.resolve_vehicle`) instead of ``condition``'s."""
     from gpcpid.control.reference_model import parse_reference_authority
     from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.plant import condition as make_condition
 
     check_design_flags(opts)
-    check_design(opts["condition"], opts["actuators"], opts["ts"], opts.get("r_fin"),
-                 opts.get("r_thruster"))
+    plant = opts.get("plant")
+    if plant is None:
+        check_design(opts["condition"], opts["actuators"], opts["ts"], opts.get("r_fin"),
+                     opts.get("r_thruster"))
+        plant = make_condition(opts["condition"])
+    else:
+        check_design_plant(plant, opts["actuators"], opts["ts"], opts.get("r_fin"),
+                           opts.get("r_thruster"))
     extra = {k: opts[k] for k in ("q_integral", "kappa", "q_scale") if opts.get(k) is not None}
     spec = spec_kwargs(*(opts.get(k) for k in ("sensor_noise", "noise_cap", "margins",
                                                  "overshoot", "filter_tf")))
     extra.update({k: v for k, v in spec.items() if v is not None})
-    return design_autopilot(make_condition(opts["condition"]), opts["actuators"], p=opts["p"],
+    return design_autopilot(plant, opts["actuators"], p=opts["p"],
                             m=opts["m"], Ts=opts["ts"], R_fin=opts["r_fin"],
                             R_thruster=opts["r_thruster"], reduction=opts["reduction"],
                             numerator=opts["numerator"], weights=opts.get("weights"),
@@ -222,11 +267,14 @@ def build_design(**opts: Any) -> Any:
 
 
 def _design_controller(kind: str, condition: str | None, actuators: str | None,
-                       ts: float | None, as_json: bool, given: dict[str, Any]) -> None:
-    """``gpcpid design --controller KIND`` for a controller other than the GPC-PID."""
+                       ts: float | None, as_json: bool, given: dict[str, Any], *,
+                       plant: Any = None, vehicle: dict[str, Any] | None = None) -> None:
+    """``gpcpid design --controller KIND`` for a controller other than the GPC-PID
+    (``plant``: the plant of ``--vehicle``, recorded as ``vehicle``)."""
     from gpcpid.compare.registry import build
 
-    plant = plant_condition(condition or "high")
+    if plant is None:
+        plant = plant_condition(condition or "high")
     act = actuators or "both"
     check_actuators(act)
     Ts = DEFAULT_TS if ts is None else ts
@@ -236,7 +284,7 @@ def _design_controller(kind: str, condition: str | None, actuators: str | None,
         click.echo(warn, err=True)
     with flag_names(DESIGN_FLAGS):
         b = build(kind, plant, Ts=Ts, actuators=act)
-    d = b.design
+    d = with_vehicle(b.design, vehicle)
     if as_json:
         click.echo(dumps(d))
         return

@@ -29,10 +29,12 @@ __all__ = [
     "channel_table",
     "emit",
     "fmt",
+    "given_options",
     "help_number",
     "margin_lines",
     "spec_kwargs",
     "spec_options",
+    "vehicle_options",
 ]
 
 
@@ -86,6 +88,39 @@ def spec_options(f: Callable[..., Any]) -> Callable[..., Any]:
     for opt in (FILTER_TF, OVERSHOOT, MARGINS, NOISE_CAP, SENSOR_NOISE):
         f = opt(f)
     return f
+
+
+VEHICLE = click.option(
+    "--vehicle", "vehicle", type=str, default=None,
+    help="Vehicle TOML file (docs/vehicle.md): the plant at --point NAME or at --qbar/--speed "
+         "[--altitude]; its Ts and sensor noise are the defaults (instead of --condition).")
+POINT = click.option("--point", "point", type=str, default=None,
+                     help="With --vehicle: one of the file's [points.NAME] [the only point].")
+QBAR = click.option("--qbar", "qbar", type=float, default=None,
+                    help="With --vehicle: dynamic pressure [Pa] (with --speed).")
+SPEED = click.option("--speed", "speed", type=float, default=None,
+                     help="With --vehicle: airspeed [m/s] (with --qbar).")
+ALTITUDE = click.option("--altitude", "altitude", type=float, default=None,
+                        help="With --vehicle and --qbar/--speed: altitude [m] [from the "
+                             "density 2 qbar / V^2].")
+
+
+def vehicle_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    """The vehicle's flags (``--vehicle``, ``--point``, ``--qbar``, ``--speed``,
+    ``--altitude``) of ``design``, ``export``, ``simulate`` and ``compare``."""
+    for opt in (ALTITUDE, SPEED, QBAR, POINT, VEHICLE):
+        f = opt(f)
+    return f
+
+
+def given_options(ctx: click.Context, names: Any) -> set[str]:
+    """The option names among ``names`` given on the command line (or the environment)."""
+    out = set()
+    for n in names:
+        src = ctx.get_parameter_source(n)
+        if src is not None and src.name in ("COMMANDLINE", "ENVIRONMENT"):
+            out.add(n)
+    return out
 
 
 def spec_kwargs(sensor_noise: float | None, noise_cap: float | None, margins: str | None,

@@ -55,6 +55,7 @@ __all__ = [
     "GPC_PID_FLAGS",
     "TUNE_FLAGS",
     "TUNE_METHOD_FLAGS",
+    "VEHICLE_FLAGS",
     "check_actuators",
     "check_campaign",
     "check_campaign_flags",
@@ -63,18 +64,23 @@ __all__ = [
     "check_controller_design",
     "check_design",
     "check_design_flags",
+    "check_design_plant",
     "check_horizons",
     "check_reference",
     "check_reproduce",
     "check_simulate",
     "check_sweep",
     "check_tune",
+    "check_vehicle_ts",
     "check_workers",
     "flag_errors",
     "flag_names",
     "plant_condition",
+    "read_vehicle",
+    "resolve_vehicle",
     "unread_flags_line",
     "usage_line",
+    "vehicle_plant",
 ]
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -192,6 +198,15 @@ def check_design(condition: str, actuators: str, ts: float, r_fin: Any = None,
         if r is not None:
             check_positive(flag, r)
     check_design_size(plant_condition(condition), actuators, ts, "--ts")
+
+
+def check_design_plant(plant: Any, actuators: str, ts: float, r_fin: Any = None,
+                       r_thruster: Any = None) -> None:
+    """:func:`check_design` for a given plant (``--vehicle``) instead of ``--condition``."""
+    for flag, r in (("--r-fin", r_fin), ("--r-thruster", r_thruster)):
+        if r is not None:
+            check_positive(flag, r)
+    check_design_size(plant, actuators, ts, "--ts")
 
 
 #: ``gpcpid design`` flags that only the GPC-PID reads (another --controller designs with its
@@ -431,3 +446,93 @@ def check_reproduce(out: str, duration: float | None) -> None:
     if duration is not None:
         check_samples(duration, DEFAULT_TS, MAX_RUN_SAMPLES, "--duration")
     check_free_space(Path(out).absolute().parent, 64 << 20, "--out")
+
+
+#: the vehicle flags (:data:`gpcpid.cli.options.VEHICLE_OPTIONS`): option name -> flag
+VEHICLE_FLAGS = {"vehicle": "--vehicle", "point": "--point", "qbar": "--qbar",
+                 "speed": "--speed", "altitude": "--altitude"}
+
+
+def read_vehicle(path: str) -> Any:
+    """The :class:`~gpcpid.plant.vehicle.Vehicle` of ``--vehicle FILE``; an error in the file
+    names its dotted TOML path (``vehicle.fin.delay``), one about the file itself
+    ``--vehicle``."""
+    from gpcpid.plant.vehicle_file import load_vehicle  # pydantic: loaded where it is used
+
+    try:
+        return load_vehicle(path)
+    except InputError as err:
+        if err.field == "vehicle_file":
+            raise InputError("--vehicle", err.allowed, err.got) from None
+        raise
+
+
+def vehicle_plant(veh: Any, path: str, point: str | None, qbar: float | None,
+                  speed: float | None, altitude: float | None) -> tuple[Any, dict[str, Any]]:
+    """The plant of ``--vehicle`` at ``--point NAME`` or ``--qbar PA --speed MS
+    [--altitude M]`` (a vehicle with one point: that point by default), and its record
+    (``file``, ``point``, ``qbar``, ``speed``, ``altitude``) for the outputs."""
+    from gpcpid.plant.vehicle_file import check_point_qbar  # pydantic: as above
+
+    flat = qbar is not None or speed is not None or altitude is not None
+    if point is not None and flat:
+        raise InputError("--point", "give --point NAME or --qbar/--speed/--altitude, not both")
+    if not flat:
+        if point is None:
+            if len(veh.points) != 1:
+                raise InputError("--point", f"is required with --vehicle: one of "
+                                 f"{list(veh.point_names)} (or give --qbar and --speed)")
+            point = veh.point_names[0]
+        with flag_names({"point": "--point"}):
+            pt = veh.point(point)
+        plant = veh.plant_at(point)
+        return plant, {"file": path, "point": point, "qbar": pt.qbar, "speed": pt.speed,
+                       "altitude": pt.altitude}
+    for flag, v in (("--qbar", qbar), ("--speed", speed)):
+        if v is None:
+            raise InputError(flag, "is required with --vehicle unless --point is given")
+    with flag_names({"qbar": "--qbar", "speed": "--speed", "altitude": "--altitude"}):
+        if altitude is not None:
+            check_point_qbar(qbar, speed, altitude, "--qbar", "--altitude")
+        plant = veh.plant(qbar, speed, altitude, name="custom")
+    return plant, {"file": path, "point": None, "qbar": float(qbar), "speed": float(speed),
+                   "altitude": None if altitude is None else float(altitude)}
+
+
+def check_vehicle_ts(veh: Any, ts: Any, ts_given: bool) -> float:
+    """The sample time with ``--vehicle``: the vehicle's ``Ts``; an explicit ``--ts``
+    different from it is refused (a sample-time mismatch)."""
+    if ts_given and ts is not None and ts != veh.Ts:
+        raise InputError("--ts", f"the vehicle file sets Ts = {veh.Ts:g}; drop --ts or edit "
+                         "the file", ts)
+    return float(veh.Ts)
+
+
+def resolve_vehicle(opts: Mapping[str, Any], given: Any, *, noise_key: str | None =
+                    "sensor_noise") -> tuple[dict[str, Any], Any, dict[str, Any] | None]:
+    """``opts`` (a command's options by name) with ``--vehicle`` resolved: ``plant`` (the
+    vehicle's plant at the point), ``condition`` (the plant's name), ``ts`` (the vehicle's
+    Ts) and ``noise_key`` (the vehicle's sensor noise unless given) set. ``given``: the
+    option names given on the command line. Returns ``(opts, vehicle, record)``; without
+    ``--vehicle`` ``(opts, None, None)`` (a point flag without ``--vehicle`` is refused)."""
+    out = dict(opts)
+    path = out.pop("vehicle", None)
+    point, qbar, speed, alt = (out.pop(k, None) for k in ("point", "qbar", "speed",
+                                                           "altitude"))
+    if path is None:
+        for name, v in (("point", point), ("qbar", qbar), ("speed", speed),
+                        ("altitude", alt)):
+            if v is not None:
+                raise InputError(VEHICLE_FLAGS[name], "needs --vehicle FILE")
+        return out, None, None
+    if "condition" in given:
+        raise InputError("--vehicle", "give --vehicle FILE or --condition, not both")
+    veh = read_vehicle(path)
+    plant, rec = vehicle_plant(veh, path, point, qbar, speed, alt)
+    out["plant"] = plant
+    out["condition"] = plant.name
+    if "ts" in out or "ts" in given:
+        out["ts"] = check_vehicle_ts(veh, out.get("ts"), "ts" in given)
+    if noise_key is not None and out.get(noise_key) is None:
+        out[noise_key] = veh.sensor_noise
+    return out, veh, rec

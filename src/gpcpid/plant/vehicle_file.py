@@ -60,7 +60,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["QBAR_TOLERANCE", "VehicleFile", "load_vehicle", "parse_vehicle"]
+__all__ = ["QBAR_TOLERANCE", "VehicleFile", "check_point_qbar", "load_vehicle", "parse_vehicle"]
 
 QBAR_TOLERANCE = 0.05
 """Largest relative difference between a point's ``qbar`` and ``0.5 rho(altitude) V^2``."""
@@ -150,11 +150,14 @@ def _describe(loc: tuple[str, ...]) -> str | None:
     model: Any = VehicleFile
     desc = None
     for i, part in enumerate(loc):
-        if model is None or not hasattr(model, "model_fields"):
+        if model != "point" and (model is None or not hasattr(model, "model_fields")):
             return desc
         if model is VehicleFile and part == "points" and i + 1 < len(loc):
-            desc = "the flight points [points.NAME]"
-            model = dict
+            desc = "a flight point [points.NAME]"
+            model = "point"
+            continue
+        if model == "point":  # the point's name, then its fields
+            model = PointSpec
             continue
         f = model.model_fields.get(part)
         if f is None:
@@ -175,8 +178,7 @@ def _loc(err: dict[str, Any]) -> tuple[str, ...]:
 def _message(err: dict[str, Any], loc: tuple[str, ...]) -> str:
     typ = err.get("type", "")
     ctx = err.get("ctx") or {}
-    desc = _describe(("points", "_", *loc[2:]) if loc[:1] == ("points",) and len(loc) > 2
-                     else loc)
+    desc = _describe(loc)
     if typ == "extra_forbidden":
         return "unknown field (see docs/vehicle.md for the format)"
     if typ == "missing":
@@ -190,6 +192,9 @@ def _message(err: dict[str, Any], loc: tuple[str, ...]) -> str:
             "too_short": "must not be empty", "too_long": "has too many entries",
             "string_too_short": "must not be empty",
             "string_too_long": f"must have at most {ctx.get('max_length')} characters"}.get(typ)
+    if typ in ("float_type", "float_parsing") and isinstance(err.get("input"), int) \
+            and not isinstance(err.get("input"), bool):
+        what = "must be a finite number (this integer is too large for one)"
     if typ == "literal_error":
         what = str(err.get("msg", "")).replace("Input should be", "must be")
     if what is None:
@@ -230,6 +235,17 @@ def parse_vehicle(data: Any, source: str = "vehicle", name: str = "vehicle") -> 
     return _build(spec, name)
 
 
+def check_point_qbar(qbar: float, speed: float, altitude: float, qbar_field: str = "qbar",
+                     altitude_field: str = "altitude") -> None:
+    """Refuse a flight condition whose ``qbar`` [Pa] differs from ``0.5 rho(altitude) V^2``
+    (the ICAO atmosphere) by more than :data:`QBAR_TOLERANCE`."""
+    q = float(atmosphere.dynamic_pressure(altitude, speed, field=altitude_field))
+    if abs(qbar - q) > QBAR_TOLERANCE * q:
+        raise InputError(qbar_field, f"must be within {QBAR_TOLERANCE:.0%} of "
+                         f"0.5 rho(altitude) V^2 = {q:.6g} Pa (the ICAO atmosphere at "
+                         f"{altitude:g} m, {speed:g} m/s)", qbar)
+
+
 def _derivative(v: float | TableSpec, field: str) -> float | Table:
     if isinstance(v, TableSpec):
         if len(v.y) != len(v.x):
@@ -257,13 +273,8 @@ def _build(spec: VehicleFile, default_name: str) -> Vehicle:
             raise InputError("points", "a point name is 1-64 letters, digits, '_', '-', '.' "
                              "(not starting with '-' or '.')", pname)
         if p.altitude is not None:
-            field = f"points.{pname}.altitude"
-            q = float(atmosphere.dynamic_pressure(p.altitude, p.speed, field=field))
-            if abs(p.qbar - q) > QBAR_TOLERANCE * q:
-                raise InputError(f"points.{pname}.qbar", "must be within "
-                                 f"{QBAR_TOLERANCE:.0%} of 0.5 rho(altitude) V^2 = {q:.6g} Pa "
-                                 f"(the ICAO atmosphere at {p.altitude:g} m, {p.speed:g} m/s)",
-                                 p.qbar)
+            check_point_qbar(p.qbar, p.speed, p.altitude, f"points.{pname}.qbar",
+                             f"points.{pname}.altitude")
         points.append((pname, FlightPoint(qbar=p.qbar, speed=p.speed, altitude=p.altitude)))
     veh = Vehicle(name=v.name or default_name, S=v.S, d=v.d, Ixx=v.Ixx,
                   Cl_delta_a=_derivative(v.Cl_delta_a, "vehicle.Cl_delta_a"),
@@ -289,6 +300,9 @@ def load_vehicle(path: str | Path) -> Vehicle:
     p = Path(path)
     text = ""
     try:
+        if p.is_dir():
+            raise InputError("vehicle_file", "is a directory, not a vehicle TOML file",
+                             str(path))
         if not p.is_file():
             raise InputError("vehicle_file", "file not found (a vehicle TOML file, "
                              "docs/vehicle.md)", str(path))
