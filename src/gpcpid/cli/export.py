@@ -15,6 +15,7 @@ from click.core import ParameterSource
 
 from gpcpid.cli.design import build_design, design_cmd
 from gpcpid.cli.root import guarded
+from gpcpid.cli.validate import resolve_vehicle
 from gpcpid.errors import InputError
 from gpcpid.files.outputs import check_out, locked_out
 
@@ -54,8 +55,9 @@ def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
                **design_opts: Any) -> None:
     """Flight code: the autopilot as dependency-free C99, with a replay harness.
 
-    Give --condition C [design flags] (the design of `gpcpid design`) or --schedule
-    schedule.csv (the gain schedule of `gpcpid sweep`). See docs/flight-code.md."""
+    Give --condition C [design flags] (the design of `gpcpid design`), --vehicle FILE
+    --point NAME [design flags] (docs/vehicle.md) or --schedule schedule.csv (the gain
+    schedule of `gpcpid sweep`). See docs/flight-code.md."""
     from gpcpid.export.c import FILES, write_export
     from gpcpid.export.harness import write_verified_export
     from gpcpid.export.replay import read_trace
@@ -113,14 +115,23 @@ def _build_export(schedule: str | None, allow_unstable: bool, no_limits: bool,
                 "limits": "off (--no-limits)" if no_limits else "actuator limits"}
         ex = schedule_export(sched, info=info)
     else:
-        if "condition" not in given:
-            raise InputError("--condition", "give --condition C [design flags] (one design) "
-                             "or --schedule schedule.csv (the gain schedule)")
+        if "condition" not in given and design_opts.get("vehicle") is None:
+            raise InputError("--condition", "give --condition C [design flags] (one design), "
+                             "--vehicle FILE --point NAME [design flags] or --schedule "
+                             "schedule.csv (the gain schedule)")
         if allow_unstable:
             raise InputError("--allow-unstable", "only applies to --schedule")
-        design = build_design(**design_opts)
+        resolved, veh, rec = resolve_vehicle(design_opts, set(given))
+        design = build_design(**resolved)
         ctl = controllers_for(design, limits=not no_limits)
-        info = {flag[n]: design_opts[n] for n in opts}
+        if veh is not None and not no_limits:  # the vehicle's command rate limits, as simulate
+            ctl = {ch: pid.replace(rate_limit=veh.rate_limits[ch]) if ch in veh.rate_limits
+                   else pid for ch, pid in ctl.items()}
+        info = {flag[n]: resolved.get(n, design_opts[n]) for n in opts
+                if n in resolved or design_opts[n] is not None}
+        if rec is not None:
+            info["vehicle"] = (f"{rec['file']} point={rec['point']} qbar={rec['qbar']!r} "
+                               f"speed={rec['speed']!r} altitude={rec['altitude']!r}")
         pl = getattr(design, "plant", None)
         if pl is not None:
             info["plant"] = f"A1={pl.A1!r} A2={pl.A2!r} KA3={pl.KA3!r}"
