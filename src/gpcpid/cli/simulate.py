@@ -16,7 +16,7 @@ from typing import Any
 import click
 import numpy as np
 
-from gpcpid.cli.options import CONTROLLER, HORIZONS_SEARCHED
+from gpcpid.cli.options import CONTROLLER, HORIZONS_SEARCHED, vehicle_options
 from gpcpid.cli.root import guarded, warn
 from gpcpid.cli.thruster_flags import SCENARIO_FLAGS, thruster_options, thruster_overrides
 from gpcpid.cli.validate import (
@@ -24,6 +24,7 @@ from gpcpid.cli.validate import (
     check_horizons,
     check_simulate,
     flag_names,
+    resolve_vehicle,
     unread_flags_line,
 )
 from gpcpid.defaults import MAX_FULL_ORDER_STATES, PAPER_HORIZONS
@@ -34,7 +35,7 @@ from gpcpid.resources import check_full_order_size
 # (the scenarios (pydantic), the design and the simulator (numba) are imported inside the
 # functions, so that gpcpid --help stays fast)
 
-__all__ = ["simulate_cmd"]
+__all__ = ["simulate_cmd", "vehicle_overrides"]
 
 # scenario key -> the flag that sets it
 _SIM_FLAGS = {"plant.condition": "--condition", "design.actuators": "--actuators",
@@ -92,6 +93,7 @@ def _scenario(scenario: str | None) -> Any:
 @click.option("--out", "out", type=str, required=True,
               help="Output directory (trace.csv, metrics.json, design.json, roll.png).")
 @thruster_options()
+@vehicle_options
 @CONTROLLER
 @guarded
 def simulate_cmd(scenario: str | None, condition: str | None, actuators: str | None,
@@ -100,15 +102,26 @@ def simulate_cmd(scenario: str | None, condition: str | None, actuators: str | N
                  out: str, thruster: str | None = None, km: float | None = None,
                  tm: float | None = None, u_on: float | None = None, u_off: float | None = None,
                  min_on: float | None = None, substeps: int | None = None,
-                 controller: str | None = None) -> None:
+                 controller: str | None = None, vehicle: str | None = None,
+                 point: str | None = None, qbar: float | None = None,
+                 speed: float | None = None, altitude: float | None = None) -> None:
     """Simulate the closed roll loop (exact sampled-data, both actuators) and write DIR.
 
     trace.csv columns: t, reference, roll, roll_rate, roll_measured, u_fin, u_thruster,
     act_fin, act_thruster (u_thruster_command with the on/off valve), d_fin, d_thruster,
     m_dis, error (reference - roll) and reference_seen (the reference the controllers see:
     the reference model's trajectory when the design has one).
+
+    --vehicle FILE --point NAME (or --qbar/--speed): the vehicle's plant, actuators, sensor,
+    Ts, command rate limits and (unless --noise) its sensor noise replace the scenario's
+    [plant] (docs/vehicle.md).
     """
     kind = check_controller(controller)
+    _res, veh, _rec = resolve_vehicle(
+        {"vehicle": vehicle, "point": point, "qbar": qbar, "speed": speed,
+         "altitude": altitude, "condition": condition},
+        {"condition"} if condition is not None else set(), noise_key=None)
+    vplant = _res.get("plant")
     pw = {"km": km, "tm": tm, "u_on": u_on, "u_off": u_off, "min_on": min_on,
           "substeps": substeps}
     check_horizons(p, m)  # the GPC-PID's checks, whichever controller runs
@@ -118,20 +131,47 @@ def simulate_cmd(scenario: str | None, condition: str | None, actuators: str | N
             _simulate_controller(kind, scenario, condition=condition, actuators=actuators,
                                  duration=duration, reference=reference, no_limits=no_limits,
                                  noise=noise, disturbance=disturbance, seed=seed, out=out,
-                                 thruster=thruster, unread=unread, **pw)
+                                 thruster=thruster, unread=unread, vehicle=(veh, vplant),
+                                 **pw)
         return
     with flag_names({"out": "--out"}), locked_out(out, "simulate"):
         _simulate_gpc_pid(scenario, condition=condition, actuators=actuators, p=p, m=m,
                           duration=duration, reference=reference, no_limits=no_limits,
                           noise=noise, disturbance=disturbance, seed=seed, out=out,
-                          thruster=thruster, **pw)
+                          thruster=thruster, vehicle=(veh, vplant), **pw)
+
+
+def vehicle_overrides(veh: Any, plant: Any, sc: Any, noise: float | None) -> dict[str, Any]:
+    """The scenario overrides of ``--vehicle`` (``veh``) at its ``plant``: the coefficients,
+    actuators and sensor of ``[plant]``, the vehicle's ``Ts`` (a scenario that sets another
+    ``design.Ts`` is refused), its sensor noise unless ``--noise`` and its rate limits."""
+    from gpcpid.plant import CONDITIONS
+
+    if veh is None:
+        return {}
+    if "Ts" in sc.design.model_fields_set and sc.design.Ts != veh.Ts:
+        raise InputError("design.Ts", f"the vehicle file sets Ts = {veh.Ts:g}; drop design.Ts "
+                         "from the scenario or edit the vehicle file", sc.design.Ts)
+    over: dict[str, Any] = {"plant.A1": plant.A1, "plant.A2": plant.A2, "plant.KA3": plant.KA3,
+                            "design.Ts": veh.Ts,
+                            "simulation.noise_var": veh.sensor_noise if noise is None
+                            else noise}
+    if plant.name in CONDITIONS:  # the name of the design (manual weights' defaults)
+        over["plant.condition"] = plant.name
+    for part in ("fin", "thruster"):
+        a = getattr(plant, part)
+        over.update({f"plant.{part}.{k}": getattr(a, k) for k in ("w", "eta", "delay",
+                                                                   "limit")})
+    over.update({f"plant.sensor.{k}": getattr(plant.sensor, k) for k in ("k", "wn", "xi")})
+    over.update({f"controller.rate_limit_{ch}": r for ch, r in veh.rate_limits.items()})
+    return over
 
 
 def _simulate_gpc_pid(scenario: str | None, *, condition: str | None, actuators: str | None,
                       p: int | None, m: int | None, duration: float | None,
                       reference: str | None, no_limits: bool, noise: float | None,
                       disturbance: bool, seed: int | None, out: str, thruster: str | None,
-                      **pw: Any) -> None:
+                      vehicle: tuple[Any, Any] = (None, None), **pw: Any) -> None:
     from gpcpid.scenarios.runner import write_scenario_outputs
 
     sc = _scenario(scenario)
@@ -146,6 +186,7 @@ def _simulate_gpc_pid(scenario: str | None, *, condition: str | None, actuators:
         over.update({"disturbance.paper": True, "disturbance.fin": 0.0,
                      "disturbance.thruster": 0.0, "disturbance.moment": 0.0})
     try:
+        over.update(vehicle_overrides(*vehicle, sc, noise))
         sc = sc.with_overrides(**over)
         check_simulate(sc, out, over)  # sizes, disk, --out rule: before any work
         notes = _no_effect(sc, disturbance)
@@ -182,7 +223,8 @@ def _simulate_controller(kind: str, scenario: str | None, *, condition: str | No
                          actuators: str | None, duration: float | None, reference: str | None,
                          no_limits: bool, noise: float | None, disturbance: bool,
                          seed: int | None, out: str, thruster: str | None,
-                         unread: str | None = None, **pw: Any) -> None:
+                         unread: str | None = None, vehicle: tuple[Any, Any] = (None, None),
+                         **pw: Any) -> None:
     """``gpcpid simulate --controller KIND`` for a controller other than the GPC-PID."""
     from gpcpid.scenarios.schema import design_plant
 
@@ -197,6 +239,7 @@ def _simulate_controller(kind: str, scenario: str | None, *, condition: str | No
                      "disturbance.thruster": 0.0, "disturbance.moment": 0.0})
     over.update(thruster_overrides(thruster, **pw))
     try:
+        over.update(vehicle_overrides(*vehicle, sc, noise))
         sc = sc.with_overrides(**over)
         check_simulate(sc, out, over)  # sizes, samples, disk, --out rule: before any work
         if kind in ("full-gpc", "mpc"):
