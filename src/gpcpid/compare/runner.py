@@ -96,13 +96,16 @@ class CompareOptions:
     step: float = DEFAULT_STEP
     seed: int = 0
     noise_var: float = 0.09
+    #: the plant to compare on (``gpcpid compare --vehicle``) instead of ``condition``'s
+    #: (``condition`` is then its name)
+    plant: Any = None
 
     def checked(self) -> CompareOptions:
         names = (list(CONTROLLERS) if self.controllers is None else
                  parse_controllers(",".join(self.controllers)))
         if self.thruster not in _THRUSTERS:
             raise InputError("--thruster", f"must be one of {list(_THRUSTERS)}", self.thruster)
-        if self.condition not in CONDITIONS:
+        if self.plant is None and self.condition not in CONDITIONS:
             raise InputError("--condition", f"must be one of {list(CONDITIONS)}",
                              self.condition)
         check_int_range("--runs", self.runs, 1, _MAX_RUNS)
@@ -111,7 +114,7 @@ class CompareOptions:
                              self.duration)
         return CompareOptions(tuple(names), self.thruster, self.condition, int(self.runs),
                               float(self.duration), float(self.step), int(self.seed),
-                              float(self.noise_var))
+                              float(self.noise_var), self.plant)
 
 
 @dataclass
@@ -152,7 +155,7 @@ def compute_comparison(opt: CompareOptions, say: Callable[[str], None]
                        ) -> tuple[list[dict[str, Any]], dict[str, dict[str, np.ndarray]]]:
     """The comparison's rows (one per controller and scenario) and the step, disturbance and
     noise traces of the figures; ``say`` reports progress."""
-    plant = make_condition(opt.condition)
+    plant = make_condition(opt.condition) if opt.plant is None else opt.plant
     chans = ("fin", "thruster")
     plants = _scenario_plants(plant)
     t_opt = {k: time_optimal(p, opt.step, chans).time_s for k, p in plants.items()}

@@ -34,6 +34,7 @@ Examples
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +71,7 @@ class Table:
         if len(y) != len(x):
             raise InputError(f"{self.field}.y", f"must have as many values as x ({len(x)})",
                              len(y))
-        if any(b <= a for a, b in zip(x, x[1:], strict=False)):
+        if any(b <= a for a, b in itertools.pairwise(x)):
             raise InputError(f"{self.field}.x", "must be strictly increasing", list(x))
         object.__setattr__(self, "x", x)
         object.__setattr__(self, "y", y)

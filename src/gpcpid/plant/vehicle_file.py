@@ -42,6 +42,7 @@ Every error is one :class:`~gpcpid.errors.InputError` whose field is the dotted 
 
 from __future__ import annotations
 
+import itertools
 import re
 import sys
 from pathlib import Path
@@ -251,7 +252,7 @@ def _derivative(v: float | TableSpec, field: str) -> float | Table:
         if len(v.y) != len(v.x):
             raise InputError(f"{field}.y", f"must have as many values as x ({len(v.x)})",
                              len(v.y))
-        if any(b <= a for a, b in zip(v.x, v.x[1:], strict=False)):
+        if any(b <= a for a, b in itertools.pairwise(v.x)):
             raise InputError(f"{field}.x", "must be strictly increasing", v.x)
         if v.axis == "mach" and v.x[0] < 0:
             raise InputError(f"{field}.x", "Mach nodes must be >= 0", v.x[0])
