@@ -448,7 +448,7 @@ def check_reproduce(out: str, duration: float | None) -> None:
     check_free_space(Path(out).absolute().parent, 64 << 20, "--out")
 
 
-#: the vehicle flags (:data:`gpcpid.cli.options.VEHICLE_OPTIONS`): option name -> flag
+#: the vehicle flags (:func:`gpcpid.cli.options.vehicle_options`): option name -> flag
 VEHICLE_FLAGS = {"vehicle": "--vehicle", "point": "--point", "qbar": "--qbar",
                  "speed": "--speed", "altitude": "--altitude"}
 
