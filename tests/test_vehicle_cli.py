@@ -114,12 +114,13 @@ def test_ts_message_says_what_to_do():
     assert "--ts: the vehicle file sets Ts = 0.01; drop --ts or edit the file" in err
 
 
-def test_compare_and_simulate_refuse_both_sources(tmp_path):
-    for cmd in (["compare", "--out", tmp_path / "c"], ["simulate", "--out", tmp_path / "s"]):
+def test_compare_simulate_campaign_refuse_both_sources(tmp_path):
+    for cmd in (["compare", "--out", tmp_path / "c"], ["simulate", "--out", tmp_path / "s"],
+                ["campaign", "--runs", "2", "--out", tmp_path / "k"]):
         code, _, err = _cli(*cmd, "--vehicle", PAPER, "--point", "high", "--condition", "low")
         assert code == 2
         _one_error_line(err, "--vehicle")
-    assert not (tmp_path / "c").exists() and not (tmp_path / "s").exists()
+    assert not any((tmp_path / d).exists() for d in "csk")
 
 
 def test_design_json_equals_the_condition_subprocess():
@@ -139,10 +140,10 @@ def test_design_json_equals_the_condition_subprocess():
 
 
 def test_export_and_simulate_equal_the_condition(tmp_path):
-    code, out, err = _cli("export", "--vehicle", PAPER, "--point", "middle", "--out",
+    code, _out, err = _cli("export", "--vehicle", PAPER, "--point", "middle", "--out",
                           tmp_path / "ev")
     assert code == 0, err
-    code, out, err = _cli("export", "--condition", "middle", "--out", tmp_path / "ec")
+    code, _out, err = _cli("export", "--condition", "middle", "--out", tmp_path / "ec")
     assert code == 0, err
     for f in ("gpcpid_autopilot.c", "gpcpid_replay.c"):
         assert (tmp_path / "ev" / f).read_text() == (tmp_path / "ec" / f).read_text()
@@ -150,7 +151,7 @@ def test_export_and_simulate_equal_the_condition(tmp_path):
             "condition": ["--condition", "middle"],
             "noisy": ["--vehicle", PAPER, "--point", "middle"]}
     for name, src in runs.items():
-        code, out, err = _cli("simulate", *src, "--duration", "5", "--out", tmp_path / name)
+        code, _out, err = _cli("simulate", *src, "--duration", "5", "--out", tmp_path / name)
         assert code == 0, err
     sim = {k: (tmp_path / k / "trace.csv").read_text() for k in runs}
     assert sim["vehicle"] == sim["condition"]  # the vehicle = the condition, noise off

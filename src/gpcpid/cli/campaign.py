@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import click
 
+from gpcpid.cli.options import given_options, vehicle_options
 from gpcpid.cli.root import guarded
 from gpcpid.cli.thruster_flags import thruster_from_flags, thruster_options
 from gpcpid.cli.validate import (
@@ -14,11 +15,13 @@ from gpcpid.cli.validate import (
     flag_errors,
     flag_names,
     plant_condition,
+    resolve_vehicle,
 )
 from gpcpid.defaults import (
     DEFAULT_CHUNK,
     DEFAULT_DURATION,
     DEFAULT_REFERENCE,
+    DEFAULT_TS,
     DEFAULT_UNCERTAINTY,
     PAPER_HORIZONS,
 )
@@ -64,6 +67,7 @@ __all__ = ["campaign_cmd"]
 @click.option("--out", "out", type=str, required=True,
               help="Output directory (runs.parquet, summary.json).")
 @thruster_options()
+@vehicle_options
 @guarded
 @flag_errors(DESIGN_FLAGS)
 def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, duration: float,
@@ -72,28 +76,43 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                  workers: int | None = None, scheduler: str | None = None,
                  thruster: str | None = None, km: float | None = None, tm: float | None = None,
                  u_on: float | None = None, u_off: float | None = None,
-                 min_on: float | None = None, substeps: int | None = None) -> None:
+                 min_on: float | None = None, substeps: int | None = None,
+                 vehicle: str | None = None, point: str | None = None,
+                 qbar: float | None = None, speed: float | None = None,
+                 altitude: float | None = None) -> None:
     """Monte Carlo campaign: the nominal design on dispersed plants; writes DIR.
 
     DIR/runs.parquet is a dataset of parts, one per chunk; rerunning the same command on DIR
-    resumes it (finished chunks are kept), a different campaign on DIR is refused."""
+    resumes it (finished chunks are kept), a different campaign on DIR is refused.
+    --vehicle FILE --point NAME: the vehicle's plant at the point is the nominal one, its Ts,
+    rate limits and (unless --noise) sensor noise apply (docs/vehicle.md)."""
     from gpcpid.campaign.directory import run_campaign_dir, summary_line
     from gpcpid.campaign.run import CampaignSpec
     from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.sim.signals import Disturbances
 
+    ctx = click.get_current_context()
+    res, veh, rec = resolve_vehicle(
+        {"vehicle": vehicle, "point": point, "qbar": qbar, "speed": speed,
+         "altitude": altitude, "condition": condition},
+        given_options(ctx, ("condition",)), noise_key=None)
+    Ts = DEFAULT_TS if veh is None else veh.Ts
+    if veh is not None and "noise" not in given_options(ctx, ("noise",)):
+        noise = veh.sensor_noise
     ref = check_campaign_flags(runs, chunk_size, seed, actuators, uncertainty, noise,
                                duration, reference, out, workers, scheduler)
     # lock --out now (a second driver is refused at once); released when the command ends
     click.get_current_context().call_on_close(OutputLock(out, "campaign", "--out").acquire()
                                               .release)
-    plant = plant_condition(condition)
+    plant = plant_condition(condition) if veh is None else res["plant"]
     thr = thruster_from_flags(thruster, km=km, tm=tm, u_on=u_on, u_off=u_off, min_on=min_on,
                               substeps=substeps)  # before the design (seconds)
     with flag_names(DESIGN_FLAGS):
-        design = design_autopilot(plant, actuators, p=p, m=m)
-    spec = CampaignSpec(plant=plant, controllers={ch: cd.pid() for ch, cd in
-                                                  design.channels.items()},
+        design = design_autopilot(plant, actuators, p=p, m=m, Ts=Ts)
+    rate = {} if veh is None else veh.rate_limits
+    spec = CampaignSpec(plant=plant, controllers={
+        ch: cd.pid(**({"rate_limit": rate[ch]} if ch in rate else {}))
+        for ch, cd in design.channels.items()},
                         runs=runs, seed=seed, uncertainty=uncertainty, duration=duration,
                         reference=ref, noise_var=noise,
                         disturbances=Disturbances.paper() if disturbance else Disturbances(),
@@ -106,10 +125,12 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                             scheduler=scheduler, progress=not quiet,
                             on_repair=lambda msg: click.echo(f"gpcpid: {msg}", err=True),
                             summary_extra={"definition": spec.to_definition(),
-                                           "design": {"condition": condition,
+                                           "design": {"condition": res["condition"],
                                                       "actuators": actuators, "p": p, "m": m,
                                                       "gains": gains,
-                                                      "reference_model": rm}})
+                                                      "reference_model": rm,
+                                                      **({} if rec is None else
+                                                         {"vehicle": rec})}})
     click.echo(summary_line(summ), err=True)
     click.echo(f"gpcpid campaign: {runs} runs, {summ['diverged']} diverged; wrote "
                f"{out}/runs.parquet and {out}/summary.json")
