@@ -57,6 +57,9 @@ bound of the frozen plant at the command (``gpcpid fly``'s tracking specificatio
 criterion for the three conditions)."""
 DEFAULT_SETTLING_BAND = 0.02
 """The settling band as a fraction of the step (the simulator's metrics use the same 2 %)."""
+DEFAULT_FLY_NODES = 8
+"""``gpcpid fly`` without a schedule: the default design at this many points along the
+trajectory (the reference answer; spaced evenly in log qbar)."""
 AMIGO_FILTER_N = 10.0
 """AMIGO's measurement filter rule in ``tune``: ``Tf = Ti/N`` (PI) or ``Td/N`` (PID) with the
 second-order filter (Åström & Hägglund 2006, N = 2..20; docs/tuning.md says why 10)."""

@@ -10,6 +10,7 @@ from gpcpid.cli.campaign import campaign_cmd
 from gpcpid.cli.compare import compare_cmd
 from gpcpid.cli.design import design_cmd
 from gpcpid.cli.export import export_cmd
+from gpcpid.cli.fly import fly_cmd
 from gpcpid.cli.reproduce import reproduce_cmd
 from gpcpid.cli.root import main
 from gpcpid.cli.serve import serve_cmd
@@ -23,5 +24,6 @@ for _cmd in (design_cmd, tune_cmd, simulate_cmd, campaign_cmd, reproduce_cmd, sw
     main.add_command(_cmd)
 del _cmd
 main.add_command(trajectory_cmd)
+main.add_command(fly_cmd)
 
 __all__ = ["main"]

@@ -70,6 +70,8 @@ __all__ = [
 COMMAND_FILES: dict[str, frozenset[str]] = {
     "simulate": frozenset({"trace.csv", "metrics.json", "design.json", "roll.png"}),
     "campaign": frozenset({"campaign.json", "runs.parquet", "summary.json"}),
+    "fly": frozenset({"trace.csv", "metrics.json", "along.csv", "flight.png", "gains.png",
+                      "along.png"}),
     "sweep": frozenset({"sweep.csv", "schedule.csv", "heatmaps.png", "sweep.json",
                         "pwpf_sweep.csv", "pwpf_tradeoff.png", "pwpf_sweep.json"}),  # --pwpf
     "reproduce": frozenset({"claims.json", "report.md", "report.html", "figures"}),

@@ -11,7 +11,7 @@ import numpy as np
 from gpcpid.defaults import SCHEDULING_RATE_RULE
 from gpcpid.flight.along import AlongFlight
 
-__all__ = ["along_figure", "scheduling_rate_figure"]
+__all__ = ["along_figure", "flight_figure", "gains_figure", "scheduling_rate_figure"]
 
 COLORS = {"sensor": "C0", "fin": "C1", "thruster": "C2"}
 
@@ -155,3 +155,62 @@ def scheduling_rate_figure(a: AlongFlight, path: str | Path | None = None, *,
     if path is not None:
         fig.savefig(path, dpi=dpi)
     return fig
+
+
+def _save(fig: Any, path: str | Path | None, dpi: int) -> Any:
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig
+
+
+def flight_figure(columns: dict[str, np.ndarray], limits: dict[str, float],
+                  path: str | Path | None = None, *, title: str = "", dpi: int = 110) -> Any:
+    """A flight's roll (command, what the PIDs saw, the roll), its commands against their
+    limits and the dynamic pressure, against time (``columns``: a flight's ``trace.csv``
+    columns, :meth:`gpcpid.flight.fly.Flight.columns`). Writes ``path`` if given."""
+    fig = _figure((9, 8))
+    ax_r, ax_u, ax_q = fig.subplots(3, 1, sharex=True)
+    t = columns["t"]
+    ax_r.plot(t, columns["reference"], color="k", lw=0.9, ls="--", label="roll command")
+    ax_r.plot(t, columns["reference_seen"], color="0.5", lw=0.9, label="reference seen")
+    ax_r.plot(t, columns["roll"], color="C0", lw=1.2, label="roll")
+    ax_r.set_ylabel("roll [deg]")
+    ax_r.legend(loc="best", fontsize=8)
+    if title:
+        ax_r.set_title(title)
+    for ch, col in (("fin", "C1"), ("thruster", "C2")):
+        u = columns[f"u_{ch}"]
+        lim = limits.get(ch)
+        if lim is None or not np.isfinite(lim) or not np.any(u != 0):
+            continue
+        ax_u.plot(t, u / lim, color=col, lw=0.9, label=f"u_{ch} / {lim:g}")
+    ax_u.axhline(1.0, color="k", lw=0.7, ls=":")
+    ax_u.axhline(-1.0, color="k", lw=0.7, ls=":")
+    ax_u.set_ylabel("command / limit")
+    ax_u.legend(loc="best", fontsize=8)
+    ax_q.semilogy(t, columns["qbar"], color="C3", lw=1.2)
+    ax_q.set_ylabel("qbar [Pa]")
+    ax_q.set_xlabel("t [s]")
+    return _save(fig, path, dpi)
+
+
+def gains_figure(columns: dict[str, np.ndarray], path: str | Path | None = None, *,
+                 title: str = "", dpi: int = 110) -> Any:
+    """The gains in use against time (``kp, ki, kd`` per channel, the measurement filter's
+    ``Tf``), from a flight's ``trace.csv`` columns."""
+    fig = _figure((9, 8))
+    axes = fig.subplots(4, 1, sharex=True)
+    t = columns["t"]
+    for ax, g in zip(axes[:3], ("kp", "ki", "kd"), strict=True):
+        for ch, col in (("fin", "C1"), ("thruster", "C2")):
+            if f"{g}_{ch}" in columns:
+                ax.plot(t, columns[f"{g}_{ch}"], color=col, lw=1.1, label=ch)
+        ax.set_ylabel(g)
+        ax.legend(loc="best", fontsize=8)
+    axes[3].plot(t, columns["filter_tf"], color="C4", lw=1.1)
+    axes[3].set_ylabel("filter Tf [s]")
+    axes[3].set_xlabel("t [s]")
+    if title:
+        axes[0].set_title(title)
+    return _save(fig, path, dpi)

@@ -10,6 +10,8 @@ References (``parse_reference`` accepts the CLI spelling):
 ``ramp:S[:T0]``        ``S (t - T0)`` for ``t >= T0``, else 0 (``S`` in deg/s)
 ``square:A:P[:T0]``    ``+A`` on the first half of each period ``P``, ``-A`` on the
                        second half, from ``T0`` on; 0 before
+``steps:T1=A1,T2=A2``  held commands: ``A_i`` from ``T_i`` until the next ``T``, 0
+                       before ``T1`` (``T`` increasing; a flight's roll commands)
 ``csv:PATH``           table with columns ``t, reference``; linearly interpolated at
                        the samples, held constant before the first and after the last row
 =====================  ==========================================================
@@ -39,12 +41,16 @@ import numpy as np
 
 from gpcpid.errors import InputError, check_finite, check_nonneg, check_positive
 
+MAX_STEPS = 10_000
+"""The most commands a ``steps:`` reference holds."""
+
 __all__ = [
     "Disturbances",
     "Ramp",
     "Reference",
     "Square",
     "Step",
+    "Steps",
     "TableReference",
     "parse_reference",
 ]
@@ -126,6 +132,37 @@ class Square:
                 + (f":{self.start:g}" if self.start else ""))
 
 
+@dataclass(frozen=True)
+class Steps:
+    """Held commands: ``values[i]`` from ``times[i]`` [s] until the next time, 0 before the
+    first (times strictly increasing, >= 0)."""
+
+    times: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.times, dtype=float)
+        v = np.asarray(self.values, dtype=float)
+        if t.ndim != 1 or t.size < 1 or t.shape != v.shape or t.size > MAX_STEPS:
+            raise InputError("reference", f"steps: needs 1 to {MAX_STEPS} T=A pairs",
+                             self.spec)
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))) or t[0] < 0 or \
+                (t.size > 1 and not np.all(np.diff(t) > 0)):
+            raise InputError("reference", "steps: times must be finite, >= 0 and strictly "
+                             "increasing, values finite", self.spec)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        tt = np.asarray(t, dtype=float)
+        idx = np.searchsorted(np.asarray(self.times), tt, side="right") - 1
+        vals = np.concatenate([[0.0], np.asarray(self.values, dtype=float)])
+        return vals[idx + 1]
+
+    @property
+    def spec(self) -> str:
+        return "steps:" + ",".join(f"{a:g}={b:g}" for a, b in zip(self.times, self.values,
+                                                                  strict=False))
+
+
 @dataclass(frozen=True, eq=False)
 class TableReference:
     """Tabulated reference: linear interpolation of ``(t, values)`` at the samples, constant
@@ -186,7 +223,7 @@ class TableReference:
         return cls(tuple(ts), tuple(vs), source=str(path))
 
 
-Reference = Step | Ramp | Square | TableReference
+Reference = Step | Ramp | Square | Steps | TableReference
 
 
 def _num(field: str, s: str) -> float:
@@ -199,13 +236,14 @@ def _num(field: str, s: str) -> float:
     return x
 
 
-_REF_HELP = "must be step:AMP[:T0], ramp:SLOPE[:T0], square:AMP:PERIOD[:T0] or csv:PATH"
+_REF_HELP = ("must be step:AMP[:T0], ramp:SLOPE[:T0], square:AMP:PERIOD[:T0], "
+             "steps:T1=A1,T2=A2,... or csv:PATH")
 
 
 def parse_reference(spec: str | float | Reference) -> Reference:
     """A reference from its CLI/TOML spelling (see the module docstring); a number ``A`` means
     ``step:A``; reference objects pass through."""
-    if isinstance(spec, (Step, Ramp, Square, TableReference)):
+    if isinstance(spec, (Step, Ramp, Square, Steps, TableReference)):
         return spec
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         return Step(float(spec))
@@ -217,6 +255,12 @@ def parse_reference(spec: str | float | Reference) -> Reference:
         if not rest:
             raise InputError("reference", _REF_HELP, spec)
         return TableReference.from_csv(rest)
+    if kind == "steps":
+        pairs = [p.partition("=") for p in rest.split(",")] if rest else []
+        if not pairs or len(pairs) > MAX_STEPS or any(not eq for _, eq, _ in pairs):
+            raise InputError("reference", _REF_HELP, spec)
+        return Steps(tuple(_num("reference", a) for a, _, _ in pairs),
+                     tuple(_num("reference", b) for _, _, b in pairs))
     parts = rest.split(":") if rest else []
     if kind == "step" and 1 <= len(parts) <= 2:
         vals = [_num("reference", p) for p in parts]
