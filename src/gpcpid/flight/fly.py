@@ -69,7 +69,7 @@ from gpcpid.sim.flight import (
 )
 from gpcpid.sim.signals import parse_reference
 
-__all__ = ["SETPOINT_MODES", "Flight", "FlightConditions", "FlightControllers",
+__all__ = ["SETPOINT_MODES", "Flight", "FlightConditions", "FlightControllers", "FrozenPlants",
            "flight_conditions", "flight_reference", "fly", "frozen_controllers",
            "node_controllers", "node_times", "schedule_controllers"]
 
@@ -406,15 +406,16 @@ def fly(cond: FlightConditions, controllers: FlightControllers, *,
     v = cond.vehicle
     cmds = [(res.signal("u_fin")[0], v.fin.limit), (res.signal("u_thruster")[0],
                                                      v.thruster.limit)]
-    plants = _PhasePlants(cond)
+    plants = FrozenPlants(cond)
     ph = tuple(phase_metrics(cond.t, r, roll, cmds, plants, spec=sp,
                              actuators=gains.channels))
     return Flight(conditions=cond, controllers=controllers, result=res, setpoint=setpoint,
                   phases=ph, spec=sp, reference_spec=str(reference))
 
 
-class _PhasePlants(Sequence):
-    """The frozen plant at each sample, built when asked (phase_metrics reads a few)."""
+class FrozenPlants(Sequence):
+    """The frozen plant at each sample of ``cond``, built when asked (the phase metrics read
+    the few at the commands)."""
 
     def __init__(self, cond: FlightConditions) -> None:
         self._c = cond
