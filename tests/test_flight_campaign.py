@@ -4,12 +4,12 @@ row is the flight ``gpcpid.flight.fly`` flies with the same draws."""
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+import tomllib
 
 from gpcpid.campaign.flights import (
     FlightCampaignSpec,
