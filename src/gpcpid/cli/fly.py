@@ -37,10 +37,13 @@ _FLAGS = {"reference": "--reference", "setpoint": "--setpoint", "noise_var": "--
           "point": "--frozen-point", "times": "--duration"}
 
 
-def _perturbation(text: str | None) -> tuple[float, float]:
-    allowed = "must be F1,F2: the factors on A1 and A2 (e.g. 0.7,1.3)"
+def _perturbation(text: str | None) -> tuple[float, float] | None:
+    """``--perturb F1,F2`` as factors; ``worst``: None (the frozen-time search decides)."""
+    allowed = "must be F1,F2 (the factors on A1 and A2, e.g. 0.7,1.3) or worst"
     if text is None:
         return 1.0, 1.0
+    if text == "worst":
+        return None
     parts = text.split(",")
     try:
         f1, f2 = (float(x) for x in parts)
@@ -78,7 +81,11 @@ def _perturbation(text: str | None) -> tuple[float, float]:
               help="Sensor noise variance [deg^2 per sample] [the vehicle's sensor_noise].")
 @click.option("--seed", "seed", type=int, default=0, show_default=True, help="Noise seed.")
 @click.option("--perturb", "perturb", type=str, default=None,
-              help="Factors F1,F2 on the plant's A1 and A2 along the whole flight [1,1].")
+              help="Factors F1,F2 on the plant's A1 and A2 along the whole flight, or worst "
+                   "(the +-30 % corner the frozen-time analysis finds worst) [1,1].")
+@click.option("--time-scale", "time_scale", type=float, default=1.0, show_default=True,
+              help="Fly the trajectory K times faster (its times divided by K): how fast the "
+                   "condition may change before the loop misses the specification.")
 @click.option("--duration", "duration", type=float, default=None,
               help="Fly the first DURATION s [the whole trajectory].")
 @click.option("--stride", "stride", type=int, default=None,
@@ -91,8 +98,8 @@ def _perturbation(text: str | None) -> tuple[float, float]:
 @guarded
 def fly_cmd(vehicle: str, trajectory: str, schedule: str | None, frozen_point: str | None,
             nodes: int | None, reference: str, setpoint: str, authority: float,
-            noise: float | None, seed: int, perturb: str | None, duration: float | None,
-            stride: int | None, no_analysis: bool, out: str) -> None:
+            noise: float | None, seed: int, perturb: str | None, time_scale: float,
+            duration: float | None, stride: int | None, no_analysis: bool, out: str) -> None:
     """Fly the autopilot along a trajectory and write DIR (docs/flight.md)."""
     given = [x for x in (schedule, frozen_point, nodes) if x is not None]
     if len(given) > 1:
@@ -102,9 +109,11 @@ def fly_cmd(vehicle: str, trajectory: str, schedule: str | None, frozen_point: s
     if noise is not None and not (noise >= 0 and noise < 1e6):
         raise InputError("--noise", "must be a variance in [0, 1e6) [deg^2]", noise)
     pert = _perturbation(perturb)
+    if not (time_scale > 0 and time_scale <= 1000):
+        raise InputError("--time-scale", "must be a number in (0, 1000]", time_scale)
     with flag_names({"out": "--out"}), locked_out(out, "fly"), flag_names(_FLAGS):
         info = _fly(vehicle, trajectory, schedule, frozen_point, nodes, reference,
-                    setpoint, authority, noise, seed, pert, duration, stride,
+                    setpoint, authority, noise, seed, pert, time_scale, duration, stride,
                     no_analysis, out)
     f = info["flight"]
     if not f["meets"]:
@@ -122,18 +131,27 @@ def fly_cmd(vehicle: str, trajectory: str, schedule: str | None, frozen_point: s
 
 def _fly(vehicle: str, trajectory: str, schedule: str | None, frozen_point: str | None,
          nodes: int | None, reference: str, setpoint: str, authority: float,
-         noise: float | None, seed: int, pert: tuple[float, float], duration: float | None,
-         stride: int | None, no_analysis: bool, out: str) -> dict[str, Any]:
+         noise: float | None, seed: int, pert: tuple[float, float] | None, time_scale: float,
+         duration: float | None, stride: int | None, no_analysis: bool, out: str
+         ) -> dict[str, Any]:
     from gpcpid.control.schedule import read_schedule
     from gpcpid.flight import fly as fl
-    from gpcpid.flight.trajectory import read_trajectory
-    from gpcpid.flight.write import analyse_flight, write_flight
+    from gpcpid.flight.trajectory import Trajectory, read_trajectory
+    from gpcpid.flight.write import analyse_flight, worst_corner, write_flight
     from gpcpid.gpc.autopilot import design_autopilot
     from gpcpid.gpc.spec import resolve_specification
 
     veh = read_vehicle(vehicle)
     traj = read_trajectory(trajectory, field="--trajectory")
-    cond = fl.flight_conditions(veh, traj, duration=duration, perturbation=pert)
+    if time_scale != 1.0:
+        traj = Trajectory(t=traj.t / time_scale, qbar=traj.qbar, speed=traj.speed,
+                          altitude=traj.altitude,
+                          source=f"{traj.source} ({time_scale:g}x faster)")
+
+    def conditions(f1: float = 1.0, f2: float = 1.0) -> Any:
+        return fl.flight_conditions(veh, traj, duration=duration, perturbation=(f1, f2))
+
+    cond = conditions()
     kw = {"Ts": veh.Ts, "sensor_noise": veh.sensor_noise}
     if schedule is not None:
         with flag_names({"schedule": "--schedule", "path": "--schedule"}):
@@ -146,13 +164,17 @@ def _fly(vehicle: str, trajectory: str, schedule: str | None, frozen_point: str 
     else:
         ctl = fl.node_controllers(cond, DEFAULT_FLY_NODES if nodes is None else nodes,
                                   design_autopilot, **kw)
+    spec = (ctl.designs[0].specification if ctl.designs else
+            resolve_specification(ms=DEFAULT_MS, mt=None, sensor_noise=veh.sensor_noise,
+                                  noise_cap=None, margins=None, overshoot=None))
+    extra: dict[str, Any] = {"time_scale": time_scale}
+    if pert is None:
+        pert, extra["worst_perturbation"] = worst_corner(conditions, lambda _c: ctl, spec,
+                                                         stride=stride)
+    if pert != (1.0, 1.0):
+        cond = conditions(*pert)
     flight = fl.fly(cond, ctl, reference=reference, setpoint=setpoint, authority=authority,
                     noise_var=noise, seed=seed)
-    along = None
-    if not no_analysis:
-        spec = (ctl.designs[0].specification if ctl.designs else
-                resolve_specification(ms=DEFAULT_MS, mt=None, sensor_noise=veh.sensor_noise,
-                                      noise_cap=None, margins=None, overshoot=None))
-        along = analyse_flight(flight, spec, stride=stride)
+    along = None if no_analysis else analyse_flight(flight, spec, stride=stride)
     with staged_dir(out, "fly") as tmp:
-        return write_flight(flight, tmp, along=along)
+        return write_flight(flight, tmp, along=along, extra=extra)

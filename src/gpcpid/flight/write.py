@@ -34,7 +34,10 @@ from gpcpid.flight.along import AlongFlight, along_flight, write_along_csv
 from gpcpid.flight.fly import Flight
 from gpcpid.flight.plots import along_figure, flight_figure, gains_figure
 
-__all__ = ["FLY_FILES", "analyse_flight", "write_flight"]
+__all__ = ["CORNERS", "FLY_FILES", "analyse_flight", "worst_corner", "write_flight"]
+
+#: the +-30 % corners of (A1, A2) the frozen-time search for the worst perturbation tries
+CORNERS = ((0.7, 0.7), (0.7, 1.3), (1.3, 0.7), (1.3, 1.3))
 
 FLY_FILES = ("trace.csv", "metrics.json", "along.csv", "flight.png", "gains.png", "along.png")
 
@@ -49,8 +52,35 @@ def analyse_flight(flight: Flight, spec: LoopSpecification | None, *,
     return along_flight(plants, ctls, c.Ts, times=c.t, spec=spec, stride=stride)
 
 
+def worst_corner(make_conditions: Any, controllers_for: Any, spec: LoopSpecification | None,
+                 *, corners: Any = CORNERS, stride: int | None = None
+                 ) -> tuple[tuple[float, float], dict[str, Any]]:
+    """The perturbation the frozen-time analysis finds worst along the flight: for each
+    corner ``(f1, f2)`` (factors on ``A1`` and ``A2``) the frozen loop along the flight
+    (``make_conditions(f1, f2)`` gives the flight's conditions, ``controllers_for(cond)`` its
+    controllers), ranked by the share of analysed samples that miss ``spec`` (an unstable
+    sample counts as a miss), then by the largest ``Ms`` (an unstable sample: infinite).
+    Returns the worst corner and the ranking (JSON-ready) for ``metrics.json``."""
+    rank = []
+    for f1, f2 in corners:
+        cond = make_conditions(float(f1), float(f2))
+        ctl = controllers_for(cond)
+        plants = [cond.plant(k) for k in range(cond.n)]
+        ctls = [ctl.at(k) for k in range(cond.n)]
+        a = along_flight(plants, ctls, cond.Ts, times=cond.t, spec=spec, stride=stride)
+        ms = np.where(a.stable, a.ms, np.inf)
+        miss = float(np.mean(~a.passes)) if spec is not None else float(np.mean(~a.stable))
+        rank.append({"A1": float(f1), "A2": float(f2), "miss_share": miss,
+                     "ms_max": float(np.max(ms)), "unstable_share": float(np.mean(~a.stable))})
+    rank.sort(key=lambda r: (-r["miss_share"], -r["ms_max"]))
+    best = rank[0]
+    return (best["A1"], best["A2"]), {"chosen_by": "frozen-time analysis along the flight: "
+                                      "largest share of samples missing the specification, "
+                                      "then the largest Ms", "corners": rank}
+
+
 def write_flight(flight: Flight, out: str | Path, *, along: AlongFlight | None = None,
-                 figures: bool = True) -> dict[str, Any]:
+                 figures: bool = True, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """Write ``flight``'s files into the directory ``out`` (module docstring); returns the
     metrics written to ``metrics.json``."""
     import pandas as pd  # heavy: pandas, only when a trace is written
@@ -64,6 +94,8 @@ def write_flight(flight: Flight, out: str | Path, *, along: AlongFlight | None =
         "phases": [p.to_dict() for p in flight.phases],
         "metrics": {k: _scalar(v) for k, v in met.run(0).items()},
     }
+    if extra:
+        info.update(extra)
     if along is not None:
         info["along"] = along.summary()
         write_along_csv(along, d / "along.csv")
