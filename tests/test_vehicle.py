@@ -144,3 +144,12 @@ def test_table_and_point_errors(paper):
     with pytest.raises(InputError) as e:
         paper.coefficients(100.0, 300.0, 1e6)
     assert e.value.field == "altitude"
+
+
+def test_docstring_examples():
+    import doctest
+
+    import gpcpid.plant.vehicle as mod
+
+    res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert res.attempted > 0 and res.failed == 0
