@@ -156,3 +156,18 @@ def test_export_and_simulate_equal_the_condition(tmp_path):
     sim = {k: (tmp_path / k / "trace.csv").read_text() for k in runs}
     assert sim["vehicle"] == sim["condition"]  # the vehicle = the condition, noise off
     assert sim["noisy"] != sim["condition"]  # the vehicle's sensor noise: simulate's default
+
+
+def test_compare_equals_the_condition(tmp_path):
+    import csv
+
+    rows = {}
+    for name, src in {"v": ["--vehicle", PAPER, "--point", "low"],
+                      "c": ["--condition", "low"]}.items():
+        code, _out, err = _cli("compare", *src, "--controllers", "simc", "--runs", "1",
+                               "--duration", "5", "--quiet", "--out", tmp_path / name)
+        assert code == 0, err
+        with open(tmp_path / name / "compare.csv") as fh:
+            rows[name] = [{k: v for k, v in r.items() if not k.startswith("cost_")}
+                          for r in csv.DictReader(fh)]  # cost_*: wall-clock timings
+    assert rows["v"] == rows["c"]
