@@ -171,3 +171,21 @@ def test_compare_equals_the_condition(tmp_path):
             rows[name] = [{k: v for k, v in r.items() if not k.startswith("cost_")}
                           for r in csv.DictReader(fh)]  # cost_*: wall-clock timings
     assert rows["v"] == rows["c"]
+
+
+def test_rate_limits_reach_the_simulation(tmp_path):
+    """A rate limit given in the file is the PID's command rate limit of the simulation."""
+    from gpcpid.cli.simulate import vehicle_overrides
+    from gpcpid.plant.vehicle_file import load_vehicle
+    from gpcpid.scenarios.schema import Scenario
+
+    f = tmp_path / "v.toml"
+    f.write_text(_sub("# rate_limit = 200.0", "rate_limit = 50.0"))
+    veh = load_vehicle(f)
+    assert veh.rate_limits == {"fin": 50.0}
+    over = vehicle_overrides(veh, veh.plant_at("low"), Scenario(), None)
+    assert over["controller.rate_limit_fin"] == 50.0
+    assert "controller.rate_limit_thruster" not in over
+    assert over["simulation.noise_var"] == 0.09 and over["design.Ts"] == 0.01
+    sc = Scenario().with_overrides(**over)
+    assert sc.controller.rate_limit_fin == 50.0 and sc.plant.A1 == 20.0
