@@ -189,3 +189,18 @@ def test_rate_limits_reach_the_simulation(tmp_path):
     assert over["simulation.noise_var"] == 0.09 and over["design.Ts"] == 0.01
     sc = Scenario().with_overrides(**over)
     assert sc.controller.rate_limit_fin == 50.0 and sc.plant.A1 == 20.0
+
+
+def test_qbar_speed_altitude_equal_the_point():
+    """--qbar/--speed/--altitude of the middle point: the middle condition's numbers, the
+    plant named custom (a flight condition, not a named point)."""
+    code, out, err = _cli("design", "--vehicle", PAPER, "--qbar", "6400", "--speed", "697",
+                          "--altitude", "27630", "--json")
+    assert code == 0, err
+    a = json.loads(out)
+    code, out, err = _cli("design", "--condition", "middle", "--json")
+    b = json.loads(out)
+    assert a.pop("vehicle") == {"file": str(PAPER), "point": None, "qbar": 6400.0,
+                                "speed": 697.0, "altitude": 27630.0}
+    assert (a.pop("condition"), b.pop("condition")) == ("custom", "middle")
+    assert a == b
