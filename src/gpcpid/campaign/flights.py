@@ -24,26 +24,39 @@ the simulator's whole-flight metrics. A flight's row does not depend on the chun
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gpcpid.campaign.directory import campaign_definition
+from gpcpid.campaign.executor import execute
+from gpcpid.campaign.store import PARTS, definition_hash, part_files
+from gpcpid.control.schedule import read_schedule
 from gpcpid.defaults import DEFAULT_FLY_NODES, DEFAULT_REFERENCE_AUTHORITY, DEFAULT_UNCERTAINTY
 from gpcpid.errors import InputError, check_finite, check_int_range
+from gpcpid.files.jsonio import write_json
 from gpcpid.flight.fly import (
     FlightConditions,
     FrozenPlants,
     flight_conditions,
     flight_reference,
+    frozen_controllers,
+    node_controllers,
+    schedule_controllers,
 )
 from gpcpid.flight.phases import TrackingSpec, phase_metrics
 from gpcpid.flight.trajectory import Trajectory
+from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant.vehicle import Vehicle
+from gpcpid.sim.flight import PlantPath, simulate_flight
+from gpcpid.sim.signals import parse_reference
 
 __all__ = [
     "CHUNK_FN",
@@ -183,16 +196,11 @@ def _controllers(definition_text: str) -> Any:
     """The campaign's controllers, built once per process (the designs of ``nodes`` cost
     seconds each): for ``schedule`` the Schedule, else the per-sample controllers of the
     nominal flight (they depend on time only)."""
-    from gpcpid.control.schedule import read_schedule  # pandas, where it is used
-    from gpcpid.flight.fly import frozen_controllers, node_controllers
-    from gpcpid.gpc.autopilot import design_autopilot
 
     spec = FlightCampaignSpec.from_definition(json.loads(definition_text))
     veh = spec.vehicle()
     kw = {"Ts": veh.Ts, "sensor_noise": veh.sensor_noise}
     if spec.controllers == "schedule":
-        import tempfile
-
         with tempfile.TemporaryDirectory() as d:
             p = Path(d) / "schedule.csv"
             p.write_text(spec.schedule_text or "")
@@ -206,8 +214,6 @@ def _controllers(definition_text: str) -> Any:
 
 def _one_flight(spec: FlightCampaignSpec, ctl_src: Any, cond: FlightConditions, seed: int,
                 ref: np.ndarray) -> dict[str, Any]:
-    from gpcpid.flight.fly import schedule_controllers
-    from gpcpid.sim.flight import PlantPath, simulate_flight
 
     ctl = (schedule_controllers(ctl_src, cond) if spec.controllers == "schedule"
            else ctl_src)
@@ -278,14 +284,10 @@ def _strip_runtime(text: str) -> str:
 
 
 def _scaled(cond: FlightConditions, f1: float, f2: float) -> FlightConditions:
-    import dataclasses
-
     return dataclasses.replace(cond, A1=cond.A1 * f1, A2=cond.A2 * f2, perturbation=(f1, f2))
 
 
 def _reference(spec: str, t: np.ndarray) -> np.ndarray:
-    from gpcpid.sim.signals import parse_reference
-
     return np.asarray(parse_reference(spec).sample(t), dtype=float)
 
 
@@ -320,10 +322,6 @@ def run_flight_campaign_dir(spec: FlightCampaignSpec, out: str | Path, *,
     processes / at ``scheduler`` / on ``client``) and write ``out/summary.json``
     (:func:`summarize_flights` plus the timing: ``wall_s``, ``flights_computed``,
     ``s_per_flight`` of the flights this call computed)."""
-    from gpcpid.campaign.directory import campaign_definition
-    from gpcpid.campaign.executor import execute
-    from gpcpid.campaign.store import definition_hash
-    from gpcpid.files.jsonio import write_json
 
     defn = campaign_definition(spec)
     res = execute(out, defn, spec.runs, CHUNK_FN, chunk_size=chunk_size, workers=workers,
@@ -343,7 +341,6 @@ def load_flights(out: str | Path) -> Any:
     """The flights of a campaign directory as one DataFrame (ordered by ``run``)."""
     import pandas as pd  # heavy: pandas and pyarrow, where they are used
 
-    from gpcpid.campaign.store import PARTS, part_files
 
     files = part_files(Path(out) / PARTS)
     df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
