@@ -102,3 +102,28 @@ def test_dask_local_cluster_gives_the_same_rows(spec, reference_rows, tmp_path):
     assert s["workers"] == 2 and s["flights"] == 5
     pd.testing.assert_frame_equal(load_flights(tmp_path / "d"), df, check_exact=True)
     assert 0.0 <= s["meets_fraction"] <= 1.0 and len(s["worst"]) == 5
+
+
+def test_cli_flight_campaign_resumes_and_refuses_another(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from gpcpid.cli import main
+
+    out = tmp_path / "c"
+    argv = ["campaign", "--vehicle", str(VEHICLE), "--trajectory", str(FLIGHT),
+            "--frozen-point", "middle", "--runs", "3", "--duration", "4", "--reference",
+            "steps:1=10", "--chunk-size", "2", "--quiet", "--out", str(out)]
+    r = CliRunner().invoke(main, argv)
+    assert r.exit_code == 0, r.output
+    s = json.loads((out / "summary.json").read_text())
+    assert s["flights"] == 3 and s["chunks_computed"] == 2 and 0 <= s["meets_fraction"] <= 1
+    r = CliRunner().invoke(main, argv)
+    assert r.exit_code == 0 and json.loads((out / "summary.json").read_text())[
+        "chunks_skipped"] == 2
+    r = CliRunner().invoke(main, [*argv[:-2], "--seed", "5", "--out", str(out)])
+    assert r.exit_code == 2 and "different campaign" in r.output
+    r = CliRunner().invoke(main, ["campaign", "--runs", "3", "--nodes", "2", "--out",
+                                  str(tmp_path / "x")])
+    assert r.exit_code == 2 and r.output.startswith("gpcpid: error: --nodes")

@@ -3,7 +3,10 @@ resumable campaign directory (:mod:`gpcpid.campaign.directory`)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
+import tomllib
 
 from gpcpid.cli.options import given_options, vehicle_options
 from gpcpid.cli.root import guarded
@@ -15,6 +18,7 @@ from gpcpid.cli.validate import (
     flag_errors,
     flag_names,
     plant_condition,
+    read_vehicle,
     resolve_vehicle,
 )
 from gpcpid.defaults import (
@@ -25,6 +29,7 @@ from gpcpid.defaults import (
     DEFAULT_UNCERTAINTY,
     PAPER_HORIZONS,
 )
+from gpcpid.errors import InputError
 from gpcpid.files.outputs import OutputLock
 
 # (the design, the simulator (numba) and the campaign runner (pyarrow, Dask) are imported
@@ -66,6 +71,20 @@ __all__ = ["campaign_cmd"]
 @click.option("--quiet", is_flag=True, default=False, help="No progress bar.")
 @click.option("--out", "out", type=str, required=True,
               help="Output directory (runs.parquet, summary.json).")
+@click.option("--trajectory", "trajectory", type=str, default=None,
+              help="With --vehicle: a flight campaign along this trajectory CSV "
+                   "(docs/flight.md): dispersed derivatives, speed profile and noise seed.")
+@click.option("--schedule", "schedule", type=str, default=None,
+              help="With --trajectory: the schedule.csv the flights fly (as gpcpid fly).")
+@click.option("--frozen-point", "frozen_point", type=str, default=None,
+              help="With --trajectory: one point's design for the whole flight.")
+@click.option("--nodes", "nodes", type=int, default=None,
+              help="With --trajectory: default designs at N points along it [8].")
+@click.option("--speed-scatter", "speed_scatter", type=float, default=None,
+              help="With --trajectory: the speed profile scaled by 1 +- this fraction per "
+                   "flight [0.05].")
+@click.option("--setpoint", "setpoint", type=str, default="feedforward", show_default=True,
+              help="With --trajectory: the set-point path (as gpcpid fly).")
 @thruster_options()
 @vehicle_options
 @guarded
@@ -79,7 +98,10 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                  min_on: float | None = None, substeps: int | None = None,
                  vehicle: str | None = None, point: str | None = None,
                  qbar: float | None = None, speed: float | None = None,
-                 altitude: float | None = None) -> None:
+                 altitude: float | None = None, trajectory: str | None = None,
+                 schedule: str | None = None, frozen_point: str | None = None,
+                 nodes: int | None = None, speed_scatter: float | None = None,
+                 setpoint: str = "feedforward") -> None:
     """Monte Carlo campaign: the nominal design on dispersed plants; writes DIR.
 
     DIR/runs.parquet is a dataset of parts, one per chunk; rerunning the same command on DIR
@@ -92,6 +114,21 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
     from gpcpid.sim.signals import Disturbances
 
     ctx = click.get_current_context()
+    flight_flags = {"--schedule": schedule, "--frozen-point": frozen_point, "--nodes": nodes,
+                    "--speed-scatter": speed_scatter}
+    if trajectory is not None:
+        if vehicle is None:
+            raise InputError("--trajectory", "needs --vehicle FILE")
+        _flight_campaign(ctx, vehicle=vehicle, trajectory=trajectory, schedule=schedule,
+                         frozen_point=frozen_point, nodes=nodes, speed_scatter=speed_scatter,
+                         setpoint=setpoint, runs=runs, seed=seed, uncertainty=uncertainty,
+                         reference=reference, noise=noise, duration=duration,
+                         chunk_size=chunk_size, workers=workers, scheduler=scheduler,
+                         quiet=quiet, out=out)
+        return
+    for flag, v in flight_flags.items():
+        if v is not None:
+            raise InputError(flag, "is for a flight campaign (--vehicle F --trajectory T)")
     res, veh, rec = resolve_vehicle(
         {"vehicle": vehicle, "point": point, "qbar": qbar, "speed": speed,
          "altitude": altitude, "condition": condition},
@@ -133,4 +170,57 @@ def campaign_cmd(runs: int, condition: str, actuators: str, p: int, m: int, dura
                                                          {"vehicle": rec})}})
     click.echo(summary_line(summ), err=True)
     click.echo(f"gpcpid campaign: {runs} runs, {summ['diverged']} diverged; wrote "
+               f"{out}/runs.parquet and {out}/summary.json")
+
+
+def _flight_campaign(ctx: click.Context, *, vehicle: str, trajectory: str,
+                     schedule: str | None, frozen_point: str | None, nodes: int | None,
+                     speed_scatter: float | None, setpoint: str, runs: int, seed: int,
+                     uncertainty: float, reference: str, noise: float, duration: float,
+                     chunk_size: int, workers: int | None, scheduler: str | None, quiet: bool,
+                     out: str) -> None:
+    """``campaign --vehicle F --trajectory T``: a flight campaign (:mod:`gpcpid.campaign.
+    flights`) in the campaign directory ``out``."""
+    from gpcpid.campaign.flights import DEFAULT_SPEED_SCATTER, FlightCampaignSpec
+    from gpcpid.campaign.flights import run_flight_campaign_dir as run_flights
+    from gpcpid.flight.fly import SETPOINT_MODES
+    from gpcpid.flight.trajectory import read_trajectory
+
+    if sum(x is not None for x in (schedule, frozen_point, nodes)) > 1:
+        raise InputError("--schedule", "give one of --schedule, --frozen-point, --nodes")
+    if setpoint not in SETPOINT_MODES:
+        raise InputError("--setpoint", f"must be one of {list(SETPOINT_MODES)}", setpoint)
+    given = given_options(ctx, ("noise", "duration", "chunk_size"))
+    veh = read_vehicle(vehicle)
+    data = tomllib.loads(Path(vehicle).read_text(encoding="utf-8"))
+    traj = read_trajectory(trajectory, field="--trajectory")
+    sched_text = None
+    if schedule is not None:
+        from gpcpid.control.schedule import read_schedule
+
+        with flag_names({"schedule": "--schedule", "path": "--schedule"}):
+            read_schedule(schedule, Ts=veh.Ts)  # refused now, not in a worker
+        sched_text = Path(schedule).read_text(encoding="utf-8")
+    mode = "schedule" if schedule else ("frozen" if frozen_point else "nodes")
+    if frozen_point is not None:
+        with flag_names({"point": "--frozen-point"}):
+            veh.point(frozen_point)
+    with flag_names({"runs": "--runs", "seed": "--seed", "uncertainty": "--uncertainty",
+                     "speed_scatter": "--speed-scatter", "nodes": "--nodes"}):
+        spec = FlightCampaignSpec(
+            vehicle_data=data, trajectory=traj, runs=runs, controllers=mode,
+            schedule_text=sched_text, point=frozen_point,
+            nodes=8 if nodes is None else nodes, seed=seed, uncertainty=uncertainty,
+            speed_scatter=DEFAULT_SPEED_SCATTER if speed_scatter is None else speed_scatter,
+            reference=reference, setpoint=setpoint,
+            noise_var=noise if "noise" in given else None,
+            duration=duration if "duration" in given else None)
+    ctx.call_on_close(OutputLock(out, "campaign", "--out").acquire().release)
+    summ = run_flights(spec, out, chunk_size=chunk_size if "chunk_size" in given else 16,
+                       workers=workers, scheduler=scheduler, progress=not quiet,
+                       on_repair=lambda msg: click.echo(f"gpcpid: {msg}", err=True))
+    worst = ", ".join(str(w["seed"]) for w in summ["worst"][:3])
+    click.echo(f"gpcpid campaign: {summ['flights']} flights, {summ['meeting']} "
+               f"({100 * summ['meets_fraction']:.3g} %) meet the tracking specification, "
+               f"{summ['diverged']} diverged; worst flights' seeds {worst}; wrote "
                f"{out}/runs.parquet and {out}/summary.json")
