@@ -169,11 +169,18 @@ class FlightGains:
 
 def _filter_coefficients(tf: np.ndarray, Ts: float) -> np.ndarray:
     """``(..., 5)``: :func:`gpcpid.control.measurement_filter.measurement_filter_coefficients`
-    of the time constants ``tf`` (all > 0), the same operations element by element."""
+    of the time constants ``tf``, the same operations element by element. ``Tf = 0`` (no
+    filter at that sample, in a flight whose filter is on elsewhere) gives ``(1, 0, 0, 0,
+    0)``, as the scheduled C does: the output is the input plus the states, which flush to 0
+    within two samples (``w1 <- w2``, ``w2 <- 0``), so the filter is off from then on."""
     c = 2.0 * tf / Ts
     a0 = 1.0 + c + 0.5 * c * c
-    return np.stack([1.0 / a0, 2.0 / a0, 1.0 / a0, (2.0 - c * c) / a0,
-                     (1.0 - c + 0.5 * c * c) / a0], axis=-1)
+    out = np.stack([1.0 / a0, 2.0 / a0, 1.0 / a0, (2.0 - c * c) / a0,
+                    (1.0 - c + 0.5 * c * c) / a0], axis=-1)
+    off = np.asarray(tf) <= 0.0
+    if np.any(off):
+        out[off] = (1.0, 0.0, 0.0, 0.0, 0.0)
+    return out
 
 
 def _cells(g: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -259,10 +266,7 @@ def scheduled_parameters(schedule: Schedule, sx: Any, sy: Any) -> FlightGains:
     if ftf is None:
         ftf = np.full(x2.shape, check_filter_tf(schedule.filter_tf))
     filt = None
-    if np.any(ftf > 0.0):
-        if not np.all(ftf > 0.0):
-            raise InputError("schedule.filter_tf", "the measurement filter must be on (Tf > 0) "
-                             "at every sample of a flight or at none")
+    if np.any(ftf > 0.0):  # (a sample with Tf = 0 gets the identity: see _filter_coefficients)
         filt = _filter_coefficients(ftf, Ts)
     return FlightGains(params=params, channels=tuple(schedule.channels), Ts=Ts, filter=filt)
 
@@ -322,10 +326,7 @@ def pid_parameters(controllers: Sequence[Any] | Mapping[str, DiscretePid]) -> Fl
         raise InputError("controllers", "all controllers must share one Ts", sorted(Ts_set))
     Ts = Ts_set.pop()
     filt = None
-    if np.any(ftf > 0):
-        if not np.all(ftf > 0):
-            raise InputError("filter_tf", "the measurement filter must be on (Tf > 0) at every "
-                             "sample of a flight or at none")
+    if np.any(ftf > 0):  # (a sample with Tf = 0 gets the identity: see _filter_coefficients)
         filt = _filter_coefficients(ftf, Ts)
     assert chans is not None
     return FlightGains(params=params, channels=chans, Ts=Ts, filter=filt)
