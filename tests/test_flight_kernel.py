@@ -299,8 +299,11 @@ def test_flight_refusals_and_batch() -> None:
     with pytest.raises(InputError, match="Ts"):
         simulate_flight([plant] * 2, pids, Ts=0.02)
     f_on = _pids(filter_tf=0.02)
-    with pytest.raises(InputError, match="filter"):
-        simulate_flight([plant] * 2, [pids, f_on])
+    # a filter off at one sample and on at the next: no filter there, (1, 0, 0, 0, 0)
+    mixed = simulate_flight([plant] * 2, [pids, f_on])
+    assert np.array_equal(mixed.gains.filter[0][0], [1.0, 0.0, 0.0, 0.0, 0.0])
+    assert np.array_equal(mixed.gains.filter[0][1],
+                          measurement_filter_coefficients(0.02, pids["fin"].Ts))
     with pytest.raises(InputError, match="pair mode"):
         simulate_flight([plant] * 2, [pids, _pids(pair=True)])
     # a batch in one call (the parallel kernel), each flight the same as alone
