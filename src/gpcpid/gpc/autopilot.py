@@ -124,7 +124,8 @@ class AutopilotDesign:
         model = self.loop_model() if model is None else model
         L = model.loop_response([cd.controller_coefficients()[1]
                                  for cd in self.channels.values()])
-        lm = np.log(np.abs(L))
+        with np.errstate(divide="ignore"):  # |L| = 0 (a loop without that channel): -inf
+            lm = np.log(np.abs(L))
         idx = np.flatnonzero(np.sign(lm[:-1]) * np.sign(lm[1:]) < 0)
         if idx.size == 0:
             return math.nan
