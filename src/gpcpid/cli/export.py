@@ -14,7 +14,7 @@ import click
 from click.core import ParameterSource
 
 from gpcpid.cli.design import build_design, design_cmd
-from gpcpid.cli.root import guarded
+from gpcpid.cli.root import guarded, warn
 from gpcpid.cli.validate import resolve_vehicle
 from gpcpid.errors import InputError
 from gpcpid.files.outputs import check_out, locked_out
@@ -41,6 +41,9 @@ def _design_options() -> list[click.Parameter]:
                    "design of --condition).")
 @click.option("--allow-unstable", "allow_unstable", is_flag=True,
               help="Export a schedule even with grid points the sweep found unstable.")
+@click.option("--allow-failing-points", "allow_failing", is_flag=True,
+              help="Export a schedule even with grid points whose design misses the "
+                   "specification (schedule.csv {design}_meets_spec; a warning).")
 @click.option("--no-limits", "no_limits", is_flag=True,
               help="No saturation, no rate limit (to replay a 'simulate --no-limits' trace).")
 @click.option("--verify", "verify", type=str, default=None,
@@ -52,7 +55,7 @@ def _design_options() -> list[click.Parameter]:
 @guarded
 def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
                allow_unstable: bool, no_limits: bool, verify: str | None, cc: str,
-               **design_opts: Any) -> None:
+               allow_failing: bool = False, **design_opts: Any) -> None:
     """Flight code: the autopilot as dependency-free C99, with a replay harness.
 
     Give --condition C [design flags] (the design of `gpcpid design`), --vehicle FILE
@@ -77,7 +80,10 @@ def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
     # the lock before the work, held to the end of --verify: a second export on --out is
     # refused at once and cannot replace the files this one verifies
     with locked_out(out, "export"):
-        ex = _build_export(schedule, allow_unstable, no_limits, design_opts, given, opts, flag)
+        if schedule is None and allow_failing:
+            raise InputError("--allow-failing-points", "only applies to --schedule")
+        ex = _build_export(schedule, allow_unstable, no_limits, design_opts, given, opts, flag,
+                           allow_failing)
         if verify is None:
             write_export(ex, out)
             click.echo(f"gpcpid export: wrote {out}/{{{','.join(FILES)}}}  ({ex.kind}, mode "
@@ -92,7 +98,7 @@ def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
 
 def _build_export(schedule: str | None, allow_unstable: bool, no_limits: bool,
                   design_opts: dict[str, Any], given: list[str], opts: dict[str, Any],
-                  flag: dict[str, str]) -> Any:
+                  flag: dict[str, str], allow_failing: bool = False) -> Any:
     """The export of the schedule (``--schedule``) or of the design of ``--condition``."""
     from gpcpid.export.c import (
         controllers_for,
@@ -110,7 +116,12 @@ def _build_export(schedule: str | None, allow_unstable: bool, no_limits: bool,
                              f"{', '.join(extra)} only apply to --condition", None)
         sched = read_schedule(schedule, actuators=design_opts.get("actuators", "both"),
                               Ts=design_opts.get("ts") if "ts" in given else None,
-                              limits=not no_limits, allow_unstable=allow_unstable)
+                              limits=not no_limits, allow_unstable=allow_unstable,
+                              allow_failing_points=allow_failing)
+        if sched.failing:
+            warn("--schedule", f"{len(sched.failing)} of {sched.x.size * sched.y.size} grid "
+                 f"points miss the specification, exported anyway (--allow-failing-points; "
+                 f"first: {sched.failing[0]})")
         info = {"schedule": schedule, "design": design_opts.get("actuators", "both"),
                 "limits": "off (--no-limits)" if no_limits else "actuator limits"}
         ex = schedule_export(sched, info=info)

@@ -10,7 +10,7 @@ from typing import Any
 
 import click
 
-from gpcpid.cli.options import TS, M, P
+from gpcpid.cli.options import TS, M, P, spec_kwargs, spec_options
 from gpcpid.cli.root import guarded, warn
 from gpcpid.cli.thruster_flags import (
     FLAG_OF,
@@ -26,7 +26,7 @@ from gpcpid.cli.validate import (
     flag_errors,
     plant_condition,
 )
-from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_R, DEFAULT_STEP
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_R, DEFAULT_STEP
 from gpcpid.errors import InputError
 from gpcpid.files.outputs import locked_out
 
@@ -52,11 +52,19 @@ __all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
 @P
 @M
 @TS
-@click.option("--r-fin", "r_fin", type=float, default=DEFAULT_R["high"]["fin"], show_default=True,
-              help="Move weight R of the fin channel.")
-@click.option("--r-thruster", "r_thruster", type=float, default=DEFAULT_R["high"]["thruster"],
-              show_default=True,
-              help="Move weight R of the thruster channel.")
+@click.option("--weights", "weights", type=str, default=None,
+              help="auto (every point the default design of gpcpid design, for the "
+                   "specification flags) or manual (the paper's move weights at every point; "
+                   "implied by --r-fin/--r-thruster) [auto].")
+@click.option("--ms", "ms", type=float, default=DEFAULT_MS, show_default=True,
+              help="Maximum-sensitivity target of the automatic weights (the specification).")
+@spec_options
+@click.option("--r-fin", "r_fin", type=float, default=None,
+              help=f"Manual move weight R of the fin channel "
+                   f"[{DEFAULT_R['custom']['fin']:g} with --weights manual].")
+@click.option("--r-thruster", "r_thruster", type=float, default=None,
+              help=f"Manual move weight R of the thruster channel "
+                   f"[{DEFAULT_R['custom']['thruster']:g} with --weights manual].")
 @click.option("--duration", type=float, default=DEFAULT_DURATION, show_default=True,
               help="Simulated time per point [s].")
 @click.option("--step", "step", type=float, default=DEFAULT_STEP, show_default=True,
@@ -77,8 +85,13 @@ __all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
 @guarded
 @flag_errors(DESIGN_FLAGS)
 def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | None,
-              speed: str | None, p: int, m: int, ts: float, r_fin: float, r_thruster: float,
+              speed: str | None, p: int | None, m: int | None, ts: float,
+              r_fin: float | None, r_thruster: float | None,
               duration: float, step: float, workers: int, no_plot: bool, pwpf: bool = False,
+              weights: str | None = None, ms: float = DEFAULT_MS,
+              sensor_noise: float | None = None, noise_cap: float | None = None,
+              margins: str | None = None, overshoot: str | None = None,
+              filter_tf: str | None = None,
               condition: str | None = None, actuators: str | None = None,
               noise: float | None = None,
               thruster: str | None = None, km: str | None = None, tm: str | None = None,
@@ -93,6 +106,14 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
         if any(v is not None for v in (a1, a2, qbar, speed)):
             raise InputError("--pwpf", "sweeps the modulator's settings at one --condition; "
                              "--a1/--a2/--qbar/--speed are for the envelope sweep")
+        given = [f for f, v in (("--weights", weights), ("--sensor-noise", sensor_noise),
+                                ("--noise-cap", noise_cap), ("--margins", margins),
+                                ("--overshoot", overshoot), ("--filter-tf", filter_tf))
+                 if v is not None]
+        if given or ms != DEFAULT_MS:
+            raise InputError(given[0] if given else "--ms", "is an option of the envelope "
+                             "sweep's designs (the --pwpf sweep runs the design of "
+                             "--condition with its defaults)")
         # the one validation path and output rule of the envelope sweep (its grid: one point)
         condition = "high" if condition is None else condition
         actuators = "both" if actuators is None else actuators
@@ -125,14 +146,24 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
         x = parse_axis("A1", "0.02:20:8:log" if a1 is None else a1, positive=False)
         y = parse_axis("A2", "0.1:1:8:log" if a2 is None else a2, positive=False)
     check_sweep(out, ts, p, m, r_fin, r_thruster, ka3, duration, x.n * y.n)
+    if weights is None:
+        weights = "manual" if (r_fin is not None or r_thruster is not None) else "auto"
+    spec = spec_kwargs(sensor_noise, noise_cap, margins, overshoot, filter_tf)
     cfg = SweepConfig(grid="physical" if physical else "aero", x=x, y=y, KA3=ka3, p=p, m=m,
                       Ts=ts, R_fin=r_fin, R_thruster=r_thruster, duration=duration, step=step,
-                      **thr)
+                      weights=weights, ms=ms, **spec, **thr)
     with locked_out(out, "sweep"):
         df = run_sweep(out, cfg, workers=workers, progress=sys.stderr.isatty(),
                        plot=not no_plot)
     for where, tags, why in design_failures(df):  # (all points failing: an error, exit 2)
         warn(f"sweep point {where}", f"the {tags} design failed, its columns are empty: {why}")
+    miss = int((~df["both_meets_spec"].astype(bool)).sum())
+    if miss:
+        fin_miss = int((~df["fin_meets_spec"].astype(bool)).sum())
+        warn("sweep", f"{miss} of {len(df)} points miss the specification (two actuators; "
+             f"the fin alone at {fin_miss}): flagged in schedule.csv (both_meets_spec, "
+             "both_spec_reason) and on the heat maps; gpcpid export --schedule refuses them "
+             "without --allow-failing-points")
     n_fail = int(df["fin_fails"].sum())
     click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}); "
                f"fin alone cannot hold the loop at {n_fail}; two actuators fail at "

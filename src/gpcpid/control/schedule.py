@@ -10,9 +10,29 @@ design (``design = both``, channels ``fin`` and ``thruster``) and of the fin-alo
 ``{design}_{channel}_overflow`` carry the set-point weight, the post-filter coefficient and
 the pair mode's overflow factor (:class:`gpcpid.control.pid.DiscretePid`); absent, they are 1
 (``setpoint_weight``), 0 and 0. Optional columns ``{design}_{channel}_filter_tf`` carry the
-measurement filter's ``Tf`` (absent: no filter); the schedule runs ONE filter, so they must be
-the same at every grid point and for both channels (the generated C runs it with literal
-coefficients, as the simulator does; a grid whose filters differ is refused).
+measurement filter's ``Tf`` (absent: no filter; empty or 0 at a point: none there). One sensor,
+one filter: both channels must have the same ``Tf`` at each grid point. The filter is
+scheduled: ``Tf`` may differ between grid points (the default designs choose 0.03 .. 0.41 s
+along the envelope); it is interpolated like the gains and the filter's Tustin coefficients are
+computed from the interpolated ``Tf`` at every sample
+(:func:`gpcpid.control.measurement_filter.measurement_filter_coefficients`, the same formula
+and operation order in the generated C); the filter's states (transposed direct form II,
+``w1, w2``) carry over when its coefficients change, and it starts at rest at the first
+reading ``y0`` with the coefficients of the first sample. A ``Tf`` the same at every point is
+one constant filter (the generated C's literal coefficients, as before the filter was
+scheduled).
+
+Optional text columns ``{design}_{channel}_derivative_on`` (``measurement``, ``error``) and
+``{design}_{channel}_anti_windup`` carry the design's derivative input and anti-windup (the
+default designs: ``error``, ``conditional``); they must be the same at every point and for
+every channel (one controller structure; absent: the ``pid_kw`` settings, by default
+``measurement`` and ``back-calculation``, as before).
+
+Optional columns ``{design}_meets_spec`` (and ``{design}_spec_reason``) say whether each
+point's design meets the specification (:mod:`gpcpid.sweeps.point_design`): a schedule with any
+point that misses it is refused unless ``allow_failing_points`` (those points are then listed
+in :attr:`Schedule.failing` and in the generated header). A file without the column (written
+before issue 20) records no verdict (:attr:`Schedule.spec_recorded` is False).
 
 Interpolation (the same operations, in the same order, as the generated C): for a value ``v``
 of a scheduling variable on an axis ``g[0] < ... < g[n-1]``, the cell is ``i`` with
@@ -107,8 +127,15 @@ class Schedule:
     source : dict
         Where it came from (file, design, sweep definition) for the generated header.
     filter_tf : float
-        The measurement filter's ``Tf`` [s] (0: none), one for the whole schedule and both
-        channels: not scheduled (see the module docstring).
+        The measurement filter's ``Tf`` [s] (0: none) when it is the same on the whole grid.
+    filter_tf_table : ndarray or None
+        ``(len(y), len(x))``: the scheduled filter's ``Tf`` per grid point (None: the constant
+        ``filter_tf``; see the module docstring).
+    failing : tuple of str
+        The grid points whose design misses the specification (exported anyway: read with
+        ``allow_failing_points``), one line each.
+    spec_recorded : bool
+        Whether ``schedule.csv`` records the specification's verdict per point.
     """
 
     x_name: str
@@ -125,9 +152,20 @@ class Schedule:
     rate_limit: dict[str, float] = field(default_factory=dict)
     source: dict[str, Any] = field(default_factory=dict)
     filter_tf: float = 0.0
+    filter_tf_table: np.ndarray | None = None
+    failing: tuple[str, ...] = ()
+    spec_recorded: bool = False
 
     def __post_init__(self) -> None:
         check_filter_tf(self.filter_tf)
+        tab = self.filter_tf_table
+        if tab is not None:
+            if tab.shape != self.shape or not np.all(np.isfinite(tab)) or np.any(tab < 0):
+                raise InputError("schedule.filter_tf", "must be finite numbers >= 0 [s] on "
+                                 "the grid")
+            if constant_value(tab) is not None:  # one filter: the constant form
+                object.__setattr__(self, "filter_tf", check_filter_tf(float(tab.flat[0])))
+                object.__setattr__(self, "filter_tf_table", None)
         if self.anti_windup not in ANTI_WINDUP_MODES:
             raise InputError("anti_windup", f"must be one of {sorted(ANTI_WINDUP_MODES)}",
                              self.anti_windup)
@@ -188,13 +226,28 @@ class Schedule:
                 out[ch][k] = const if const is not None else lerp2(tab, i, i1, j, j1, tx, ty)
         return out
 
+    @property
+    def filter_scheduled(self) -> bool:
+        """Whether the measurement filter's ``Tf`` differs between grid points."""
+        return self.filter_tf_table is not None
+
+    def filter_tf_at(self, sx: float, sy: float) -> float:
+        """The measurement filter's ``Tf`` [s] at ``(sx, sy)``: interpolated like the gains
+        (clamped; exactly the node's at a node), or the constant one."""
+        if self.filter_tf_table is None:
+            return float(self.filter_tf)
+        i, i1, tx = cell(self.x, float(sx))
+        j, j1, ty = cell(self.y, float(sy))
+        return lerp2(self.filter_tf_table, i, i1, j, j1, tx, ty)
+
     def controllers_at(self, sx: float, sy: float) -> dict[str, DiscretePid]:
         """The controllers the schedule runs at ``(sx, sy)`` (the Python reference of the
-        generated C's interpolation)."""
+        generated C's interpolation; their ``filter_tf`` the filter's there)."""
         out = {}
+        ftf = self.filter_tf_at(sx, sy)
         for ch, v in self.values_at(sx, sy).items():
             out[ch] = DiscretePid(PidGains(v["kp"], v["ki"], v["kd"], v["tf"],
-                                           filter_tf=self.filter_tf), self.Ts,
+                                           filter_tf=ftf), self.Ts,
                                   setpoint_weight=v["b"], post=v["post"],
                                   overflow=v["overflow"], **self.pid_kwargs(ch))
         return out
@@ -202,7 +255,11 @@ class Schedule:
     def record(self) -> dict[str, Any]:
         """Canonical description (hashed into the generated header; ``filter_tf`` only for a
         schedule with a measurement filter)."""
-        extra = {"filter_tf": float(self.filter_tf)} if self.filter_tf > 0 else {}
+        extra: dict[str, Any] = ({"filter_tf": float(self.filter_tf)} if self.filter_tf > 0
+                                 else {})
+        if self.filter_tf_table is not None:
+            extra = {"filter_tf_table": [[float(v) for v in row]
+                                         for row in self.filter_tf_table]}
         return {**extra, "x_name": self.x_name, "y_name": self.y_name,
                 "x": [float(v) for v in self.x], "y": [float(v) for v in self.y],
                 "Ts": float(self.Ts), "channels": list(self.channels),
@@ -230,7 +287,8 @@ def _read_csv(path: Path):
 
 def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None = None,
                   limits: bool = True, allow_unstable: bool = False,
-                  pid_kw: Mapping[str, Any] | None = None) -> Schedule:
+                  pid_kw: Mapping[str, Any] | None = None,
+                  allow_failing_points: bool = False) -> Schedule:
     """Read and validate ``schedule.csv`` of ``gpcpid sweep``.
 
     Parameters
@@ -246,6 +304,9 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
         the sweep's simulations); False: no limits (the linear loop).
     allow_unstable : bool
         Accept grid points whose design the sweep found unstable (``{design}_stable``).
+    allow_failing_points : bool
+        Accept grid points whose design misses the specification (``{design}_meets_spec``
+        False); they are listed in :attr:`Schedule.failing`.
     pid_kw : mapping, optional
         Fixed :class:`DiscretePid` settings: ``anti_windup``, ``tracking_time``,
         ``derivative_on``, ``setpoint_weight``, ``rate_limit`` (per channel mapping or number).
@@ -254,7 +315,8 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
     ------
     InputError
         Missing columns, non-finite values, an incomplete or non-monotone grid, unstable
-        points (unless allowed), a sample time that disagrees with ``sweep.json``.
+        points or points that miss the specification (unless allowed), a sample time that
+        disagrees with ``sweep.json``, channels whose filters differ at a point.
     """
     p = Path(path)
     if actuators not in DESIGN_CHANNELS:
@@ -276,6 +338,11 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
         raise InputError(f"schedule.{actuators}_stable", "the design is unstable at a grid point "
                          f"({xn}={num[xn][k]:g}, {yn}={num[yn][k]:g}); pass --allow-unstable to "
                          "export it anyway")
+    failing = _failing_points(df, num, actuators, xn, yn)
+    if failing and not allow_failing_points:
+        raise InputError(f"schedule.{actuators}_meets_spec", f"the design misses the "
+                         f"specification at {len(failing)} of {len(df)} grid points (first: "
+                         f"{failing[0]}); pass --allow-failing-points to export it anyway")
     kw_b = check_finite("setpoint_weight", (pid_kw or {}).get("setpoint_weight", 1.0))
     tables: dict[str, dict[str, np.ndarray]] = {}
     for ch in chans:
@@ -287,11 +354,15 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
         if np.any(tables[ch]["tf"] < 0) or np.any(tables[ch]["overflow"] < 0):
             raise InputError(f"schedule.{actuators}_{ch}_tf/overflow", "must be >= 0")
     Ts, definition = _sample_time(p, Ts)
-    lim, rate_d, kw = _fixed_settings(num, chans, limits, pid_kw)
+    lim, rate_d, kw = _fixed_settings(num, chans, limits,
+                                      {**_structure(df, actuators, chans), **(pid_kw or {})})
+    ftab = _filter_tf(num, actuators, chans, grid)
     sched = Schedule(x_name=xn, y_name=yn, x=xg, y=yg, Ts=Ts, channels=chans, tables=tables,
-                     limits=lim, rate_limit=rate_d, filter_tf=_filter_tf(num, actuators, chans),
+                     limits=lim, rate_limit=rate_d, filter_tf=float(ftab.flat[0]),
+                     filter_tf_table=ftab,
                      source={"file": p.name, "design": actuators, "sweep": definition},
-                     **kw)
+                     failing=tuple(failing),
+                     spec_recorded=f"{actuators}_meets_spec" in df.columns, **kw)
     # every node must make a valid DiscretePid (same checks as the simulator's)
     for jy in range(ny):
         for jx in range(nx):
@@ -299,21 +370,56 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
     return sched
 
 
-def _filter_tf(num: Mapping[str, np.ndarray], actuators: str, chans: tuple[str, ...]
-               ) -> float:
-    """The schedule's one measurement filter ``Tf`` (optional columns
-    ``{design}_{channel}_filter_tf``; absent: 0): the same at every grid point and for every
-    channel, as the generated C runs one filter with literal coefficients."""
-    vals = [num[c] for c in (f"{actuators}_{ch}_filter_tf" for ch in chans) if c in num]
-    if not vals:
-        return 0.0
-    allv = np.concatenate(vals)
-    if np.any(allv != allv[0]):
-        raise InputError(f"schedule.{actuators}_<channel>_filter_tf", "must be the same at every "
-                         "grid point and for every channel (one measurement filter, not "
-                         "scheduled; see docs/flight-code.md)",
-                         sorted({float(v) for v in allv})[:4])
-    return check_filter_tf(float(allv[0]))
+def _filter_tf(num: Mapping[str, np.ndarray], actuators: str, chans: tuple[str, ...],
+               grid: Any) -> np.ndarray:
+    """The measurement filter's ``Tf`` per grid point (optional columns
+    ``{design}_{channel}_filter_tf``; absent: 0): one sensor, one filter, so the channels
+    must agree at every point (the grid's points may differ: the filter is scheduled)."""
+    cols = [c for c in (f"{actuators}_{ch}_filter_tf" for ch in chans) if c in num]
+    if not cols:
+        return np.zeros_like(grid(f"{actuators}_{chans[0]}_kp"))
+    tabs = [grid(c) for c in cols]
+    for t in tabs[1:]:
+        if np.any(t != tabs[0]):
+            k = np.argwhere(t != tabs[0])[0]
+            raise InputError(f"schedule.{actuators}_<channel>_filter_tf", "the channels share "
+                             "one measurement filter (one sensor): must be the same for every "
+                             f"channel at each grid point (iy={int(k[0])}, ix={int(k[1])})")
+    for v in tabs[0].flat:
+        check_filter_tf(float(v))
+    return tabs[0].copy()
+
+
+def _failing_points(df: Any, num: Mapping[str, np.ndarray], actuators: str, xn: str, yn: str
+                    ) -> list[str]:
+    """The points whose design misses the specification (column ``{design}_meets_spec``; a
+    file without it: none), each as ``"xn=.., yn=..: reason"``."""
+    col = f"{actuators}_meets_spec"
+    if col not in df.columns:
+        return []
+    ok = np.array([str(v).strip().lower() in ("true", "1", "1.0") for v in df[col]])
+    why = (df[f"{actuators}_spec_reason"] if f"{actuators}_spec_reason" in df.columns
+           else [""] * len(df))
+    return [f"{xn}={num[xn][k]:g}, {yn}={num[yn][k]:g}: "
+            + " ".join(str(why[k] if str(why[k]) != "nan" else "").split())
+            for k in np.nonzero(~ok)[0]]
+
+
+def _structure(df: Any, actuators: str, chans: tuple[str, ...]) -> dict[str, str]:
+    """``derivative_on`` and ``anti_windup`` of the designs (optional text columns
+    ``{design}_{channel}_derivative_on`` / ``_anti_windup``): one for the whole grid."""
+    out = {}
+    for key in ("derivative_on", "anti_windup"):
+        cols = [f"{actuators}_{ch}_{key}" for ch in chans
+                if f"{actuators}_{ch}_{key}" in df.columns]
+        vals = sorted({str(v).strip() for c in cols for v in df[c]})
+        if len(vals) > 1:
+            raise InputError(f"schedule.{actuators}_<channel>_{key}", "must be the same at "
+                             "every grid point and for every channel (one controller "
+                             "structure)", vals)
+        if vals:
+            out[key] = vals[0]
+    return out
 
 
 def _columns(df: Any, actuators: str, chans: tuple[str, ...], p: Path

@@ -179,9 +179,15 @@ def replay_schedule(schedule: Schedule, reference: np.ndarray, measured: np.ndar
     """``(u_fin, u_thruster)`` of the scheduled controller: at every sample the gains are
     interpolated at ``(sx[k], sy[k])`` (:meth:`Schedule.controllers_at`; a NaN holds the last
     valid value, initially the lower edge of the axis) and one controller step runs with the
-    state carried over from the previous sample."""
+    state carried over from the previous sample. A scheduled measurement filter
+    (:attr:`Schedule.filter_scheduled`) runs with the coefficients of the ``Tf`` interpolated
+    at that sample (:func:`gpcpid.control.measurement_filter.measurement_filter_coefficients`),
+    its states carried over, started at rest at ``y0`` with the first sample's coefficients."""
     r = np.asarray(reference, dtype=float)
-    y = filtered_measurement(schedule.filter_tf, schedule.Ts, measured, y0)
+    sched_filter = schedule.filter_scheduled
+    y = (np.asarray(measured, dtype=float) if sched_filter else
+         filtered_measurement(schedule.filter_tf, schedule.Ts, measured, y0))
+    mf_state = np.zeros(2)
     n = r.size
     u = {ch: np.zeros(n) for ch in CHANNELS}
     lx, ly = float(schedule.x[0]), float(schedule.y[0])
@@ -194,13 +200,19 @@ def replay_schedule(schedule: Schedule, reference: np.ndarray, measured: np.ndar
         lx = lx if math.isnan(vx) else vx
         ly = ly if math.isnan(vy) else vy
         pids = schedule.controllers_at(lx, ly)
+        yk = y[k]
+        if sched_filter:
+            c = measurement_filter_coefficients(schedule.filter_tf_at(lx, ly), schedule.Ts)
+            if k == 0:
+                mf_state = np.array(measurement_filter_init(c, y0))
+            yk, mf_state = measurement_filter_step(c, mf_state, float(y[k]))
         if prim is not None:
             sec = "thruster" if prim == "fin" else "fin"
             (u[prim][k], u[sec][k], st[prim], st[sec]) = pair_step(
-                pids[prim].params(), st[prim], pids[sec].params(), st[sec], r[k], y[k])
+                pids[prim].params(), st[prim], pids[sec].params(), st[sec], r[k], yk)
         else:
             for ch in schedule.channels:
-                u[ch][k], st[ch] = pid_step(pids[ch].params(), st[ch], r[k], y[k])
+                u[ch][k], st[ch] = pid_step(pids[ch].params(), st[ch], r[k], yk)
     return u["fin"], u["thruster"]
 
 

@@ -76,6 +76,17 @@ def _top_lines(sc: Schedule, version: str, h: str, mode: str, info: Mapping[str,
     top += [f"  {ch}: not used (command 0)" for ch in CHANNELS if ch not in sc.channels]
     mf_lines = filter_lines(filter_record(sc.filter_tf, sc.Ts))
     top += ["", *mf_lines[:-1]] if mf_lines else []
+    if sc.filter_scheduled:
+        tab = sc.filter_tf_table
+        assert tab is not None
+        top += ["", "Measurement filter (gpcpid.control.measurement_filter), scheduled: the PIDs",
+                "  act on y_f = F(y), F(s) = 1/(1 + s Tf + (s Tf)^2/2), with Tf interpolated on",
+                f"  the grid like the gains (Tf {tab.min():.6g} .. {tab.max():.6g} s; table",
+                "  gpcpid_sched_filter_tf) and its Tustin coefficients computed from that Tf at",
+                "  every sample; its states carry over when the coefficients change; it starts",
+                "  at rest at y0 with the first sample's coefficients (the reference is not",
+                "  filtered)."]
+    top += ["", *_spec_lines(sc)]
     top += ["",
             "No reference model and no feedforward: the scheduled PIDs see the raw reference",
             "  r (schedule.csv records the gains only; a scheduled model-following",
@@ -94,6 +105,18 @@ def _top_lines(sc: Schedule, version: str, h: str, mode: str, info: Mapping[str,
             "  with the sensor reading of that instant; the commands hold until the next",
             "  call. One gpcpid_state per autopilot instance."]
     return top
+
+
+def _spec_lines(sc: Schedule) -> list[str]:
+    """The header's paragraph on the specification's verdict per grid point."""
+    if not sc.spec_recorded:
+        return ["Specification: not recorded in the schedule (a schedule.csv of before the",
+                "  specification columns)."]
+    if not sc.failing:
+        return ["Specification: every grid point's design meets it (schedule.csv",
+                f"  {sc.source.get('design', 'both')}_meets_spec)."]
+    return [f"Specification: MISSED at {len(sc.failing)} grid point(s), exported anyway",
+            "  (--allow-failing-points):", *[f"  {line}" for line in sc.failing]]
 
 
 def _cell_lines(n: int, axis: str, macro: str, v: str, t: str, i: str, i1: str) -> list[str]:
@@ -160,8 +183,11 @@ def _source(sc: Schedule, version: str, h: str, mode: str, vx: str, vy: str,
                 tables.append(table_literal(f"gpcpid_sched_{ch}_{k}", tab))
     any_var = any(v is None for c in const.values() for v in c.values())
     optional = []
-    if any_var:
+    if any_var or sc.filter_scheduled:
         optional += [template("sched_cell.c"), template("sched_lerp.c")]
+    if sc.filter_scheduled:
+        assert sc.filter_tf_table is not None
+        tables.append(table_literal("gpcpid_sched_filter_tf", sc.filter_tf_table))
     if sc.tracking_time is None:
         optional.append(template("tracking_time.c"))
     derr = 1 if sc.derivative_on == "error" else 0
@@ -180,6 +206,20 @@ def _source(sc: Schedule, version: str, h: str, mode: str, vx: str, vy: str,
                           y="yf" if mf["measurement_filter"] else "y"))
 
 
+def _scheduled_filter_parts(sc: Schedule) -> dict[str, str]:
+    """The template values of the scheduled measurement filter (``Tf`` interpolated on the
+    grid, its coefficients computed per sample: ``sched_filter*``)."""
+    cells = (_cell_lines(len(sc.x), "gpcpid_sched_x", "GPCPID_SCHED_NX", "sx", "tx", "i", "i1")
+             + _cell_lines(len(sc.y), "gpcpid_sched_y", "GPCPID_SCHED_NY", "sy", "ty", "j",
+                           "j1"))
+    return {"measurement_filter_macro": template("sched_filter_macro.h"),
+            "measurement_filter_state": template("sched_filter_state.h"),
+            "measurement_filter": "\n\n" + render("sched_filter.c", cells="\n".join(cells),
+                                                   ts=c_real(sc.Ts)),
+            "measurement_filter_start": template("sched_filter_start.c"),
+            "measurement_filter_call": template("sched_filter_call.c")}
+
+
 def schedule_export(schedule: Schedule, *, info: Mapping[str, Any] | None = None) -> CExport:
     """Generate the C of a gain schedule (:class:`~gpcpid.export.schedule.Schedule`)."""
     sc = schedule
@@ -187,10 +227,10 @@ def schedule_export(schedule: Schedule, *, info: Mapping[str, Any] | None = None
     prim = sc.primary
     mode = f"pair-{prim}" if prim else "independent"
     record = {"format": FORMAT, "kind": "schedule", "mode": mode, "schedule": sc.record()}
-    mf_rec = filter_record(sc.filter_tf, sc.Ts)
+    mf_rec = None if sc.filter_scheduled else filter_record(sc.filter_tf, sc.Ts)
     if mf_rec is not None:  # (a schedule without a filter keeps the record of before)
         record["measurement_filter"] = mf_rec
-    mf = filter_parts(mf_rec)
+    mf = _scheduled_filter_parts(sc) if sc.filter_scheduled else filter_parts(mf_rec)
     h = design_hash(record)
     version = package_version()
     info = dict(info or {})

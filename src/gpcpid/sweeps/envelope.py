@@ -6,6 +6,21 @@ on the full-order plant (closed-loop spectral radius, margins at the sensor with
 delay) and both designs are simulated on the nonlinear loop (saturations, delays, sensor) with
 the project's simulator.
 
+Every point is the library's default design: automatic weights with the specification of
+``gpcpid design`` (sensor noise, noise cap, MIL-F-9490D margins, overshoot cap, the measurement
+filter designed with the weights; ``SweepConfig``'s ``ms``, ``sensor_noise``, ``noise_cap``,
+``margins``, ``overshoot`` and ``filter_tf`` change it for every point).
+``weights="manual"`` (only when asked) designs every point with the paper's manual weights
+(``R_fin``, ``R_thruster``: 125, 250 unless given; horizons 30, 6), as before issue 20. A
+point whose design misses the specification is kept with its best design and flagged
+(:mod:`gpcpid.sweeps.point_design`): columns ``{design}_weights`` (``auto``,
+``auto-relaxed``, ``manual``, ``manual-fallback``), ``{design}_meets_spec`` and
+``{design}_spec_reason`` in ``sweep.csv`` and ``schedule.csv``, an X on the heat maps, the
+counts in ``sweep.json`` (``spec_misses``, ``design_kinds``); ``gpcpid export --schedule``
+refuses such a schedule unless told otherwise. The simulations run each point's whole design
+(its reference model and feedforward included); the exported schedule runs the PIDs and the
+measurement filter only (docs/flight-code.md).
+
 Grids
     ``aero``: ``A1 x A2`` (``KA3`` fixed).
     ``physical``: dynamic pressure ``qbar`` [Pa] x speed ``V`` [m/s] through
@@ -42,10 +57,12 @@ closed-loop spectral radius on the full-order plant) is the stability verdict.
 
 Outputs in ``DIR``: ``sweep.csv`` (every number, one row per point), ``schedule.csv`` (the gain
 schedule: the grid coordinates, ``A1, A2, KA3`` and the PID gains ``kp, ki, kd, tf`` of every
-channel of both designs with the set-point weight ``b``, the post-filter coefficient ``post``
-and the pair mode's ``overflow`` of the controller that runs; ``gpcpid export --schedule``
-turns it into C), ``heatmaps.png`` (margins, IAE, fin share of the actuation energy, fin-alone
-region) and ``sweep.json`` (the sweep's definition and a summary).
+channel of both designs with the set-point weight ``b``, the post-filter coefficient ``post``,
+the pair mode's ``overflow``, ``derivative_on``, ``anti_windup`` and the measurement filter's
+``filter_tf`` of the controller that runs, and the specification columns above; ``gpcpid
+export --schedule`` turns it into C), ``heatmaps.png`` (margins, IAE, fin share of the
+actuation energy, fin-alone region; an X where the design misses the specification) and
+``sweep.json`` (the sweep's definition and a summary).
 """
 
 from __future__ import annotations
@@ -68,14 +85,15 @@ import pandas as pd
 
 from gpcpid.analysis.margins import loop_margins_multi
 from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
-from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_R, DEFAULT_STEP, DEFAULT_TS, PAPER_HORIZONS
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_STEP, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_positive
 from gpcpid.files.jsonio import write_json
 from gpcpid.files.outputs import staged_dir
-from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.gpc.spec import WEIGHT_MODES, check_ms, resolve_filter_tf, resolve_specification
 from gpcpid.plant.roll import RollPlant, from_physical
 from gpcpid.sim.simulate import resolve_controllers
 from gpcpid.sim.simulate import simulate as run_simulation
+from gpcpid.sweeps.point_design import DESIGN_KINDS, design_point
 
 __all__ = [
     "PHYSICAL_DEFAULTS",
@@ -142,24 +160,41 @@ class SweepConfig:
     x: Axis  # A1 or qbar
     y: Axis  # A2 or speed
     KA3: float = 0.35
-    p: int = PAPER_HORIZONS[0]
-    m: int = PAPER_HORIZONS[1]
+    p: int | None = None
+    m: int | None = None
     Ts: float = DEFAULT_TS
-    R_fin: float = DEFAULT_R["high"]["fin"]
-    R_thruster: float = DEFAULT_R["high"]["thruster"]
+    R_fin: float | None = None
+    R_thruster: float | None = None
     duration: float = DEFAULT_DURATION
     step: float = DEFAULT_STEP
     physical: tuple[tuple[str, float], ...] = tuple(sorted(PHYSICAL_DEFAULTS.items()))
     thruster: str = "continuous"
     pwpf: Any = None
+    weights: str = "auto"
+    ms: float = DEFAULT_MS
+    sensor_noise: float | None = None
+    noise_cap: float | None = None
+    margins: str | None = None
+    overshoot: float | str | None = None
+    filter_tf: float | str | None = None
 
     def __post_init__(self) -> None:
         if self.grid not in ("aero", "physical"):
             raise InputError("grid", "must be 'aero' or 'physical'", self.grid)
         check_positive("Ts", self.Ts)
         check_positive("duration", self.duration)
-        check_positive("R_fin", self.R_fin)
-        check_positive("R_thruster", self.R_thruster)
+        if self.weights not in WEIGHT_MODES:
+            raise InputError("weights", f"must be one of {list(WEIGHT_MODES)}", self.weights)
+        for name in ("R_fin", "R_thruster"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name))
+                if self.weights == "auto":
+                    raise InputError("weights", f"'auto' chooses the weights itself; {name} "
+                                     "needs weights='manual'")
+        check_ms(self.ms)
+        # the specification every point is designed (auto) or checked (manual) against
+        self.specification()
+        resolve_filter_tf(self.filter_tf, self.weights)
         if check_finite("step", self.step) == 0:
             raise InputError("step", "must be non-zero", self.step)
         if self.duration / self.Ts > 1e6:
@@ -173,6 +208,12 @@ class SweepConfig:
             object.__setattr__(self, "pwpf", PwpfSettings())
         if self.thruster == "continuous" and self.pwpf is not None:
             raise InputError("--thruster", "modulator settings need --thruster pwpf")
+
+    def specification(self) -> Any:
+        """The :class:`gpcpid.analysis.specification.LoopSpecification` of every point."""
+        return resolve_specification(ms=self.ms, mt=None, sensor_noise=self.sensor_noise,
+                                     noise_cap=self.noise_cap, margins=self.margins,
+                                     overshoot=self.overshoot)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -239,18 +280,23 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
     for tag, acts in (("both", "both"), ("fin", "fin")):
         row[f"{tag}_design_error"] = ""
         try:
-            d = design_autopilot(plant, acts, p=cfg.p, m=cfg.m, Ts=cfg.Ts, R_fin=cfg.R_fin,
-                                 R_thruster=cfg.R_thruster)
+            kept = design_point(plant, acts, cfg)
+            d = kept.design
             sr = float(d.spectral_radius)
         except (InputError, np.linalg.LinAlgError, ValueError) as e:
             row[f"{tag}_design_error"] = str(e)
             row[f"{tag}_spectral_radius"] = math.nan
             row[f"{tag}_stable"] = False
+            row.update({f"{tag}_weights": "", f"{tag}_meets_spec": False,
+                        f"{tag}_spec_reason": "no design: " + " ".join(str(e).split())})
             row.update({f"{tag}_{k}": v for k, v in _nan_margins().items()})
             continue
         designs[tag] = d
         row[f"{tag}_spectral_radius"] = sr
         row[f"{tag}_stable"] = bool(sr < 1.0)
+        row[f"{tag}_weights"] = kept.kind
+        row[f"{tag}_meets_spec"] = bool(kept.meets_spec)
+        row[f"{tag}_spec_reason"] = kept.reason
         try:
             mg = _loop_margins(d)
         except (InputError, ValueError, np.linalg.LinAlgError):
@@ -258,20 +304,7 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
         for k in ("gain_db", "phase_deg", "delay_s"):
             row[f"{tag}_{k}"] = float(mg[k])
         for ch in ACTUATORS[tag]:
-            for gk in ("kp", "ki", "kd", "tf"):
-                row[f"{tag}_{ch}_{gk}"] = (float(getattr(d.channels[ch].gains, gk))
-                                           if ch in d.channels else math.nan)
-            # set-point weight, post filter and pair-mode overflow of the controller the
-            # simulator runs
-            # (gpcpid export --schedule needs them to reproduce it)
-            run_pid = resolve_controllers(d).get(ch)
-            row[f"{tag}_{ch}_b"] = float(run_pid.setpoint_weight) if run_pid else math.nan
-            row[f"{tag}_{ch}_post"] = float(run_pid.post) if run_pid else math.nan
-            row[f"{tag}_{ch}_overflow"] = float(run_pid.overflow) if run_pid else math.nan
-            # the measurement filter's Tf, a column only where a design has a filter (a sweep
-            # of designs without one writes the files of before the filter existed)
-            if run_pid is not None and run_pid.gains.filter_tf > 0:
-                row[f"{tag}_{ch}_filter_tf"] = float(run_pid.gains.filter_tf)
+            row.update(_channel_columns(tag, ch, d))
     tags = list(designs)
     mets = sim(plant, [designs[t] for t in tags], cfg) if tags else []
     for tag in ("both", "fin"):
@@ -295,6 +328,32 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
                                  if row.get("both_iae", 0) > 0 else math.nan)
     return row
 
+
+def _channel_columns(tag: str, ch: str, d: Any) -> dict[str, Any]:
+    """The schedule's columns of one channel of a point's design: the PID gains, and of the
+    controller the simulator runs the set-point weight ``b``, the post filter, the pair
+    mode's overflow, the derivative's input and the anti-windup (``gpcpid export
+    --schedule`` needs them to reproduce it), and the measurement filter's ``Tf`` (a column
+    only where a design has a filter: a sweep of designs without one writes the files of
+    before the filter existed)."""
+    out: dict[str, Any] = {}
+    for gk in ("kp", "ki", "kd", "tf"):
+        out[f"{tag}_{ch}_{gk}"] = (float(getattr(d.channels[ch].gains, gk))
+                                   if ch in d.channels else math.nan)
+    run_pid = resolve_controllers(d).get(ch)
+    out[f"{tag}_{ch}_b"] = float(run_pid.setpoint_weight) if run_pid else math.nan
+    out[f"{tag}_{ch}_post"] = float(run_pid.post) if run_pid else math.nan
+    out[f"{tag}_{ch}_overflow"] = float(run_pid.overflow) if run_pid else math.nan
+    out[f"{tag}_{ch}_derivative_on"] = run_pid.derivative_on if run_pid else ""
+    out[f"{tag}_{ch}_anti_windup"] = run_pid.anti_windup if run_pid else ""
+    if run_pid is not None and run_pid.gains.filter_tf > 0:
+        out[f"{tag}_{ch}_filter_tf"] = float(run_pid.gains.filter_tf)
+    return out
+
+
+SPEC_COLUMNS = ("weights", "meets_spec", "spec_reason")
+"""Per design (``both_``, ``fin_``): how it was made (:data:`gpcpid.sweeps.point_design.
+DESIGN_KINDS`), whether it meets the specification and the first constraint it misses."""
 
 SIM_COLUMNS = ("iae", "ise", "overshoot", "rise_time", "settling_time", "steady_state_error",
                "energy_fin", "energy_thruster", "max_abs_fin", "max_abs_thruster",
@@ -368,18 +427,31 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
         raise InputError("grid", f"no point of the {len(rows)} could be designed, nothing "
                          f"written (first: {where}: {why})")
     df = pd.DataFrame(rows)
+    for c in [c for c in df.columns if c.endswith("_filter_tf")]:
+        # a design without a filter beside ones with it (a fallback point): Tf = 0 (none)
+        has = np.isfinite(df[c[: -len("filter_tf")] + "kp"].astype(float))
+        df.loc[has & df[c].isna(), c] = 0.0
     df.to_csv(outp / "sweep.csv", index=False)
     gcols = [c for c in df.columns
-             if c.endswith(("_kp", "_ki", "_kd", "_tf", "_b", "_post", "_overflow"))
+             if c.endswith(("_kp", "_ki", "_kd", "_tf", "_b", "_post", "_overflow",
+                            "_derivative_on", "_anti_windup"))
              and not c.startswith("fin_thruster_")]
     keys = list(dict.fromkeys(["ix", "iy", cfg.x.name, cfg.y.name, "A1", "A2", "KA3"]))
-    sched = df[[*keys, "both_stable", "fin_stable", *gcols]]
+    spec_cols = [f"{t}_{k}" for k in SPEC_COLUMNS for t in ("both", "fin")]
+    sched = df[[*keys, "both_stable", "fin_stable", *gcols, *spec_cols]]
     sched.to_csv(outp / "schedule.csv", index=False)
     if plot:
         plot_sweep(df, cfg, outp / "heatmaps.png")
     summary = {"definition": cfg.to_dict(), "points": len(df),
                "both_fails": int(df["both_fails"].sum()),
                "fin_fails": int(df["fin_fails"].sum()),
+               "weights": cfg.weights,
+               "specification": cfg.specification().to_dict(),
+               "spec_misses": {t: int((~df[f"{t}_meets_spec"].astype(bool)).sum())
+                               for t in ("both", "fin")},
+               "design_kinds": {t: {k: int((df[f"{t}_weights"] == k).sum())
+                                    for k in DESIGN_KINDS if (df[f"{t}_weights"] == k).any()}
+                                for t in ("both", "fin")},
                "wall_s": time.perf_counter() - t0, "workers": workers}
     write_json(outp / "sweep.json", json.loads(json.dumps(summary, default=float)))
     return df
@@ -445,6 +517,7 @@ def plot_sweep(df: pd.DataFrame, cfg: SweepConfig, path: str | os.PathLike[str])
             F = _grid_of(df, "fin_fails", cfg)
             if np.nanmax(F) > 0 and np.nanmin(F) < 1 and min(cfg.x.n, cfg.y.n) > 1:
                 ax.contour(xs, ys, F, levels=[0.5], colors="k", linewidths=1.2)
+        _mark_misses(ax, df, "fin" if col.startswith("fin_") else "both", xs, ys)
         ax.set_title(title, fontsize=10)
         ax.set_xlabel(_label(cfg.x.name))
         ax.set_ylabel(_label(cfg.y.name))
@@ -452,10 +525,24 @@ def plot_sweep(df: pd.DataFrame, cfg: SweepConfig, path: str | os.PathLike[str])
             ax.set_xscale("log")
         if cfg.y.log:
             ax.set_yscale("log")
-    fig.suptitle(f"gpcpid sweep ({cfg.grid} grid, p={cfg.p} m={cfg.m}, {cfg.duration:g} s "
-                 f"step of {cfg.step:g} deg; black line: edge of the fin-alone region)")
+    hz = "" if cfg.p is None and cfg.m is None else f", p={cfg.p} m={cfg.m}"
+    fig.suptitle(f"gpcpid sweep ({cfg.grid} grid, {cfg.weights} weights{hz}, "
+                 f"{cfg.duration:g} s step of {cfg.step:g} deg; black line: edge of the "
+                 "fin-alone region; x: the design misses the specification)")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _mark_misses(ax: Any, df: pd.DataFrame, tag: str, xs: np.ndarray, ys: np.ndarray
+                 ) -> None:
+    """An X on every point whose ``tag`` design misses the specification."""
+    col = f"{tag}_meets_spec"
+    if col not in df:
+        return
+    bad = ~df[col].astype(bool).to_numpy()
+    if bad.any():
+        ax.plot(xs[df["ix"].to_numpy()[bad]], ys[df["iy"].to_numpy()[bad]], "x", color="k",
+                markersize=9, markeredgewidth=2, linestyle="none")
 
 
 def _label(name: str) -> str:
