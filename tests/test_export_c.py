@@ -331,14 +331,16 @@ def _fake_sim(plant, designs, cfg):
 
 @pytest.fixture(scope="module")
 def sweep_dir(tmp_path_factory):
-    """A real ``gpcpid sweep`` output (3 x 1 aero grid: a one-point axis too; the simulations
-    and margins, which do not enter schedule.csv, are skipped to keep the test fast)."""
+    """A real ``gpcpid sweep --weights manual`` output (3 x 1 aero grid: a one-point axis too;
+    the simulations and margins, which do not enter schedule.csv, are skipped to keep the test
+    fast; the paper's manual weights miss the specification at some points, so the schedule
+    is read with ``allow_failing_points``: tests/test_schedule_spec.py tests the refusal)."""
     import gpcpid.sweeps.envelope as sweep
     from gpcpid.sweeps.envelope import SweepConfig, parse_axis, run_sweep
 
     out = tmp_path_factory.mktemp("sweep") / "s"
     cfg = SweepConfig(grid="aero", x=parse_axis("A1", "0.02:2:3:log"),
-                      y=parse_axis("A2", "0.5:0.5:1"), duration=10.0)
+                      y=parse_axis("A2", "0.5:0.5:1"), duration=10.0, weights="manual")
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(sweep, "_loop_margins", lambda d: sweep._nan_margins())
         run_sweep(out, cfg, plot=False, simulate=_fake_sim)
@@ -385,7 +387,7 @@ def test_interpolation_is_bilinear_and_clamped():
 
 
 def test_schedule_replays_python_interpolation(tmp_path, sweep_dir):
-    sc = read_schedule(sweep_dir / "schedule.csv")
+    sc = read_schedule(sweep_dir / "schedule.csv", allow_failing_points=True)
     assert (sc.x_name, sc.y_name, sc.Ts) == ("A1", "A2", 0.01)
     ex = schedule_export(sc)
     b = Build(ex, tmp_path)
@@ -407,7 +409,8 @@ def test_schedule_replays_python_interpolation(tmp_path, sweep_dir):
     assert at["fin"].gains == d.channels["fin"].gains
     assert at["thruster"].gains == d.channels["thruster"].gains
     # fin-alone design of the same schedule
-    exf = schedule_export(read_schedule(sweep_dir / "schedule.csv", actuators="fin"))
+    exf = schedule_export(read_schedule(sweep_dir / "schedule.csv", actuators="fin",
+                                           allow_failing_points=True))
     bf = Build(exf, tmp_path / "f")
     cf = bf.run(tr_path)
     rf = exf.reference(tr)
@@ -527,7 +530,7 @@ def test_cli_bad_schedule(tmp_path, capsys, sweep_dir):
         (d / "sweep.json").write_text((sweep_dir / "sweep.json").read_text())
         out = tmp_path / f"out_{name}"
         code, stdout, err = _cli(capsys, "export", "--schedule", str(d / "schedule.csv"),
-                                 "--out", str(out))
+                                 "--out", str(out), "--allow-failing-points")
         assert code == 2, (name, err)
         assert err.startswith("gpcpid: error: ") and err.count("\n") == 1, err
         assert msg in err, (name, err)
@@ -598,14 +601,16 @@ def test_cli_schedule_verify(tmp_path, capsys, sweep_dir):
     tr = _sched_trace(tmp_path / "tr.csv", "A1", "A2", np.array([0.02, 2.0]),
                       np.array([0.5, 0.5]), n=1500)
     code, out, err = _cli(capsys, "export", "--schedule", str(sweep_dir / "schedule.csv"),
-                          "--out", str(tmp_path / "c"), "--verify", str(tr))
+                          "--out", str(tmp_path / "c"), "--verify", str(tr),
+                          "--allow-failing-points")
     assert code == 0, err
     assert "(schedule, mode independent" in out and "verify: PASS" in out
     # a trace without the scheduling variables: refused before anything is written
     bad = tmp_path / "bad.csv"
     pd.read_csv(tr).drop(columns=["A2"]).to_csv(bad, index=False)
     code, _, err = _cli(capsys, "export", "--schedule", str(sweep_dir / "schedule.csv"),
-                        "--out", str(tmp_path / "c2"), "--verify", str(bad))
+                        "--out", str(tmp_path / "c2"), "--verify", str(bad),
+                        "--allow-failing-points")
     assert code == 2 and "A2" in err and not (tmp_path / "c2").exists()
 
 
@@ -677,8 +682,9 @@ def test_export_refuses_channels_with_different_filters():
 
 def test_filtered_schedule_replays_python_reference(tmp_path):
     """A schedule with one measurement filter (columns {design}_{channel}_filter_tf): the C
-    replays the Python reference (filter, interpolation, PIDs); filters that differ over the
-    grid are refused."""
+    replays the Python reference (filter, interpolation, PIDs); channels whose filters differ
+    at a point are refused (one sensor; filters that differ between points are scheduled:
+    tests/test_schedule_spec.py)."""
     p = _synthetic_schedule(tmp_path)
     df = pd.read_csv(p)
     for ch in CH:
@@ -701,7 +707,7 @@ def test_filtered_schedule_replays_python_reference(tmp_path):
     ref0 = schedule_export(dataclasses.replace(sc, filter_tf=0.0)).reference(
         read_trace(tr_path, ("qbar", "speed")))
     assert compare_commands(ref0[0], ref[0])["max_rel_range"] > 1e-6
-    df.loc[0, "both_fin_filter_tf"] = 0.2
+    df.loc[0, "both_fin_filter_tf"] = 0.2  # the fin's differs from the thruster's there
     df.to_csv(p, index=False, float_format="%.17g")
     with pytest.raises(InputError) as e:
         read_schedule(p, Ts=0.01)

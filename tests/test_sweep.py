@@ -45,11 +45,22 @@ def test_points_aero_and_physical():
 
 
 def test_point_gains_are_the_design_at_that_point():
+    # --weights manual: the paper's weights (the default designs: tests/test_schedule_spec.py)
     cfg = SweepConfig(grid="aero", x=parse_axis("A1", "1:1:1"), y=parse_axis("A2", "0.5:0.5:1"),
-                      duration=30.0)
+                      duration=30.0, weights="manual")
     row = sweep_point(cfg.points()[0], cfg)
     d = design_autopilot(RollPlant(A1=1.0, A2=0.5, KA3=0.35), "both", p=30, m=6,
                          R_fin=125.0, R_thruster=250.0)
+    assert row["both_weights"] == "manual" and row["both_fin_derivative_on"] == "measurement"
+    # the manual design checked against the default specification, exactly
+    from gpcpid.gpc.spec import resolve_specification
+    from gpcpid.gpc.verify import check_specification
+
+    chk = check_specification(d, resolve_specification(
+        ms=1.6, mt=None, sensor_noise=None, noise_cap=None, margins=None, overshoot=None),
+        {"fin": 10.0, "thruster": 3.0}, 1.0)
+    assert row["both_meets_spec"] == chk.all_met
+    assert (row["both_spec_reason"] == "") == chk.all_met
     assert row["both_fin_kp"] == d.channels["fin"].gains.kp
     assert row["both_thruster_ki"] == d.channels["thruster"].gains.ki
     assert row["both_stable"] == d.stable and row["both_spectral_radius"] == d.spectral_radius

@@ -9,13 +9,13 @@ from click.testing import CliRunner
 
 from gpcpid.cli import main
 from gpcpid.errors import InputError
-from gpcpid.sweeps import envelope
+from gpcpid.sweeps import envelope, point_design
 
 ARGS = ["sweep", "--a1", "0.5:2:2:log", "--a2", "0.5:0.5:1", "--duration", "5", "--no-plot"]
 
 
 def _failing_above(limit):
-    real = envelope.design_autopilot
+    real = point_design.design_autopilot
 
     def design(plant, *a, **kw):
         if plant.A1 > limit:
@@ -25,7 +25,7 @@ def _failing_above(limit):
 
 
 def test_a_point_that_fails_to_design_warns(tmp_path, monkeypatch):
-    monkeypatch.setattr(envelope, "design_autopilot", _failing_above(1.0))
+    monkeypatch.setattr(point_design, "design_autopilot", _failing_above(1.0))
     out = tmp_path / "s"
     r = CliRunner().invoke(main, [*ARGS, "--out", str(out)])
     assert r.exit_code == 0, r.output
@@ -39,7 +39,7 @@ def test_a_point_that_fails_to_design_warns(tmp_path, monkeypatch):
 
 
 def test_a_sweep_where_every_point_fails_exits_2_writing_nothing(tmp_path, monkeypatch):
-    monkeypatch.setattr(envelope, "design_autopilot", _failing_above(0.0))
+    monkeypatch.setattr(point_design, "design_autopilot", _failing_above(0.0))
     out = tmp_path / "s"
     r = CliRunner().invoke(main, [*ARGS, "--out", str(out)])
     assert r.exit_code == 2, r.output

@@ -133,7 +133,13 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
             raise InputError(flag, "is an option of the --pwpf sweep (the envelope sweep's "
                              "grid sets the plant)", v)
     thr = sweep_thruster(thruster, **pw)
-    from gpcpid.sweeps.envelope import SweepConfig, design_failures, parse_axis, run_sweep
+    from gpcpid.sweeps.envelope import (
+        SweepConfig,
+        design_failures,
+        parse_axis,
+        run_sweep,
+        spec_misses,
+    )
 
     physical = qbar is not None or speed is not None
     if physical and (a1 is not None or a2 is not None):
@@ -157,9 +163,8 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
                        plot=not no_plot)
     for where, tags, why in design_failures(df):  # (all points failing: an error, exit 2)
         warn(f"sweep point {where}", f"the {tags} design failed, its columns are empty: {why}")
-    miss = int((~df["both_meets_spec"].astype(bool)).sum())
+    miss, fin_miss = spec_misses(df)  # (points without a design: warned above)
     if miss:
-        fin_miss = int((~df["fin_meets_spec"].astype(bool)).sum())
         warn("sweep", f"{miss} of {len(df)} points miss the specification (two actuators; "
              f"the fin alone at {fin_miss}): flagged in schedule.csv (both_meets_spec, "
              "both_spec_reason) and on the heat maps; gpcpid export --schedule refuses them "

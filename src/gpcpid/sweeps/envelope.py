@@ -103,6 +103,7 @@ __all__ = [
     "parse_axis",
     "plot_sweep",
     "run_sweep",
+    "spec_misses",
     "sweep_point",
 ]
 
@@ -447,14 +448,23 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
                "fin_fails": int(df["fin_fails"].sum()),
                "weights": cfg.weights,
                "specification": cfg.specification().to_dict(),
-               "spec_misses": {t: int((~df[f"{t}_meets_spec"].astype(bool)).sum())
-                               for t in ("both", "fin")},
+               "spec_misses": dict(zip(("both", "fin"), spec_misses(df), strict=True)),
                "design_kinds": {t: {k: int((df[f"{t}_weights"] == k).sum())
                                     for k in DESIGN_KINDS if (df[f"{t}_weights"] == k).any()}
                                 for t in ("both", "fin")},
                "wall_s": time.perf_counter() - t0, "workers": workers}
     write_json(outp / "sweep.json", json.loads(json.dumps(summary, default=float)))
     return df
+
+
+def spec_misses(df: pd.DataFrame) -> tuple[int, int]:
+    """How many points' two-actuator and fin-alone designs miss the specification (points
+    whose design failed altogether are :func:`design_failures`, not counted here)."""
+    out = []
+    for tag in ("both", "fin"):
+        designed = df[f"{tag}_design_error"].fillna("").astype(str) == ""
+        out.append(int((designed & ~df[f"{tag}_meets_spec"].astype(bool)).sum()))
+    return out[0], out[1]
 
 
 def design_failures(rows: Any) -> list[tuple[str, str, str]]:
