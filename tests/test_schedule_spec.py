@@ -181,6 +181,48 @@ def test_export_refuses_failing_points_unless_allowed(failing_sweep, tmp_path):
     assert r.exit_code == 2 and "--allow-failing-points" in r.stderr
 
 
+def test_a_real_miss_manual_weights(tmp_path):
+    """No mock: the paper's manual weights with the sensor-noise and overshoot constraints
+    dropped (--sensor-noise 0 --overshoot none) meet the MIL margins at A2 = 1 but not at
+    A2 = 0.5 (PM 43.5 deg < 45 at the sensor; the exact check's verdict, cross-checked here
+    with python-control's margins of the loop broken at the sensor)."""
+    import control
+
+    out = tmp_path / "m"
+    r = CliRunner().invoke(main, ["sweep", "--weights", "manual", "--sensor-noise", "0",
+                                  "--overshoot", "none", "--a1", "20:20:1", "--a2", "0.5:1:2",
+                                  "--duration", "5", "--no-plot", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    warn = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(warn) == 1 and warn[0].startswith(
+        "gpcpid: warning: sweep: 1 of 2 points miss the specification"), warn
+    sched = pd.read_csv(out / "schedule.csv")
+    assert list(sched["both_weights"]) == ["manual", "manual"]
+    bad = sched[sched["A2"] == 0.5].iloc[0]
+    assert not bad["both_meets_spec"] and bad["both_spec_reason"].startswith("margins: ")
+    assert sched[sched["A2"] == 1.0].iloc[0]["both_meets_spec"]
+    # python-control: the phase margin of the loop broken at the sensor (ZOH plant, its
+    # one-sample delay, the controllers' Cy), below 45 deg
+    d = design_autopilot(RollPlant(A1=20.0, A2=0.5, KA3=0.35, name="custom"), "both",
+                         weights="manual")
+    w = np.geomspace(1e-2, 0.999 * np.pi / d.Ts, 200000)
+    z = np.exp(1j * w * d.Ts)
+    L = 0
+    for ch, cd in d.channels.items():
+        _, (ny, dy) = cd.controller_coefficients()
+        G, delay = d.plant.channel(ch)
+        assert delay == d.Ts
+        L = L + control.tf(ny, dy, d.Ts)(z) * control.sample_system(G, d.Ts, "zoh")(z) / z
+    mag = np.abs(L)
+    k = np.flatnonzero((mag[:-1] - 1) * (mag[1:] - 1) < 0)
+    pm = min(180 + np.degrees(np.angle(L[i])) for i in k)
+    assert 40.0 < pm < 45.0, pm
+    r = CliRunner().invoke(main, ["export", "--schedule", str(out / "schedule.csv"),
+                                  "--out", str(tmp_path / "c")])
+    assert r.exit_code == 2 and "schedule.both_meets_spec" in r.stderr
+    assert not (tmp_path / "c").exists()
+
+
 # ---- the scheduled measurement filter -------------------------------------------------------
 
 
