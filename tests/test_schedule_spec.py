@@ -191,8 +191,9 @@ def test_a_real_miss_manual_weights(tmp_path):
     out = tmp_path / "m"
     r = CliRunner().invoke(main, ["sweep", "--weights", "manual", "--sensor-noise", "0",
                                   "--overshoot", "none", "--a1", "20:20:1", "--a2", "0.5:1:2",
-                                  "--duration", "5", "--no-plot", "--out", str(out)])
+                                  "--duration", "5", "--out", str(out)])
     assert r.exit_code == 0, r.output
+    assert "manual weights" in r.stdout and (out / "heatmaps.png").stat().st_size > 0
     warn = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(warn) == 1 and warn[0].startswith(
         "gpcpid: warning: sweep: 1 of 2 points miss the specification"), warn

@@ -99,7 +99,7 @@ def test_cli_physical_grid(tmp_path):
     r = _cli("--out", str(tmp_path / "p"), "--qbar", "1000:50000:2:log", "--speed", "300:600:2",
              "--duration", "30", "--no-plot")
     assert r.returncode == 0, r.stderr
-    assert "4 points (physical grid qbar x speed)" in r.stdout
+    assert "4 points (physical grid qbar x speed, auto weights)" in r.stdout
     df = pd.read_csv(tmp_path / "p" / "sweep.csv")
     assert {"qbar", "speed", "A1", "A2"} <= set(df.columns)
 

@@ -170,7 +170,8 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
              "both_spec_reason) and on the heat maps; gpcpid export --schedule refuses them "
              "without --allow-failing-points")
     n_fail = int(df["fin_fails"].sum())
-    click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}); "
+    click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}, "
+               f"{cfg.weights} weights); "
                f"fin alone cannot hold the loop at {n_fail}; two actuators fail at "
                f"{int(df['both_fails'].sum())}; wrote {out}/sweep.csv, schedule.csv"
                + ("" if no_plot else ", heatmaps.png") + ", sweep.json")

@@ -1,6 +1,15 @@
 """The C of a gain schedule (:class:`~gpcpid.export.schedule.Schedule`): the gain tables, their
 bilinear interpolation and the fixed settings (templates ``schedule_interface.h``,
-``schedule_autopilot.c``, ``sched_*``)."""
+``schedule_autopilot.c``, ``sched_*``).
+
+The measurement filter: none, one constant filter with literal coefficients (a ``Tf`` the same
+at every grid point: the C of before the filter was scheduled), or the scheduled filter
+(``sched_filter*``: ``Tf`` interpolated like the gains, the Tustin coefficients computed from
+it at every sample by the formula of
+:func:`gpcpid.control.measurement_filter.measurement_filter_coefficients`, restated once in
+``sched_filter.c`` in the same operation order; the states carry over when the coefficients
+change; started at rest at ``y0`` at the first sample). The header says which, and lists the
+grid points whose design misses the specification when they are exported anyway."""
 
 from __future__ import annotations
 
@@ -63,7 +72,8 @@ def _top_lines(sc: Schedule, version: str, h: str, mode: str, info: Mapping[str,
            f"({ny} points), Ts = {sc.Ts!r} s",
            f"  {sc.x_name}: " + ", ".join(f"{v:.9g}" for v in sc.x),
            f"  {sc.y_name}: " + ", ".join(f"{v:.9g}" for v in sc.y),
-           "  Scheduled per channel: kp, ki, kd, tf, b (set-point weight), post, overflow",
+           "  Scheduled per channel: kp, ki, kd, tf, b (set-point weight), post, overflow"
+           + ("; and the measurement filter's Tf" if sc.filter_scheduled else ""),
            "  (tables in gpcpid_autopilot.c, full precision; a parameter constant over the",
            "  grid is that constant)."]
     if info:
