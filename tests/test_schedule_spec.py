@@ -351,7 +351,9 @@ def test_scheduled_filter_c_replays_python(tmp_path, pair):
     # the filter matters: a constant filter (the first node's) gives other commands
     import dataclasses
 
-    const = dataclasses.replace(sc, filter_tf_table=None, filter_tf=0.41)
+    tabs = {ch: {k: v for k, v in t.items() if k != "filter_tf"} for ch, t in sc.tables.items()}
+    const = dataclasses.replace(sc, filter_tf_table=None, filter_tf=0.41, tables=tabs)
+    assert not const.filter_scheduled
     other = schedule_export(const).reference(tr)
     assert compare_commands(other[0], ref[0])["max_rel_range"] > 1e-6
     # the filtered measurement the reference runs is the hand computation's: with a pure
@@ -374,3 +376,21 @@ def test_constant_filter_keeps_literal_coefficients(tmp_path):
     assert not sc.filter_scheduled and sc.filter_tf == 0.15
     src = schedule_export(sc).files["gpcpid_autopilot.c"]
     assert "static const gpcpid_real mf_b0 = " in src and "sched_filter" not in src
+
+
+def test_flight_kernel_reads_the_scheduled_filter(tmp_path):
+    """gpcpid.sim.flight.scheduled_parameters (the flight's per-sample controllers) reads the
+    scheduled filter from the schedule's tables: its coefficients at every sample are those
+    of the interpolated Tf (measurement_filter_coefficients), bit for bit."""
+    from gpcpid.control.measurement_filter import measurement_filter_coefficients
+    from gpcpid.sim.flight import scheduled_parameters
+
+    tf = [[0.41, 0.2, 0.03], [0.3, 0.1, 0.05]]  # (the flight kernel needs Tf > 0 throughout)
+    sc = read_schedule(_schedule_csv(tmp_path, tf), Ts=0.01)
+    assert all(np.array_equal(sc.tables[ch]["filter_tf"], tf) for ch in CH)
+    sx = np.geomspace(30.0, 3e5, 257)
+    sy = np.linspace(200.0, 1000.0, 257)
+    g = scheduled_parameters(sc, sx, sy)
+    want = np.array([measurement_filter_coefficients(sc.filter_tf_at(a, b), 0.01)
+                     for a, b in zip(sx, sy, strict=True)])
+    assert np.array_equal(np.asarray(g.filter).reshape(want.shape), want)

@@ -158,14 +158,7 @@ class Schedule:
 
     def __post_init__(self) -> None:
         check_filter_tf(self.filter_tf)
-        tab = self.filter_tf_table
-        if tab is not None:
-            if tab.shape != self.shape or not np.all(np.isfinite(tab)) or np.any(tab < 0):
-                raise InputError("schedule.filter_tf", "must be finite numbers >= 0 [s] on "
-                                 "the grid")
-            if constant_value(tab) is not None:  # one filter: the constant form
-                object.__setattr__(self, "filter_tf", check_filter_tf(float(tab.flat[0])))
-                object.__setattr__(self, "filter_tf_table", None)
+        self._filter_table()
         if self.anti_windup not in ANTI_WINDUP_MODES:
             raise InputError("anti_windup", f"must be one of {sorted(ANTI_WINDUP_MODES)}",
                              self.anti_windup)
@@ -176,6 +169,36 @@ class Schedule:
                                  "increasing")
         # every node must give a valid controller (and the same pair structure)
         self.primary  # noqa: B018 - validates the pair structure
+
+    def _filter_table(self) -> None:
+        """The scheduled filter's two forms made one: ``filter_tf_table``, or per-channel
+        tables ``tables[ch]["filter_tf"]`` (as :func:`gpcpid.sim.flight.scheduled_parameters`
+        reads them; the channels must agree); a scheduled filter carries both, a constant
+        one neither (its ``filter_tf``)."""
+        tab = self.filter_tf_table
+        per_ch = [np.asarray(self.tables[ch]["filter_tf"], dtype=float)
+                  for ch in self.channels if "filter_tf" in self.tables.get(ch, {})]
+        if tab is None and per_ch:
+            tab = per_ch[0]
+        if tab is None:
+            return
+        tab = np.asarray(tab, dtype=float)
+        if (tab.shape != self.shape or not np.all(np.isfinite(tab)) or np.any(tab < 0)
+                or any(t.shape != tab.shape or np.any(t != tab) for t in per_ch)):
+            raise InputError("schedule.filter_tf", "must be finite numbers >= 0 [s] on the "
+                             "grid, the same for every channel (one sensor, one filter)")
+        const = constant_value(tab)
+        if const is not None:  # one filter: the constant form
+            object.__setattr__(self, "filter_tf", check_filter_tf(const))
+            tab = None
+        object.__setattr__(self, "filter_tf_table", None if tab is None else tab.copy())
+        tables = {}
+        for ch, t in self.tables.items():
+            t = {k: v for k, v in t.items() if k != "filter_tf"}
+            if tab is not None and ch in self.channels:
+                t["filter_tf"] = self.filter_tf_table
+            tables[ch] = t
+        object.__setattr__(self, "tables", tables)
 
     @property
     def shape(self) -> tuple[int, int]:
