@@ -365,7 +365,8 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
     if failing and not allow_failing_points:
         raise InputError(f"schedule.{actuators}_meets_spec", f"the design misses the "
                          f"specification at {len(failing)} of {len(df)} grid points (first: "
-                         f"{failing[0]}); pass --allow-failing-points to export it anyway")
+                         f"{failing[0]}); pass --allow-failing-points to export it anyway "
+                         "(allow_failing_points=True to read it)")
     kw_b = check_finite("setpoint_weight", (pid_kw or {}).get("setpoint_weight", 1.0))
     tables: dict[str, dict[str, np.ndarray]] = {}
     for ch in chans:
