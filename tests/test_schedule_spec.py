@@ -394,3 +394,65 @@ def test_flight_kernel_reads_the_scheduled_filter(tmp_path):
     want = np.array([measurement_filter_coefficients(sc.filter_tf_at(a, b), 0.01)
                      for a, b in zip(sx, sy, strict=True)])
     assert np.array_equal(np.asarray(g.filter).reshape(want.shape), want)
+
+
+# ---- the schedule over a vehicle's flight (gpcpid sweep --vehicle F --trajectory T) ---------
+
+
+def test_vehicle_sweep_over_the_trajectory_envelope(tmp_path):
+    """The paper's vehicle over the paper flight's envelope: the grid spans the trajectory's
+    qbar (geometric) and speed (linear) ranges, each point's plant is the vehicle's there (its
+    coefficients from Vehicle.coefficients at the atmosphere's altitude of 2 qbar / V^2,
+    clipped to the atmosphere at the corners no atmosphere holds), and the schedule reads
+    back on (qbar, speed) with the vehicle's limits."""
+    from gpcpid.flight.trajectory import read_trajectory
+    from gpcpid.plant.atmosphere import ALTITUDE_RANGE
+    from gpcpid.plant.vehicle_file import load_vehicle
+    from gpcpid.sweeps.flight_envelope import point_altitude
+
+    veh = load_vehicle("examples/paper_vehicle.toml")
+    traj = read_trajectory("examples/paper_flight.csv")
+    out = tmp_path / "v"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(envelope, "_loop_margins", lambda d: envelope._nan_margins())
+        mp.setattr(envelope, "_simulate_default", _fake_sim)
+        r = CliRunner().invoke(main, ["sweep", "--vehicle", "examples/paper_vehicle.toml",
+                                      "--trajectory", "examples/paper_flight.csv",
+                                      "--grid-size", "2:1", "--duration", "5", "--no-plot",
+                                      "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    sched = pd.read_csv(out / "schedule.csv")
+    q = traj.qbar[traj.qbar > 0]
+    assert list(sched["qbar"]) == [float(q.min()), float(q.max())]
+    assert list(sched["speed"]) == [float(traj.speed.min())] * 2
+    for _, row in sched.iterrows():
+        h = point_altitude(veh, row["qbar"], row["speed"])
+        assert ALTITUDE_RANGE[0] <= h <= ALTITUDE_RANGE[1]
+        A1, A2, KA3 = veh.coefficients(row["qbar"], row["speed"], h)
+        assert (row["A1"], row["A2"], row["KA3"]) == (float(A1), float(A2), float(KA3))
+        assert row["both_fin_u_limit"] == veh.fin.limit
+        assert row["both_thruster_u_limit"] == veh.thruster.limit
+    import json
+
+    js = json.loads((out / "sweep.json").read_text())
+    assert js["definition"]["vehicle"] == veh.name
+    assert js["definition"]["trajectory_file"] == "examples/paper_flight.csv"
+    assert js["definition"]["Ts"] == veh.Ts
+    sc = read_schedule(out / "schedule.csv", allow_failing_points=True)
+    assert (sc.x_name, sc.y_name) == ("qbar", "speed")
+    assert sc.limits["fin"] == (-veh.fin.limit, veh.fin.limit)
+    # the point's design is the default design of the vehicle's plant there
+    row = sched.iloc[1]
+    d = design_autopilot(veh.plant(row["qbar"], row["speed"],
+                                   point_altitude(veh, row["qbar"], row["speed"])), "both",
+                         Ts=veh.Ts, sensor_noise=veh.sensor_noise)
+    assert row["both_fin_kp"] == d.channels["fin"].gains.kp
+    # the flags belong together
+    r = CliRunner().invoke(main, ["sweep", "--trajectory", "examples/paper_flight.csv",
+                                  "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "--trajectory: needs --vehicle" in r.stderr
+    r = CliRunner().invoke(main, ["sweep", "--vehicle", "examples/paper_vehicle.toml",
+                                  "--trajectory", "examples/paper_flight.csv", "--qbar",
+                                  "1:2:2", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "--trajectory" in r.stderr
+    assert not (tmp_path / "x").exists()

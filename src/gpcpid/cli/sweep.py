@@ -45,6 +45,15 @@ __all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
               help="A2 axis LO:HI:N[:log] (aero grid; default 0.1:1:8:log).")
 @click.option("--ka3", "ka3", type=float, default=0.35, show_default=True,
               help="Thruster effectiveness K*A3 (aero grid).")
+@click.option("--vehicle", "vehicle", type=str, default=None,
+              help="Vehicle TOML file (docs/vehicle.md): its plant at every (qbar, speed) point "
+                   "of the physical grid (--qbar/--speed or --trajectory), its Ts and sensor "
+                   "noise.")
+@click.option("--trajectory", "trajectory", type=str, default=None,
+              help="Trajectory CSV (docs/flight.md), with --vehicle: the grid spans its "
+                   "(qbar, speed) envelope (--grid-size points).")
+@click.option("--grid-size", "grid_size", type=str, default=None,
+              help="NX:NY points of the --trajectory grid (qbar geometric, speed linear) [6:3].")
 @click.option("--qbar", "qbar", type=str, default=None,
               help="Dynamic pressure axis [Pa] (physical grid; default 100:100000:8:log).")
 @click.option("--speed", "speed", type=str, default=None,
@@ -91,7 +100,8 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
               weights: str | None = None, ms: float = DEFAULT_MS,
               sensor_noise: float | None = None, noise_cap: float | None = None,
               margins: str | None = None, overshoot: str | None = None,
-              filter_tf: str | None = None,
+              filter_tf: str | None = None, vehicle: str | None = None,
+              trajectory: str | None = None, grid_size: str | None = None,
               condition: str | None = None, actuators: str | None = None,
               noise: float | None = None,
               thruster: str | None = None, km: str | None = None, tm: str | None = None,
@@ -141,6 +151,10 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
         spec_misses,
     )
 
+    veh, qbar, speed, ts = _vehicle_grid(vehicle, trajectory, grid_size, qbar, speed, ts,
+                                         a1 is not None or a2 is not None)
+    if veh is not None and sensor_noise is None:
+        sensor_noise = veh.sensor_noise
     physical = qbar is not None or speed is not None
     if physical and (a1 is not None or a2 is not None):
         raise InputError("grid", "give --a1/--a2 (aero grid) or --qbar/--speed (physical), "
@@ -157,7 +171,8 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
     spec = spec_kwargs(sensor_noise, noise_cap, margins, overshoot, filter_tf)
     cfg = SweepConfig(grid="physical" if physical else "aero", x=x, y=y, KA3=ka3, p=p, m=m,
                       Ts=ts, R_fin=r_fin, R_thruster=r_thruster, duration=duration, step=step,
-                      weights=weights, ms=ms, **spec, **thr)
+                      weights=weights, ms=ms, **spec, **thr, vehicle=veh,
+                      vehicle_file=vehicle, trajectory_file=trajectory)
     with locked_out(out, "sweep"):
         df = run_sweep(out, cfg, workers=workers, progress=sys.stderr.isatty(),
                        plot=not no_plot)
@@ -175,6 +190,46 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
                f"fin alone cannot hold the loop at {n_fail}; two actuators fail at "
                f"{int(df['both_fails'].sum())}; wrote {out}/sweep.csv, schedule.csv"
                + ("" if no_plot else ", heatmaps.png") + ", sweep.json")
+
+
+def _vehicle_grid(vehicle: str | None, trajectory: str | None, grid_size: str | None,
+                  qbar: str | None, speed: str | None, ts: float, aero: bool
+                  ) -> tuple[Any, str | None, str | None, float]:
+    """``--vehicle`` / ``--trajectory`` / ``--grid-size``: the vehicle, the physical grid's
+    axes (from the trajectory's envelope when given) and the sample time (the vehicle's)."""
+    from gpcpid.defaults import DEFAULT_TS
+
+    if vehicle is None:
+        for flag, v in (("--trajectory", trajectory), ("--grid-size", grid_size)):
+            if v is not None:
+                raise InputError(flag, "needs --vehicle FILE")
+        return None, qbar, speed, ts
+    if aero:
+        raise InputError("--vehicle", "sweeps the physical grid (--qbar/--speed or "
+                         "--trajectory), not --a1/--a2")
+    from gpcpid.cli.validate import check_vehicle_ts, read_vehicle
+
+    veh = read_vehicle(vehicle)
+    ts = check_vehicle_ts(veh, ts, ts != DEFAULT_TS)
+    if trajectory is None:
+        if grid_size is not None:
+            raise InputError("--grid-size", "sets the --trajectory grid")
+        if qbar is None or speed is None:
+            raise InputError("--vehicle", "give --qbar and --speed axes or --trajectory FILE")
+        return veh, qbar, speed, ts
+    if qbar is not None or speed is not None:
+        raise InputError("--trajectory", "sets the grid's axes: give --trajectory or "
+                         "--qbar/--speed, not both")
+    from gpcpid.flight.trajectory import read_trajectory
+    from gpcpid.sweeps.flight_envelope import trajectory_axes
+
+    text = "6:3" if grid_size is None else grid_size
+    parts = text.split(":")
+    if len(parts) != 2 or not all(p.isdigit() and 1 <= int(p) <= 100 for p in parts):
+        raise InputError("--grid-size", "must be NX:NY, integers in [1, 100]", grid_size)
+    q_axis, v_axis = trajectory_axes(read_trajectory(trajectory, field="--trajectory"),
+                                     int(parts[0]), int(parts[1]))
+    return veh, q_axis, v_axis, ts
 
 
 def sweep_thruster(thruster: str | None, **settings: Any) -> dict[str, Any]:

@@ -379,7 +379,9 @@ def read_schedule(path: str | Path, *, actuators: str = "both", Ts: float | None
             raise InputError(f"schedule.{actuators}_{ch}_tf/overflow", "must be >= 0")
     Ts, definition = _sample_time(p, Ts)
     lim, rate_d, kw = _fixed_settings(num, chans, limits,
-                                      {**_structure(df, actuators, chans), **(pid_kw or {})})
+                                      {**_structure(df, actuators, chans),
+                                       **_limit_columns(df, actuators, chans),
+                                       **(pid_kw or {})})
     ftab = _filter_tf(num, actuators, chans, grid)
     sched = Schedule(x_name=xn, y_name=yn, x=xg, y=yg, Ts=Ts, channels=chans, tables=tables,
                      limits=lim, rate_limit=rate_d, filter_tf=float(ftab.flat[0]),
@@ -427,6 +429,31 @@ def _failing_points(df: Any, num: Mapping[str, np.ndarray], actuators: str, xn: 
     return [f"{xn}={num[xn][k]:g}, {yn}={num[yn][k]:g}: "
             + " ".join(str(why[k] if str(why[k]) != "nan" else "").split())
             for k in np.nonzero(~ok)[0]]
+
+
+def _limit_columns(df: Any, actuators: str, chans: tuple[str, ...]) -> dict[str, Any]:
+    """The commands' limits a sweep of a vehicle records (optional columns
+    ``{design}_{channel}_u_limit`` [deg] and ``_rate_limit`` [deg/s], ``inf``: none), one
+    value per channel over the grid: ``u_limit`` (a mapping, read by
+    :func:`_fixed_settings`) and ``rate_limit`` (as ``pid_kw``'s)."""
+    out: dict[str, Any] = {}
+    for key in ("u_limit", "rate_limit"):
+        vals = {}
+        for ch in chans:
+            c = f"{actuators}_{ch}_{key}"
+            if c not in df.columns:
+                continue
+            try:
+                a = np.asarray(df[c], dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"schedule.{c}", "must be numbers") from None
+            if np.any(np.isnan(a)) or np.any(a <= 0) or np.any(a != a[0]):
+                raise InputError(f"schedule.{c}", "must be one number > 0 (inf: none) at "
+                                 "every grid point")
+            vals[ch] = float(a[0])
+        if vals:
+            out[key] = vals
+    return out
 
 
 def _structure(df: Any, actuators: str, chans: tuple[str, ...]) -> dict[str, str]:
@@ -557,11 +584,12 @@ def _fixed_settings(num: Mapping[str, np.ndarray], chans: tuple[str, ...], limit
     """The limits and rate limits of each channel and the other fixed PID settings."""
     # the sweep designs every point for RollPlant(A1, A2, KA3) with the default actuators
     plant = RollPlant(A1=float(num["A1"][0]), A2=float(num["A2"][0]), KA3=float(num["KA3"][0]))
+    kw = dict(pid_kw or {})
+    ulim = kw.pop("u_limit", {})  # a vehicle's actuators (schedule.csv), else the default's
     lim = {}
     for ch in chans:
-        L = plant.actuator(ch).limit if limits else math.inf
+        L = float(ulim.get(ch, plant.actuator(ch).limit)) if limits else math.inf
         lim[ch] = (-L, L)
-    kw = dict(pid_kw or {})
     kw.pop("setpoint_weight", None)  # the default of the b table (above)
     rate = kw.pop("rate_limit", math.inf)
     rate_d = ({ch: float(rate.get(ch, math.inf)) for ch in chans} if isinstance(rate, Mapping)

@@ -68,6 +68,7 @@ actuation energy, fin-alone region; an X where the design misses the specificati
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import multiprocessing as mp
@@ -93,6 +94,7 @@ from gpcpid.gpc.spec import WEIGHT_MODES, check_ms, resolve_filter_tf, resolve_s
 from gpcpid.plant.roll import RollPlant, from_physical
 from gpcpid.sim.simulate import resolve_controllers
 from gpcpid.sim.simulate import simulate as run_simulation
+from gpcpid.sweeps.flight_envelope import vehicle_plant
 from gpcpid.sweeps.point_design import DESIGN_KINDS, design_point
 
 __all__ = [
@@ -178,10 +180,16 @@ class SweepConfig:
     margins: str | None = None
     overshoot: float | str | None = None
     filter_tf: float | str | None = None
+    vehicle: Any = None
+    vehicle_file: str | None = None
+    trajectory_file: str | None = None
 
     def __post_init__(self) -> None:
         if self.grid not in ("aero", "physical"):
             raise InputError("grid", "must be 'aero' or 'physical'", self.grid)
+        if self.vehicle is not None and self.grid != "physical":
+            raise InputError("grid", "a vehicle's sweep is over (qbar, speed): the physical "
+                             "grid")
         check_positive("Ts", self.Ts)
         check_positive("duration", self.duration)
         if self.weights not in WEIGHT_MODES:
@@ -216,10 +224,20 @@ class SweepConfig:
                                      noise_cap=self.noise_cap, margins=self.margins,
                                      overshoot=self.overshoot)
 
+    def plant_at(self, point: dict[str, Any]) -> RollPlant:
+        """The plant the point is designed for: the vehicle's at ``(qbar, speed)``
+        (:mod:`gpcpid.sweeps.flight_envelope`), else ``RollPlant(A1, A2, KA3)`` with the
+        default actuators and sensor."""
+        if self.vehicle is not None:
+            return vehicle_plant(self.vehicle, point["qbar"], point["speed"])
+        return RollPlant(A1=point["A1"], A2=point["A2"], KA3=point["KA3"], name="custom")
+
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
+        veh = self.vehicle
+        d = asdict(dataclasses.replace(self, vehicle=None))
+        d["vehicle"] = None if veh is None else veh.name
         d["x"], d["y"] = self.x.spec(), self.y.spec()
-        d["physical"] = dict(self.physical)
+        d["physical"] = dict(self.physical) if veh is None else None  # (the vehicle's instead)
         if self.pwpf is not None:
             d["pwpf"] = self.pwpf.to_dict()
         return d
@@ -232,6 +250,9 @@ class SweepConfig:
             for ix, xv in enumerate(self.x.values()):
                 if self.grid == "aero":
                     A1, A2, KA3 = float(xv), float(yv), float(self.KA3)
+                elif self.vehicle is not None:
+                    pl = vehicle_plant(self.vehicle, float(xv), float(yv))
+                    A1, A2, KA3 = pl.A1, pl.A2, pl.KA3
                 else:
                     pl = from_physical(qbar=float(xv), V=float(yv), **phys)
                     A1, A2, KA3 = pl.A1, pl.A2, pl.KA3
@@ -275,7 +296,7 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
                 simulate: Simulator | None = None) -> dict[str, Any]:
     """Design (both actuators, fin alone), analyse and simulate one grid point."""
     sim = simulate or _simulate_default
-    plant = RollPlant(A1=point["A1"], A2=point["A2"], KA3=point["KA3"], name="custom")
+    plant = cfg.plant_at(point)
     row = dict(point)
     designs: dict[str, Any] = {}
     for tag, acts in (("both", "both"), ("fin", "fin")):
@@ -306,6 +327,10 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
             row[f"{tag}_{k}"] = float(mg[k])
         for ch in ACTUATORS[tag]:
             row.update(_channel_columns(tag, ch, d))
+            # the command's limits (the plant's actuator; the vehicle's rate limit or none)
+            row[f"{tag}_{ch}_u_limit"] = float(plant.actuator(ch).limit)
+            rates = {} if cfg.vehicle is None else cfg.vehicle.rate_limits
+            row[f"{tag}_{ch}_rate_limit"] = float(rates.get(ch, math.inf))
     tags = list(designs)
     mets = sim(plant, [designs[t] for t in tags], cfg) if tags else []
     for tag in ("both", "fin"):
@@ -435,7 +460,7 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
     df.to_csv(outp / "sweep.csv", index=False)
     gcols = [c for c in df.columns
              if c.endswith(("_kp", "_ki", "_kd", "_tf", "_b", "_post", "_overflow",
-                            "_derivative_on", "_anti_windup"))
+                            "_derivative_on", "_anti_windup", "_u_limit", "_rate_limit"))
              and not c.startswith("fin_thruster_")]
     keys = list(dict.fromkeys(["ix", "iy", cfg.x.name, cfg.y.name, "A1", "A2", "KA3"]))
     spec_cols = [f"{t}_{k}" for k in SPEC_COLUMNS for t in ("both", "fin")]
