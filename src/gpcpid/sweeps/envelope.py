@@ -30,6 +30,9 @@ Grids
     ``A2 = 0.003125 qbar / V``, ``KA3 = 0.35``. These coefficients are not data of a particular
     vehicle; they were chosen so that the default grid (``qbar`` 100 Pa .. 100 kPa, ``V``
     150 .. 900 m/s) spans the paper's high- and low-altitude values of ``A1`` (0.02 .. 20).
+    With ``vehicle`` (a :class:`gpcpid.plant.vehicle.Vehicle`), the vehicle's plant at every
+    ``(qbar, speed)`` point instead (:mod:`gpcpid.sweeps.flight_envelope`; ``gpcpid sweep
+    --vehicle F --trajectory T`` spans a trajectory's envelope).
 
 Axes are written ``LO:HI:N`` (linear) or ``LO:HI:N:log`` (geometric).
 
