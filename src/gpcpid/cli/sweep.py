@@ -10,7 +10,7 @@ from typing import Any
 
 import click
 
-from gpcpid.cli.options import TS, M, P
+from gpcpid.cli.options import TS, M, P, spec_kwargs, spec_options
 from gpcpid.cli.root import guarded, warn
 from gpcpid.cli.thruster_flags import (
     FLAG_OF,
@@ -26,7 +26,7 @@ from gpcpid.cli.validate import (
     flag_errors,
     plant_condition,
 )
-from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_R, DEFAULT_STEP
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_R, DEFAULT_STEP
 from gpcpid.errors import InputError
 from gpcpid.files.outputs import locked_out
 
@@ -45,6 +45,15 @@ __all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
               help="A2 axis LO:HI:N[:log] (aero grid; default 0.1:1:8:log).")
 @click.option("--ka3", "ka3", type=float, default=0.35, show_default=True,
               help="Thruster effectiveness K*A3 (aero grid).")
+@click.option("--vehicle", "vehicle", type=str, default=None,
+              help="Vehicle TOML file (docs/vehicle.md): its plant at every (qbar, speed) point "
+                   "of the physical grid (--qbar/--speed or --trajectory), its Ts and sensor "
+                   "noise.")
+@click.option("--trajectory", "trajectory", type=str, default=None,
+              help="Trajectory CSV (docs/flight.md), with --vehicle: the grid spans its "
+                   "(qbar, speed) envelope (--grid-size points).")
+@click.option("--grid-size", "grid_size", type=str, default=None,
+              help="NX:NY points of the --trajectory grid (qbar geometric, speed linear) [6:3].")
 @click.option("--qbar", "qbar", type=str, default=None,
               help="Dynamic pressure axis [Pa] (physical grid; default 100:100000:8:log).")
 @click.option("--speed", "speed", type=str, default=None,
@@ -52,11 +61,19 @@ __all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
 @P
 @M
 @TS
-@click.option("--r-fin", "r_fin", type=float, default=DEFAULT_R["high"]["fin"], show_default=True,
-              help="Move weight R of the fin channel.")
-@click.option("--r-thruster", "r_thruster", type=float, default=DEFAULT_R["high"]["thruster"],
-              show_default=True,
-              help="Move weight R of the thruster channel.")
+@click.option("--weights", "weights", type=str, default=None,
+              help="auto (every point the default design of gpcpid design, for the "
+                   "specification flags) or manual (the paper's move weights at every point; "
+                   "implied by --r-fin/--r-thruster) [auto].")
+@click.option("--ms", "ms", type=float, default=DEFAULT_MS, show_default=True,
+              help="Maximum-sensitivity target of the automatic weights (the specification).")
+@spec_options
+@click.option("--r-fin", "r_fin", type=float, default=None,
+              help=f"Manual move weight R of the fin channel "
+                   f"[{DEFAULT_R['custom']['fin']:g} with --weights manual].")
+@click.option("--r-thruster", "r_thruster", type=float, default=None,
+              help=f"Manual move weight R of the thruster channel "
+                   f"[{DEFAULT_R['custom']['thruster']:g} with --weights manual].")
 @click.option("--duration", type=float, default=DEFAULT_DURATION, show_default=True,
               help="Simulated time per point [s].")
 @click.option("--step", "step", type=float, default=DEFAULT_STEP, show_default=True,
@@ -77,8 +94,14 @@ __all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
 @guarded
 @flag_errors(DESIGN_FLAGS)
 def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | None,
-              speed: str | None, p: int, m: int, ts: float, r_fin: float, r_thruster: float,
+              speed: str | None, p: int | None, m: int | None, ts: float,
+              r_fin: float | None, r_thruster: float | None,
               duration: float, step: float, workers: int, no_plot: bool, pwpf: bool = False,
+              weights: str | None = None, ms: float = DEFAULT_MS,
+              sensor_noise: float | None = None, noise_cap: float | None = None,
+              margins: str | None = None, overshoot: str | None = None,
+              filter_tf: str | None = None, vehicle: str | None = None,
+              trajectory: str | None = None, grid_size: str | None = None,
               condition: str | None = None, actuators: str | None = None,
               noise: float | None = None,
               thruster: str | None = None, km: str | None = None, tm: str | None = None,
@@ -93,6 +116,14 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
         if any(v is not None for v in (a1, a2, qbar, speed)):
             raise InputError("--pwpf", "sweeps the modulator's settings at one --condition; "
                              "--a1/--a2/--qbar/--speed are for the envelope sweep")
+        given = [f for f, v in (("--weights", weights), ("--sensor-noise", sensor_noise),
+                                ("--noise-cap", noise_cap), ("--margins", margins),
+                                ("--overshoot", overshoot), ("--filter-tf", filter_tf))
+                 if v is not None]
+        if given or ms != DEFAULT_MS:
+            raise InputError(given[0] if given else "--ms", "is an option of the envelope "
+                             "sweep's designs (the --pwpf sweep runs the design of "
+                             "--condition with its defaults)")
         # the one validation path and output rule of the envelope sweep (its grid: one point)
         condition = "high" if condition is None else condition
         actuators = "both" if actuators is None else actuators
@@ -112,8 +143,18 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
             raise InputError(flag, "is an option of the --pwpf sweep (the envelope sweep's "
                              "grid sets the plant)", v)
     thr = sweep_thruster(thruster, **pw)
-    from gpcpid.sweeps.envelope import SweepConfig, design_failures, parse_axis, run_sweep
+    from gpcpid.sweeps.envelope import (
+        SweepConfig,
+        design_failures,
+        parse_axis,
+        run_sweep,
+        spec_misses,
+    )
 
+    veh, qbar, speed, ts = _vehicle_grid(vehicle, trajectory, grid_size, qbar, speed, ts,
+                                         a1 is not None or a2 is not None)
+    if veh is not None and sensor_noise is None:
+        sensor_noise = veh.sensor_noise
     physical = qbar is not None or speed is not None
     if physical and (a1 is not None or a2 is not None):
         raise InputError("grid", "give --a1/--a2 (aero grid) or --qbar/--speed (physical), "
@@ -125,19 +166,70 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
         x = parse_axis("A1", "0.02:20:8:log" if a1 is None else a1, positive=False)
         y = parse_axis("A2", "0.1:1:8:log" if a2 is None else a2, positive=False)
     check_sweep(out, ts, p, m, r_fin, r_thruster, ka3, duration, x.n * y.n)
+    if weights is None:
+        weights = "manual" if (r_fin is not None or r_thruster is not None) else "auto"
+    spec = spec_kwargs(sensor_noise, noise_cap, margins, overshoot, filter_tf)
     cfg = SweepConfig(grid="physical" if physical else "aero", x=x, y=y, KA3=ka3, p=p, m=m,
                       Ts=ts, R_fin=r_fin, R_thruster=r_thruster, duration=duration, step=step,
-                      **thr)
+                      weights=weights, ms=ms, **spec, **thr, vehicle=veh,
+                      vehicle_file=vehicle, trajectory_file=trajectory)
     with locked_out(out, "sweep"):
         df = run_sweep(out, cfg, workers=workers, progress=sys.stderr.isatty(),
                        plot=not no_plot)
     for where, tags, why in design_failures(df):  # (all points failing: an error, exit 2)
         warn(f"sweep point {where}", f"the {tags} design failed, its columns are empty: {why}")
+    miss, fin_miss = spec_misses(df)  # (points without a design: warned above)
+    if miss:
+        warn("sweep", f"{miss} of {len(df)} points miss the specification (two actuators; "
+             f"the fin alone at {fin_miss}): flagged in schedule.csv (both_meets_spec, "
+             "both_spec_reason) and on the heat maps; gpcpid export --schedule refuses them "
+             "without --allow-failing-points")
     n_fail = int(df["fin_fails"].sum())
-    click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}); "
+    click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}, "
+               f"{cfg.weights} weights); "
                f"fin alone cannot hold the loop at {n_fail}; two actuators fail at "
                f"{int(df['both_fails'].sum())}; wrote {out}/sweep.csv, schedule.csv"
                + ("" if no_plot else ", heatmaps.png") + ", sweep.json")
+
+
+def _vehicle_grid(vehicle: str | None, trajectory: str | None, grid_size: str | None,
+                  qbar: str | None, speed: str | None, ts: float, aero: bool
+                  ) -> tuple[Any, str | None, str | None, float]:
+    """``--vehicle`` / ``--trajectory`` / ``--grid-size``: the vehicle, the physical grid's
+    axes (from the trajectory's envelope when given) and the sample time (the vehicle's)."""
+    from gpcpid.defaults import DEFAULT_TS
+
+    if vehicle is None:
+        for flag, v in (("--trajectory", trajectory), ("--grid-size", grid_size)):
+            if v is not None:
+                raise InputError(flag, "needs --vehicle FILE")
+        return None, qbar, speed, ts
+    if aero:
+        raise InputError("--vehicle", "sweeps the physical grid (--qbar/--speed or "
+                         "--trajectory), not --a1/--a2")
+    from gpcpid.cli.validate import check_vehicle_ts, read_vehicle
+
+    veh = read_vehicle(vehicle)
+    ts = check_vehicle_ts(veh, ts, ts != DEFAULT_TS)
+    if trajectory is None:
+        if grid_size is not None:
+            raise InputError("--grid-size", "sets the --trajectory grid")
+        if qbar is None or speed is None:
+            raise InputError("--vehicle", "give --qbar and --speed axes or --trajectory FILE")
+        return veh, qbar, speed, ts
+    if qbar is not None or speed is not None:
+        raise InputError("--trajectory", "sets the grid's axes: give --trajectory or "
+                         "--qbar/--speed, not both")
+    from gpcpid.flight.trajectory import read_trajectory
+    from gpcpid.sweeps.flight_envelope import trajectory_axes
+
+    text = "6:3" if grid_size is None else grid_size
+    parts = text.split(":")
+    if len(parts) != 2 or not all(p.isdigit() and 1 <= int(p) <= 100 for p in parts):
+        raise InputError("--grid-size", "must be NX:NY, integers in [1, 100]", grid_size)
+    q_axis, v_axis = trajectory_axes(read_trajectory(trajectory, field="--trajectory"),
+                                     int(parts[0]), int(parts[1]))
+    return veh, q_axis, v_axis, ts
 
 
 def sweep_thruster(thruster: str | None, **settings: Any) -> dict[str, Any]:

@@ -6,6 +6,21 @@ on the full-order plant (closed-loop spectral radius, margins at the sensor with
 delay) and both designs are simulated on the nonlinear loop (saturations, delays, sensor) with
 the project's simulator.
 
+Every point is the library's default design: automatic weights with the specification of
+``gpcpid design`` (sensor noise, noise cap, MIL-F-9490D margins, overshoot cap, the measurement
+filter designed with the weights; ``SweepConfig``'s ``ms``, ``sensor_noise``, ``noise_cap``,
+``margins``, ``overshoot`` and ``filter_tf`` change it for every point).
+``weights="manual"`` (only when asked) designs every point with the paper's manual weights
+(``R_fin``, ``R_thruster``: 125, 250 unless given; horizons 30, 6), as before issue 20. A
+point whose design misses the specification is kept with its best design and flagged
+(:mod:`gpcpid.sweeps.point_design`): columns ``{design}_weights`` (``auto``,
+``auto-relaxed``, ``manual``, ``manual-fallback``), ``{design}_meets_spec`` and
+``{design}_spec_reason`` in ``sweep.csv`` and ``schedule.csv``, an X on the heat maps, the
+counts in ``sweep.json`` (``spec_misses``, ``design_kinds``); ``gpcpid export --schedule``
+refuses such a schedule unless told otherwise. The simulations run each point's whole design
+(its reference model and feedforward included); the exported schedule runs the PIDs and the
+measurement filter only (docs/flight-code.md).
+
 Grids
     ``aero``: ``A1 x A2`` (``KA3`` fixed).
     ``physical``: dynamic pressure ``qbar`` [Pa] x speed ``V`` [m/s] through
@@ -15,6 +30,9 @@ Grids
     ``A2 = 0.003125 qbar / V``, ``KA3 = 0.35``. These coefficients are not data of a particular
     vehicle; they were chosen so that the default grid (``qbar`` 100 Pa .. 100 kPa, ``V``
     150 .. 900 m/s) spans the paper's high- and low-altitude values of ``A1`` (0.02 .. 20).
+    With ``vehicle`` (a :class:`gpcpid.plant.vehicle.Vehicle`), the vehicle's plant at every
+    ``(qbar, speed)`` point instead (:mod:`gpcpid.sweeps.flight_envelope`; ``gpcpid sweep
+    --vehicle F --trajectory T`` spans a trajectory's envelope).
 
 Axes are written ``LO:HI:N`` (linear) or ``LO:HI:N:log`` (geometric).
 
@@ -42,15 +60,18 @@ closed-loop spectral radius on the full-order plant) is the stability verdict.
 
 Outputs in ``DIR``: ``sweep.csv`` (every number, one row per point), ``schedule.csv`` (the gain
 schedule: the grid coordinates, ``A1, A2, KA3`` and the PID gains ``kp, ki, kd, tf`` of every
-channel of both designs with the set-point weight ``b``, the post-filter coefficient ``post``
-and the pair mode's ``overflow`` of the controller that runs; ``gpcpid export --schedule``
-turns it into C), ``heatmaps.png`` (margins, IAE, fin share of the actuation energy, fin-alone
-region) and ``sweep.json`` (the sweep's definition and a summary).
+channel of both designs with the set-point weight ``b``, the post-filter coefficient ``post``,
+the pair mode's ``overflow``, ``derivative_on``, ``anti_windup`` and the measurement filter's
+``filter_tf`` of the controller that runs, and the specification columns above; ``gpcpid
+export --schedule`` turns it into C), ``heatmaps.png`` (margins, IAE, fin share of the
+actuation energy, fin-alone region; an X where the design misses the specification) and
+``sweep.json`` (the sweep's definition and a summary).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import multiprocessing as mp
@@ -68,14 +89,16 @@ import pandas as pd
 
 from gpcpid.analysis.margins import loop_margins_multi
 from gpcpid.control.pwpf import THRUSTER_MODELS, PwpfSettings
-from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_R, DEFAULT_STEP, DEFAULT_TS, PAPER_HORIZONS
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_MS, DEFAULT_STEP, DEFAULT_TS
 from gpcpid.errors import InputError, check_finite, check_positive
 from gpcpid.files.jsonio import write_json
 from gpcpid.files.outputs import staged_dir
-from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.gpc.spec import WEIGHT_MODES, check_ms, resolve_filter_tf, resolve_specification
 from gpcpid.plant.roll import RollPlant, from_physical
 from gpcpid.sim.simulate import resolve_controllers
 from gpcpid.sim.simulate import simulate as run_simulation
+from gpcpid.sweeps.flight_envelope import vehicle_plant
+from gpcpid.sweeps.point_design import DESIGN_KINDS, design_point
 
 __all__ = [
     "PHYSICAL_DEFAULTS",
@@ -85,6 +108,7 @@ __all__ = [
     "parse_axis",
     "plot_sweep",
     "run_sweep",
+    "spec_misses",
     "sweep_point",
 ]
 
@@ -142,24 +166,47 @@ class SweepConfig:
     x: Axis  # A1 or qbar
     y: Axis  # A2 or speed
     KA3: float = 0.35
-    p: int = PAPER_HORIZONS[0]
-    m: int = PAPER_HORIZONS[1]
+    p: int | None = None
+    m: int | None = None
     Ts: float = DEFAULT_TS
-    R_fin: float = DEFAULT_R["high"]["fin"]
-    R_thruster: float = DEFAULT_R["high"]["thruster"]
+    R_fin: float | None = None
+    R_thruster: float | None = None
     duration: float = DEFAULT_DURATION
     step: float = DEFAULT_STEP
     physical: tuple[tuple[str, float], ...] = tuple(sorted(PHYSICAL_DEFAULTS.items()))
     thruster: str = "continuous"
     pwpf: Any = None
+    weights: str = "auto"
+    ms: float = DEFAULT_MS
+    sensor_noise: float | None = None
+    noise_cap: float | None = None
+    margins: str | None = None
+    overshoot: float | str | None = None
+    filter_tf: float | str | None = None
+    vehicle: Any = None
+    vehicle_file: str | None = None
+    trajectory_file: str | None = None
 
     def __post_init__(self) -> None:
         if self.grid not in ("aero", "physical"):
             raise InputError("grid", "must be 'aero' or 'physical'", self.grid)
+        if self.vehicle is not None and self.grid != "physical":
+            raise InputError("grid", "a vehicle's sweep is over (qbar, speed): the physical "
+                             "grid")
         check_positive("Ts", self.Ts)
         check_positive("duration", self.duration)
-        check_positive("R_fin", self.R_fin)
-        check_positive("R_thruster", self.R_thruster)
+        if self.weights not in WEIGHT_MODES:
+            raise InputError("weights", f"must be one of {list(WEIGHT_MODES)}", self.weights)
+        for name in ("R_fin", "R_thruster"):
+            if getattr(self, name) is not None:
+                check_positive(name, getattr(self, name))
+                if self.weights == "auto":
+                    raise InputError("weights", f"'auto' chooses the weights itself; {name} "
+                                     "needs weights='manual'")
+        check_ms(self.ms)
+        # the specification every point is designed (auto) or checked (manual) against
+        self.specification()
+        resolve_filter_tf(self.filter_tf, self.weights)
         if check_finite("step", self.step) == 0:
             raise InputError("step", "must be non-zero", self.step)
         if self.duration / self.Ts > 1e6:
@@ -174,10 +221,26 @@ class SweepConfig:
         if self.thruster == "continuous" and self.pwpf is not None:
             raise InputError("--thruster", "modulator settings need --thruster pwpf")
 
+    def specification(self) -> Any:
+        """The :class:`gpcpid.analysis.specification.LoopSpecification` of every point."""
+        return resolve_specification(ms=self.ms, mt=None, sensor_noise=self.sensor_noise,
+                                     noise_cap=self.noise_cap, margins=self.margins,
+                                     overshoot=self.overshoot)
+
+    def plant_at(self, point: dict[str, Any]) -> RollPlant:
+        """The plant the point is designed for: the vehicle's at ``(qbar, speed)``
+        (:mod:`gpcpid.sweeps.flight_envelope`), else ``RollPlant(A1, A2, KA3)`` with the
+        default actuators and sensor."""
+        if self.vehicle is not None:
+            return vehicle_plant(self.vehicle, point["qbar"], point["speed"])
+        return RollPlant(A1=point["A1"], A2=point["A2"], KA3=point["KA3"], name="custom")
+
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
+        veh = self.vehicle
+        d = asdict(dataclasses.replace(self, vehicle=None))
+        d["vehicle"] = None if veh is None else veh.name
         d["x"], d["y"] = self.x.spec(), self.y.spec()
-        d["physical"] = dict(self.physical)
+        d["physical"] = dict(self.physical) if veh is None else None  # (the vehicle's instead)
         if self.pwpf is not None:
             d["pwpf"] = self.pwpf.to_dict()
         return d
@@ -190,6 +253,9 @@ class SweepConfig:
             for ix, xv in enumerate(self.x.values()):
                 if self.grid == "aero":
                     A1, A2, KA3 = float(xv), float(yv), float(self.KA3)
+                elif self.vehicle is not None:
+                    pl = vehicle_plant(self.vehicle, float(xv), float(yv))
+                    A1, A2, KA3 = pl.A1, pl.A2, pl.KA3
                 else:
                     pl = from_physical(qbar=float(xv), V=float(yv), **phys)
                     A1, A2, KA3 = pl.A1, pl.A2, pl.KA3
@@ -233,24 +299,29 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
                 simulate: Simulator | None = None) -> dict[str, Any]:
     """Design (both actuators, fin alone), analyse and simulate one grid point."""
     sim = simulate or _simulate_default
-    plant = RollPlant(A1=point["A1"], A2=point["A2"], KA3=point["KA3"], name="custom")
+    plant = cfg.plant_at(point)
     row = dict(point)
     designs: dict[str, Any] = {}
     for tag, acts in (("both", "both"), ("fin", "fin")):
         row[f"{tag}_design_error"] = ""
         try:
-            d = design_autopilot(plant, acts, p=cfg.p, m=cfg.m, Ts=cfg.Ts, R_fin=cfg.R_fin,
-                                 R_thruster=cfg.R_thruster)
+            kept = design_point(plant, acts, cfg)
+            d = kept.design
             sr = float(d.spectral_radius)
         except (InputError, np.linalg.LinAlgError, ValueError) as e:
             row[f"{tag}_design_error"] = str(e)
             row[f"{tag}_spectral_radius"] = math.nan
             row[f"{tag}_stable"] = False
+            row.update({f"{tag}_weights": "", f"{tag}_meets_spec": False,
+                        f"{tag}_spec_reason": "no design: " + " ".join(str(e).split())})
             row.update({f"{tag}_{k}": v for k, v in _nan_margins().items()})
             continue
         designs[tag] = d
         row[f"{tag}_spectral_radius"] = sr
         row[f"{tag}_stable"] = bool(sr < 1.0)
+        row[f"{tag}_weights"] = kept.kind
+        row[f"{tag}_meets_spec"] = bool(kept.meets_spec)
+        row[f"{tag}_spec_reason"] = kept.reason
         try:
             mg = _loop_margins(d)
         except (InputError, ValueError, np.linalg.LinAlgError):
@@ -258,20 +329,11 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
         for k in ("gain_db", "phase_deg", "delay_s"):
             row[f"{tag}_{k}"] = float(mg[k])
         for ch in ACTUATORS[tag]:
-            for gk in ("kp", "ki", "kd", "tf"):
-                row[f"{tag}_{ch}_{gk}"] = (float(getattr(d.channels[ch].gains, gk))
-                                           if ch in d.channels else math.nan)
-            # set-point weight, post filter and pair-mode overflow of the controller the
-            # simulator runs
-            # (gpcpid export --schedule needs them to reproduce it)
-            run_pid = resolve_controllers(d).get(ch)
-            row[f"{tag}_{ch}_b"] = float(run_pid.setpoint_weight) if run_pid else math.nan
-            row[f"{tag}_{ch}_post"] = float(run_pid.post) if run_pid else math.nan
-            row[f"{tag}_{ch}_overflow"] = float(run_pid.overflow) if run_pid else math.nan
-            # the measurement filter's Tf, a column only where a design has a filter (a sweep
-            # of designs without one writes the files of before the filter existed)
-            if run_pid is not None and run_pid.gains.filter_tf > 0:
-                row[f"{tag}_{ch}_filter_tf"] = float(run_pid.gains.filter_tf)
+            row.update(_channel_columns(tag, ch, d))
+            # the command's limits (the plant's actuator; the vehicle's rate limit or none)
+            row[f"{tag}_{ch}_u_limit"] = float(plant.actuator(ch).limit)
+            rates = {} if cfg.vehicle is None else cfg.vehicle.rate_limits
+            row[f"{tag}_{ch}_rate_limit"] = float(rates.get(ch, math.inf))
     tags = list(designs)
     mets = sim(plant, [designs[t] for t in tags], cfg) if tags else []
     for tag in ("both", "fin"):
@@ -295,6 +357,32 @@ def sweep_point(point: dict[str, Any], cfg: SweepConfig,
                                  if row.get("both_iae", 0) > 0 else math.nan)
     return row
 
+
+def _channel_columns(tag: str, ch: str, d: Any) -> dict[str, Any]:
+    """The schedule's columns of one channel of a point's design: the PID gains, and of the
+    controller the simulator runs the set-point weight ``b``, the post filter, the pair
+    mode's overflow, the derivative's input and the anti-windup (``gpcpid export
+    --schedule`` needs them to reproduce it), and the measurement filter's ``Tf`` (a column
+    only where a design has a filter: a sweep of designs without one writes the files of
+    before the filter existed)."""
+    out: dict[str, Any] = {}
+    for gk in ("kp", "ki", "kd", "tf"):
+        out[f"{tag}_{ch}_{gk}"] = (float(getattr(d.channels[ch].gains, gk))
+                                   if ch in d.channels else math.nan)
+    run_pid = resolve_controllers(d).get(ch)
+    out[f"{tag}_{ch}_b"] = float(run_pid.setpoint_weight) if run_pid else math.nan
+    out[f"{tag}_{ch}_post"] = float(run_pid.post) if run_pid else math.nan
+    out[f"{tag}_{ch}_overflow"] = float(run_pid.overflow) if run_pid else math.nan
+    out[f"{tag}_{ch}_derivative_on"] = run_pid.derivative_on if run_pid else ""
+    out[f"{tag}_{ch}_anti_windup"] = run_pid.anti_windup if run_pid else ""
+    if run_pid is not None and run_pid.gains.filter_tf > 0:
+        out[f"{tag}_{ch}_filter_tf"] = float(run_pid.gains.filter_tf)
+    return out
+
+
+SPEC_COLUMNS = ("weights", "meets_spec", "spec_reason")
+"""Per design (``both_``, ``fin_``): how it was made (:data:`gpcpid.sweeps.point_design.
+DESIGN_KINDS`), whether it meets the specification and the first constraint it misses."""
 
 SIM_COLUMNS = ("iae", "ise", "overshoot", "rise_time", "settling_time", "steady_state_error",
                "energy_fin", "energy_thruster", "max_abs_fin", "max_abs_thruster",
@@ -368,21 +456,43 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
         raise InputError("grid", f"no point of the {len(rows)} could be designed, nothing "
                          f"written (first: {where}: {why})")
     df = pd.DataFrame(rows)
+    for c in [c for c in df.columns if c.endswith("_filter_tf")]:
+        # a design without a filter beside ones with it (a fallback point): Tf = 0 (none)
+        has = np.isfinite(df[c[: -len("filter_tf")] + "kp"].astype(float))
+        df.loc[has & df[c].isna(), c] = 0.0
     df.to_csv(outp / "sweep.csv", index=False)
     gcols = [c for c in df.columns
-             if c.endswith(("_kp", "_ki", "_kd", "_tf", "_b", "_post", "_overflow"))
+             if c.endswith(("_kp", "_ki", "_kd", "_tf", "_b", "_post", "_overflow",
+                            "_derivative_on", "_anti_windup", "_u_limit", "_rate_limit"))
              and not c.startswith("fin_thruster_")]
     keys = list(dict.fromkeys(["ix", "iy", cfg.x.name, cfg.y.name, "A1", "A2", "KA3"]))
-    sched = df[[*keys, "both_stable", "fin_stable", *gcols]]
+    spec_cols = [f"{t}_{k}" for k in SPEC_COLUMNS for t in ("both", "fin")]
+    sched = df[[*keys, "both_stable", "fin_stable", *gcols, *spec_cols]]
     sched.to_csv(outp / "schedule.csv", index=False)
     if plot:
         plot_sweep(df, cfg, outp / "heatmaps.png")
     summary = {"definition": cfg.to_dict(), "points": len(df),
                "both_fails": int(df["both_fails"].sum()),
                "fin_fails": int(df["fin_fails"].sum()),
+               "weights": cfg.weights,
+               "specification": cfg.specification().to_dict(),
+               "spec_misses": dict(zip(("both", "fin"), spec_misses(df), strict=True)),
+               "design_kinds": {t: {k: int((df[f"{t}_weights"] == k).sum())
+                                    for k in DESIGN_KINDS if (df[f"{t}_weights"] == k).any()}
+                                for t in ("both", "fin")},
                "wall_s": time.perf_counter() - t0, "workers": workers}
     write_json(outp / "sweep.json", json.loads(json.dumps(summary, default=float)))
     return df
+
+
+def spec_misses(df: pd.DataFrame) -> tuple[int, int]:
+    """How many points' two-actuator and fin-alone designs miss the specification (points
+    whose design failed altogether are :func:`design_failures`, not counted here)."""
+    out = []
+    for tag in ("both", "fin"):
+        designed = df[f"{tag}_design_error"].fillna("").astype(str) == ""
+        out.append(int((designed & ~df[f"{tag}_meets_spec"].astype(bool)).sum()))
+    return out[0], out[1]
 
 
 def design_failures(rows: Any) -> list[tuple[str, str, str]]:
@@ -445,6 +555,7 @@ def plot_sweep(df: pd.DataFrame, cfg: SweepConfig, path: str | os.PathLike[str])
             F = _grid_of(df, "fin_fails", cfg)
             if np.nanmax(F) > 0 and np.nanmin(F) < 1 and min(cfg.x.n, cfg.y.n) > 1:
                 ax.contour(xs, ys, F, levels=[0.5], colors="k", linewidths=1.2)
+        _mark_misses(ax, df, "fin" if col.startswith("fin_") else "both", xs, ys)
         ax.set_title(title, fontsize=10)
         ax.set_xlabel(_label(cfg.x.name))
         ax.set_ylabel(_label(cfg.y.name))
@@ -452,10 +563,24 @@ def plot_sweep(df: pd.DataFrame, cfg: SweepConfig, path: str | os.PathLike[str])
             ax.set_xscale("log")
         if cfg.y.log:
             ax.set_yscale("log")
-    fig.suptitle(f"gpcpid sweep ({cfg.grid} grid, p={cfg.p} m={cfg.m}, {cfg.duration:g} s "
-                 f"step of {cfg.step:g} deg; black line: edge of the fin-alone region)")
+    hz = "" if cfg.p is None and cfg.m is None else f", p={cfg.p} m={cfg.m}"
+    fig.suptitle(f"gpcpid sweep ({cfg.grid} grid, {cfg.weights} weights{hz}, "
+                 f"{cfg.duration:g} s step of {cfg.step:g} deg; black line: edge of the "
+                 "fin-alone region; x: the design misses the specification)")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _mark_misses(ax: Any, df: pd.DataFrame, tag: str, xs: np.ndarray, ys: np.ndarray
+                 ) -> None:
+    """An X on every point whose ``tag`` design misses the specification."""
+    col = f"{tag}_meets_spec"
+    if col not in df:
+        return
+    bad = ~df[col].astype(bool).to_numpy()
+    if bad.any():
+        ax.plot(xs[df["ix"].to_numpy()[bad]], ys[df["iy"].to_numpy()[bad]], "x", color="k",
+                markersize=9, markeredgewidth=2, linestyle="none")
 
 
 def _label(name: str) -> str:
