@@ -64,7 +64,7 @@ def main() -> None:
     t0 = time.process_time()
     cond = flight_conditions(veh, tr)
     if a.schedule:
-        sc = read_schedule(a.schedule, Ts=veh.Ts)
+        sc = read_schedule(a.schedule, Ts=veh.Ts, allow_failing_points=True)
         ctl = schedule_controllers(sc, cond, source={"schedule": a.schedule})
         spec = None
     else:

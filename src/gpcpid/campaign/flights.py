@@ -204,7 +204,7 @@ def _controllers(definition_text: str) -> Any:
         with tempfile.TemporaryDirectory() as d:
             p = Path(d) / "schedule.csv"
             p.write_text(spec.schedule_text or "")
-            return read_schedule(p, Ts=veh.Ts)
+            return read_schedule(p, Ts=veh.Ts, allow_failing_points=True)
     if spec.controllers == "frozen":
         return frozen_controllers(design_autopilot(veh.plant_at(spec.point or ""), **kw),
                                   spec.point or "")

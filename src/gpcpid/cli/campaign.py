@@ -199,7 +199,8 @@ def _flight_campaign(ctx: click.Context, *, vehicle: str, trajectory: str,
         from gpcpid.control.schedule import read_schedule
 
         with flag_names({"schedule": "--schedule", "path": "--schedule"}):
-            read_schedule(schedule, Ts=veh.Ts)  # refused now, not in a worker
+            # (refused now, not in a worker)
+            read_schedule(schedule, Ts=veh.Ts, allow_failing_points=True)
         sched_text = Path(schedule).read_text(encoding="utf-8")
     mode = "schedule" if schedule else ("frozen" if frozen_point else "nodes")
     if frozen_point is not None:

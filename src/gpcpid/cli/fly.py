@@ -155,8 +155,12 @@ def _fly(vehicle: str, trajectory: str, schedule: str | None, frozen_point: str 
     kw = {"Ts": veh.Ts, "sensor_noise": veh.sensor_noise}
     if schedule is not None:
         with flag_names({"schedule": "--schedule", "path": "--schedule"}):
-            sc = read_schedule(schedule, Ts=veh.Ts)
-        ctl = fl.schedule_controllers(sc, cond, source={"schedule": schedule})
+            sc = read_schedule(schedule, Ts=veh.Ts, allow_failing_points=True)
+        if sc.failing:  # flown to see what it does; export refuses it unless told
+            warn("fly", f"the schedule misses the specification at {len(sc.failing)} grid "
+                        f"point(s) (first: {sc.failing[0]})")
+        ctl = fl.schedule_controllers(sc, cond, source={"schedule": schedule,
+                                                        "failing_points": list(sc.failing)})
     elif frozen_point is not None:
         with flag_names({"point": "--frozen-point"}):
             plant = veh.plant_at(frozen_point)
