@@ -1,0 +1,76 @@
+"""Issue 20's flight of the paper's vehicle (docs/flight.md, "The paper flight"): the dive of
+``examples/paper_flight.csv`` from 48 km to 9 km through the paper's three conditions, roll
+commands along it, flown with the schedule ``examples/paper_schedule.csv`` (``gpcpid sweep
+--vehicle examples/paper_vehicle.toml --trajectory examples/paper_flight.csv``):
+
+* with the schedule every command meets the tracking specification (2 % settling within 2x
+  the frozen plant's time-optimal bound, overshoot <= 5 %, no command on a limit in steady
+  flight);
+* with the gains of one condition frozen for the whole flight the same flight does not;
+* the shipped schedule's nodes are the library's default design at those points (a spot
+  check: the design is recomputed at one node).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gpcpid.control.schedule import read_schedule
+from gpcpid.flight.fly import flight_conditions, fly, frozen_controllers, schedule_controllers
+from gpcpid.flight.trajectory import read_trajectory
+from gpcpid.gpc.autopilot import design_autopilot
+from gpcpid.plant.vehicle_file import load_vehicle
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = "steps:2=20,30=0,55=20,75=0"
+
+
+@pytest.fixture(scope="module")
+def flight_setup():
+    veh = load_vehicle(ROOT / "examples" / "paper_vehicle.toml")
+    tr = read_trajectory(ROOT / "examples" / "paper_flight.csv")
+    cond = flight_conditions(veh, tr)
+    sc = read_schedule(ROOT / "examples" / "paper_schedule.csv", Ts=veh.Ts,
+                       allow_failing_points=True)
+    return veh, cond, sc
+
+
+def test_the_schedule_tracks_every_command(flight_setup):
+    veh, cond, sc = flight_setup
+    f = fly(cond, schedule_controllers(sc, cond), reference=REFERENCE)
+    steps = [p for p in f.phases if not p.hold]
+    assert len(f.phases) == 5 and len(steps) == 4
+    for p in f.phases:
+        assert p.meets, p
+    assert max(p.settle_ratio for p in steps) <= 2.0
+    assert max(p.overshoot for p in steps) <= 0.05
+    assert all(p.saturated_steady == 0.0 for p in f.phases)
+    # the gains move along the flight (a schedule, not one design)
+    kp = f.columns()["kp_fin"]
+    assert np.ptp(kp) > 0.5 * np.max(np.abs(kp))
+
+
+def test_frozen_gains_fail_the_same_flight(flight_setup):
+    veh, cond, _ = flight_setup
+    d = design_autopilot(veh.plant_at("middle"), Ts=veh.Ts, sensor_noise=veh.sensor_noise)
+    f = fly(cond, frozen_controllers(d, "middle"), reference=REFERENCE)
+    assert not f.meets
+    assert sum(p.meets for p in f.phases) < len(f.phases)
+
+
+def test_the_shipped_schedule_is_the_default_design(flight_setup):
+    veh, _, sc = flight_setup
+    df = pd.read_csv(ROOT / "examples" / "paper_schedule.csv")
+    row = df.iloc[3]  # (qbar 6919 Pa, speed 300 m/s): an auto design
+    assert row["both_weights"] == "auto" and bool(row["both_meets_spec"])
+    d = design_autopilot(veh.plant(float(row["qbar"]), float(row["speed"])), Ts=veh.Ts,
+                         sensor_noise=veh.sensor_noise)
+    pids = d.pids()
+    for ch in ("fin", "thruster"):
+        for g in ("kp", "ki", "kd"):
+            assert getattr(pids[ch].gains, g) == pytest.approx(row[f"both_{ch}_{g}"],
+                                                               rel=1e-9, abs=1e-12)
