@@ -40,7 +40,7 @@ def flight_setup():
 
 
 def test_the_schedule_tracks_every_command(flight_setup):
-    veh, cond, sc = flight_setup
+    _veh, cond, sc = flight_setup
     f = fly(cond, schedule_controllers(sc, cond), reference=REFERENCE)
     steps = [p for p in f.phases if not p.hold]
     assert len(f.phases) == 5 and len(steps) == 4
