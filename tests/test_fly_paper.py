@@ -63,7 +63,7 @@ def test_frozen_gains_fail_the_same_flight(flight_setup):
 
 
 def test_the_shipped_schedule_is_the_default_design(flight_setup):
-    veh, _, sc = flight_setup
+    veh, _, _sc = flight_setup
     df = pd.read_csv(ROOT / "examples" / "paper_schedule.csv")
     row = df.iloc[3]  # (qbar 6919 Pa, speed 300 m/s): an auto design
     assert row["both_weights"] == "auto" and bool(row["both_meets_spec"])
