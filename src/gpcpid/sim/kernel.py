@@ -193,21 +193,30 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
     noisy = sig > 0.0
     nbuf = np.empty(NBLOCK)
 
-    # on/off thruster: PWPF modulator on N sub-samples per control interval
-    pw = pwp[i, 0] > 0.5 if pwp.shape[0] > i else False
-    qw = pwp[i] if pw else pwp[0]
-    pw_a, pw_b, pw_km, pw_uon, pw_uoff = qw[1], qw[2], qw[3], qw[4], qw[5]
-    pw_nmin = np.int64(qw[6]) if pw else 1
-    pw_n = np.int64(qw[7]) if pw else 1
-    pw_L = qw[8]
-    pw_dt = qw[9]
-    Gi = G[i] if pw else G[0]
-    ds = dsub[i] if pw else dsub[0]
-    Ls = 2
-    while ds + pw_n + 2 > Ls:
-        Ls *= 2
-    smask = Ls - 1
-    sbuf = np.zeros(Ls)
+    # on/off thruster: PWPF modulator on N sub-samples per control interval (pwp None: no
+    # run of the batch has one, and numba compiles the loop without the modulator)
+    pw = False
+    pw_a, pw_b, pw_km, pw_uon, pw_uoff = 0.0, 0.0, 0.0, 0.0, 0.0
+    pw_nmin = 1
+    pw_n = 1
+    pw_L = 0.0
+    pw_dt = 0.0
+    smask = 1
+    sbuf = np.zeros(2)
+    if pwp is not None:
+        pw = pwp[i, 0] > 0.5 if pwp.shape[0] > i else False
+        qw = pwp[i] if pw else pwp[0]
+        pw_a, pw_b, pw_km, pw_uon, pw_uoff = qw[1], qw[2], qw[3], qw[4], qw[5]
+        pw_nmin = np.int64(qw[6]) if pw else 1
+        pw_n = np.int64(qw[7]) if pw else 1
+        pw_L = qw[8]
+        pw_dt = qw[9]
+        ds = dsub[i] if pw else dsub[0]
+        Ls = 2
+        while ds + pw_n + 2 > Ls:
+            Ls *= 2
+        smask = Ls - 1
+        sbuf = np.zeros(Ls)
     mf = 0.0
     mfp = 0.0
     mo = 0.0
@@ -240,8 +249,9 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
                 for kk in range(k, nk):
                     for q in range(NSIG):
                         traces[i, kk, q] = np.nan
-                    if pw:
-                        ctrace[i, kk] = np.nan
+                    if pwp is not None:  # noqa: SIM102
+                        if pw:
+                            ctrace[i, kk] = np.nan
             break
         ym = ymc
         if noisy:
@@ -258,29 +268,34 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
         ff2 = uff[fi, k, 1] if hasff else 0.0
         u1 = 0.0
         u2 = 0.0
-        if sk >= 0:
-            ul1 = Sm[SS_NMAX, SS_NMAX] * rc + Sm[SS_NMAX, SS_NMAX + 1] * ym
-            ul2 = Sm[SS_NMAX + 1, SS_NMAX] * rc + Sm[SS_NMAX + 1, SS_NMAX + 1] * ym
-            for j in range(ns):
-                ul1 += Sm[SS_NMAX, j] * xs[j]
-                ul2 += Sm[SS_NMAX + 1, j] * xs[j]
-            if hasff:  # the feedforward commands, before the limits (as the PIDs')
-                ul1 += ff1
-                ul2 += ff2
-            u1 = umax1 if ul1 > umax1 else ul1
-            u1 = umin1 if u1 < umin1 else u1
-            u2 = umax2 if ul2 > umax2 else ul2
-            u2 = umin2 if u2 < umin2 else u2
-            c1 = u1 - ul1
-            c2 = u2 - ul2
-            for j in range(ns):
-                sj = ((Sm[j, SS_NMAX] * rc + Sm[j, SS_NMAX + 1] * ym)
-                      + (Sm[j, SS_NMAX + 2] * c1 + Sm[j, SS_NMAX + 3] * c2))
-                for q in range(ns):
-                    sj += Sm[j, q] * xs[q]
-                xsn[j] = 0.0 if abs(sj) < TINY else sj
-            for j in range(ns):
-                xs[j] = xsn[j]
+        ssrun = False  # (ssm None: PIDs only, and numba compiles the loop without this)
+        if ssm is not None:  # noqa: SIM102
+            if sk >= 0:
+                ssrun = True
+                ul1 = Sm[SS_NMAX, SS_NMAX] * rc + Sm[SS_NMAX, SS_NMAX + 1] * ym
+                ul2 = Sm[SS_NMAX + 1, SS_NMAX] * rc + Sm[SS_NMAX + 1, SS_NMAX + 1] * ym
+                for j in range(ns):
+                    ul1 += Sm[SS_NMAX, j] * xs[j]
+                    ul2 += Sm[SS_NMAX + 1, j] * xs[j]
+                if hasff:  # the feedforward commands, before the limits (as the PIDs')
+                    ul1 += ff1
+                    ul2 += ff2
+                u1 = umax1 if ul1 > umax1 else ul1
+                u1 = umin1 if u1 < umin1 else u1
+                u2 = umax2 if ul2 > umax2 else ul2
+                u2 = umin2 if u2 < umin2 else u2
+                c1 = u1 - ul1
+                c2 = u2 - ul2
+                for j in range(ns):
+                    sj = ((Sm[j, SS_NMAX] * rc + Sm[j, SS_NMAX + 1] * ym)
+                          + (Sm[j, SS_NMAX + 2] * c1 + Sm[j, SS_NMAX + 3] * c2))
+                    for q in range(ns):
+                        sj += Sm[j, q] * xs[q]
+                    xsn[j] = 0.0 if abs(sj) < TINY else sj
+                for j in range(ns):
+                    xs[j] = xsn[j]
+        if ssrun:
+            pass
         elif pair == 1:
             u1, f0, f1, f2, f3, f4, u2, t0, t1, t2, t3, t4 = pair_update(
                 p1, f0, f1, f2, f3, f4, p2, t0, t1, t2, t3, t4, rc, yc, ff1, ff2)
@@ -292,27 +307,28 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
                 u1, f0, f1, f2, f3, f4 = pid_update(p1, f0, f1, f2, f3, f4, rc, yc, ff1)
             if act2:
                 u2, t0, t1, t2, t3, t4 = pid_update(p2, t0, t1, t2, t3, t4, rc, yc, ff2)
-        if pw:
-            # the valve command (+ input disturbance) relative to the full opening, held
-            # over the control interval; N modulator samples into the sub-grid buffer
-            cm = (u2 + dthr[k]) / pw_L
-            kb0 = k * pw_n
-            for j in range(pw_n):
-                on, fu, mf, mnon, ended = pwpf_sample(cm, mf, mfp, mo, mnon, pw_a, pw_b,
-                                                      pw_km, pw_uon, pw_uoff, pw_nmin)
-                if on != mo and on != 0.0:
-                    nfire += 1
-                if ended > 0 and ended < minp:
-                    minp = ended
-                if on != 0.0:
-                    non_tot += 1
-                    if k >= k_ss0:
-                        non_ss += np.int64(on)
-                if j == 0:
-                    v0 = on * pw_L
-                sbuf[(kb0 + j) & smask] = on * pw_L
-                mfp = fu
-                mo = on
+        if pwp is not None:  # noqa: SIM102
+            if pw:
+                # the valve command (+ input disturbance) relative to the full opening, held
+                # over the control interval; N modulator samples into the sub-grid buffer
+                cm = (u2 + dthr[k]) / pw_L
+                kb0 = k * pw_n
+                for j in range(pw_n):
+                    on, fu, mf, mnon, ended = pwpf_sample(cm, mf, mfp, mo, mnon, pw_a, pw_b,
+                                                          pw_km, pw_uon, pw_uoff, pw_nmin)
+                    if on != mo and on != 0.0:
+                        nfire += 1
+                    if ended > 0 and ended < minp:
+                        minp = ended
+                    if on != 0.0:
+                        non_tot += 1
+                        if k >= k_ss0:
+                            non_ss += np.int64(on)
+                    if j == 0:
+                        v0 = on * pw_L
+                    sbuf[(kb0 + j) & smask] = on * pw_L
+                    mfp = fu
+                    mo = on
 
         # --- streaming metrics (error on the true roll angle)
         macc = accumulate(macc, True, tk, k >= k_ss0, (k >= k_v0) & (k < k_v1), k == k_v0, r,
@@ -329,9 +345,10 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
             traces[i, k, S_UT] = u2
             traces[i, k, S_AF] = x2
             traces[i, k, S_AT] = x4
-            if pw:
-                traces[i, k, S_UT] = v0
-                ctrace[i, k] = u2
+            if pwp is not None:  # noqa: SIM102
+                if pw:
+                    traces[i, k, S_UT] = v0
+                    ctrace[i, k] = u2
 
         # --- actuators (input disturbance adds after saturation) and plant update
         buf1[k & mask] = u1 + dfin[k]
@@ -343,29 +360,30 @@ def run_one(i, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
         m = mdis[k]
         n0, n1, n2, n3, n4, n5, n6, n7 = plant_rows(wc, x0, x1, x2, x3, x4, x5, x6, x7, a1,
                                                     b1, a2, b2, m)
-        if pw:
-            # the thruster's sub-grid taps (its control-rate taps a2, b2 are 0 here)
-            h0 = 0.0
-            h1 = 0.0
-            h4 = 0.0
-            h5 = 0.0
-            h6 = 0.0
-            h7 = 0.0
-            for mm in range(pw_n + 1):
-                vv = sbuf[(kb0 + mm - ds - 1) & smask]
-                if vv != 0.0:
-                    h0 += Gi[mm, 0] * vv
-                    h1 += Gi[mm, 1] * vv
-                    h4 += Gi[mm, 4] * vv
-                    h5 += Gi[mm, 5] * vv
-                    h6 += Gi[mm, 6] * vv
-                    h7 += Gi[mm, 7] * vv
-            n0 += h0
-            n1 += h1
-            n4 += h4
-            n5 += h5
-            n6 += h6
-            n7 += h7
+        if pwp is not None:  # noqa: SIM102
+            if pw:
+                # the thruster's sub-grid taps (its control-rate taps a2, b2 are 0 here)
+                h0 = 0.0
+                h1 = 0.0
+                h4 = 0.0
+                h5 = 0.0
+                h6 = 0.0
+                h7 = 0.0
+                for mm in range(pw_n + 1):
+                    vv = sbuf[(kb0 + mm - ds - 1) & smask]
+                    if vv != 0.0:
+                        h0 += G[i, mm, 0] * vv
+                        h1 += G[i, mm, 1] * vv
+                        h4 += G[i, mm, 4] * vv
+                        h5 += G[i, mm, 5] * vv
+                        h6 += G[i, mm, 6] * vv
+                        h7 += G[i, mm, 7] * vv
+                n0 += h0
+                n1 += h1
+                n4 += h4
+                n5 += h5
+                n6 += h6
+                n7 += h7
         x0 = flush(n0)
         x1 = flush(n1)
         x2 = flush(n2)
@@ -436,12 +454,22 @@ SERIAL_MAX_RUNS = 64
 """At most this many Python-level :func:`run_one` calls per batch (~20 us of dispatch each)."""
 
 
+def _uses_pwpf(batch: KernelBatch) -> bool:
+    """Whether a run of ``batch`` has an on/off valve (else its PWPF arrays are the
+    placeholders of :func:`gpcpid.sim.pack.no_pwpf`, and :func:`run` passes None for them:
+    the same numbers, ``a[A_ON] = 0 * pwp[0, 9]`` is 0.0 either way)."""
+    pwp = batch.pwp
+    return bool(np.any(pwp[:, 0] > 0.5) or not (pwp[0, 9] == 0.0 and not np.signbit(pwp[0, 9])))
+
+
 def run(batch: KernelBatch) -> None:
     """Run ``batch`` on this kernel: :func:`run_one` per run on this thread for one run or a
     small batch (no thread wake-up, nothing more to compile), :func:`run_batch` otherwise."""
     args = batch.arrays()
     if batch.ssk is None:  # explicit None (not omitted): one run_one signature for both paths
         args = (*args, None, None)
+    if not _uses_pwpf(batch):  # (pwp, G, dsub, ctrace): the loop without the modulator
+        args = (*args[:17], None, None, None, None, *args[21:])
     if batch.n == 1 or (batch.n <= SERIAL_MAX_RUNS
                         and batch.n * batch.n_samples <= SERIAL_RUN_STEPS):
         for i in range(batch.n):
