@@ -33,6 +33,14 @@ def _matmul(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
                     out[i, j] += a * B[k, j]
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _copy(A: np.ndarray, out: np.ndarray) -> None:
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(A.shape[1]):
+            out[i, j] = A[i, j]
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _norm1(A: np.ndarray) -> float:
     n = A.shape[0]
@@ -74,18 +82,24 @@ def _expm1(M: np.ndarray, out: np.ndarray) -> None:
         if eta > _THETA13:
             s = math.ceil(math.log2(eta / _THETA13))
         # ell(2^-s M, 13): extra scaling if the Padé backward error bound needs it
-        Aa = np.abs(M) * (0.5 ** s)
-        P = Aa.copy()
+        c = 0.5 ** s
+        Aa = np.empty((n, n))
+        P = np.empty((n, n))
+        Q = np.empty((n, n))
+        for i in range(n):
+            for j in range(n):
+                Aa[i, j] = abs(M[i, j]) * c
+                P[i, j] = Aa[i, j]
+                Q[i, j] = Aa[i, j]
         T = np.empty((n, n))
-        Q = Aa.copy()
         e = 1
         while e * 2 <= 27:
             _matmul(Q, Q, T)
-            Q[:, :] = T
+            _copy(T, Q)
             e *= 2
             if e == 2 or e == 8 or e == 16:
                 _matmul(P, Q, T)
-                P[:, :] = T
+                _copy(T, P)
         # P = |A|^(1 + 2 + 8 + 16) = |A|^27
         na = _norm1(Aa)
         if na > 0.0:
@@ -95,36 +109,59 @@ def _expm1(M: np.ndarray, out: np.ndarray) -> None:
                 if extra > 0:
                     s += extra
     scale = 0.5 ** s
-    A = M * scale
+    A = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = M[i, j] * scale
     A2 = np.empty((n, n))
     A4 = np.empty((n, n))
     A6 = np.empty((n, n))
     if have_powers:  # scaling by a power of two commutes exactly with the products
-        A2[:, :] = X2 * scale ** 2
-        A4[:, :] = X4 * scale ** 4
-        A6[:, :] = X6 * scale ** 6
+        sc2 = scale ** 2
+        sc4 = scale ** 4
+        sc6 = scale ** 6
+        for i in range(n):
+            for j in range(n):
+                A2[i, j] = X2[i, j] * sc2
+                A4[i, j] = X4[i, j] * sc4
+                A6[i, j] = X6[i, j] * sc6
     else:
         _matmul(A, A, A2)
         _matmul(A2, A2, A4)
         _matmul(A4, A2, A6)
+    # (element loops, not array expressions: the same operations per element, in the same
+    # order, without the broadcasting machinery that doubles the compile on a cold start)
     b = _PADE13
-    T1 = b[13] * A6 + b[11] * A4 + b[9] * A2
+    T1 = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            T1[i, j] = b[13] * A6[i, j] + b[11] * A4[i, j] + b[9] * A2[i, j]
     T2 = np.empty((n, n))
     _matmul(A6, T1, T2)
-    T2 += b[7] * A6 + b[5] * A4 + b[3] * A2
+    for i in range(n):
+        for j in range(n):
+            T2[i, j] = T2[i, j] + (b[7] * A6[i, j] + b[5] * A4[i, j] + b[3] * A2[i, j])
     for i in range(n):
         T2[i, i] += b[1]
     U = np.empty((n, n))
     _matmul(A, T2, U)
-    T1 = b[12] * A6 + b[10] * A4 + b[8] * A2
+    for i in range(n):
+        for j in range(n):
+            T1[i, j] = b[12] * A6[i, j] + b[10] * A4[i, j] + b[8] * A2[i, j]
     V = np.empty((n, n))
     _matmul(A6, T1, V)
-    V += b[6] * A6 + b[4] * A4 + b[2] * A2
+    for i in range(n):
+        for j in range(n):
+            V[i, j] = V[i, j] + (b[6] * A6[i, j] + b[4] * A4[i, j] + b[2] * A2[i, j])
     for i in range(n):
         V[i, i] += b[0]
     # solve (V - U) R = (V + U) by Gaussian elimination with partial pivoting
-    P = V - U
-    R = V + U
+    P = np.empty((n, n))
+    R = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            P[i, j] = V[i, j] - U[i, j]
+            R[i, j] = V[i, j] + U[i, j]
     for c in range(n):
         piv = c
         big = abs(P[c, c])
@@ -157,8 +194,8 @@ def _expm1(M: np.ndarray, out: np.ndarray) -> None:
             R[c, j] = acc * inv
     for _ in range(s):
         _matmul(R, R, T2)
-        R[:, :] = T2
-    out[:, :] = R
+        _copy(T2, R)
+    _copy(R, out)
 
 
 @nb.njit(cache=True, error_model="numpy")
