@@ -32,8 +32,7 @@ Equations and exactness:
 * the measurement noise comes from each run's own stream (:func:`gpcpid.sim.rng.fill_normals`,
   the same numbers in the same order as ``run_one``), :data:`_B` normals at a time;
 * the pair mode (which channel holds the shared integral) is per group, compiled as three
-  branch-free variants of the lane loop, each its own entry point (:func:`run_group0` ..
-  ``2``): numba compiles only the modes a batch has;
+  branch-free variants of the lane loop;
 * the measurement filter (:func:`gpcpid.control.measurement_filter.mfilter_update`) is per
   group too (runs are grouped by whether they have one): it runs in the small copy-in loop
   that brings each lane's measurement in, so the big lane loop is the same code with or
@@ -80,8 +79,7 @@ from gpcpid.sim.step import (
 )
 
 __all__ = ["MIN_RUNS", "G", "filter_flags", "group_keys", "lane_steps", "make_groups",
-           "pair_modes", "run", "run_group", "run_group0", "run_group1", "run_group2", "run_lanes",
-           "supports"]
+           "pair_modes", "run", "run_group", "run_lanes", "supports"]
 
 G = 32  # lanes per group
 MIN_RUNS = 1  # smallest batch this kernel takes
@@ -345,12 +343,11 @@ def lane_steps(PAIR, FF, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis,
             Z[(_X + 7) * G + ln] = flush(n7)
 
 
-@nb.njit(error_model="numpy", fastmath={"contract"}, inline="always")
-def _group(PAIR, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-           cfg, acc, pwdt, rctl, mf, uff):
-    """The body of one lane group of pair mode ``PAIR`` (a literal at every call site: the
-    function is inlined into :func:`run_group` and :func:`run_group0` .. ``2``, whose flags
-    apply, so that each compiles the lane loop of its modes only)."""
+@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
+def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx,
+              zr, cfg, acc, pwdt, rctl, mf, uff):
+    """One lane group: ``runs`` (length ``G``) are the batch indices of its lanes (padding
+    lanes repeat a run; their results are not written twice differently: they are equal)."""
     nk = ref.shape[0]
     Ts = cfg[0]
     bound = cfg[1]
@@ -438,8 +435,15 @@ def _group(PAIR, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigm
                     fbuf[(2 * j + 1) * G + ln] = uff[fi, k0 + j, 1]
         # (hasff a runtime flag, not a literal: three inlined copies of the loop, not six,
         # halve the cold-start compile; without feedforward fbuf is never read)
-        lane_steps(PAIR, hasff, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
-                   mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+        if mode == 1:
+            lane_steps(1, hasff, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+                       mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+        elif mode == 2:
+            lane_steps(2, hasff, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+                       mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
+        else:
+            lane_steps(0, hasff, Z, buf1, buf2, nbuf, rbuf, fbuf, ref, dfin, dthr, mdis, k0, k1,
+                       mask, d1, d2, bound, rf, rlo, rhi, k_ss0, k_v0, k_v1, filt)
         # all lanes stopped: the rest of the run changes nothing
         done = True
         for ln in range(G):
@@ -458,74 +462,12 @@ def _group(PAIR, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigm
         a[A_MINP] = np.inf
 
 
-@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
-def run_group(runs, mode, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx,
-              zr, cfg, acc, pwdt, rctl, mf, uff):
-    """One lane group of pair mode ``mode`` (:func:`pair_modes`): ``runs`` (length ``G``) are
-    the batch indices of its lanes (padding lanes repeat a run; their results are not written
-    twice differently: they are equal). This one compiles the three modes; a batch runs on
-    :func:`run_group0` .. ``2`` (one mode each), so that a command compiles the lane loop of
-    the modes its batches use only (docs/performance.md, "First run")."""
-    if mode == 1:
-        _group(1, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-               cfg, acc, pwdt, rctl, mf, uff)
-    elif mode == 2:
-        _group(2, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-               cfg, acc, pwdt, rctl, mf, uff)
-    else:
-        _group(0, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-               cfg, acc, pwdt, rctl, mf, uff)
-
-
-@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
-def run_group0(runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-               cfg, acc, pwdt, rctl, mf, uff):
-    """:func:`run_group` of pair mode 0 (independent channels)."""
-    _group(0, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-           cfg, acc, pwdt, rctl, mf, uff)
-
-
-@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
-def run_group1(runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-               cfg, acc, pwdt, rctl, mf, uff):
-    """:func:`run_group` of pair mode 1 (the fin holds the pair's integral)."""
-    _group(1, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-           cfg, acc, pwdt, rctl, mf, uff)
-
-
-@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})
-def run_group2(runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-               cfg, acc, pwdt, rctl, mf, uff):
-    """:func:`run_group` of pair mode 2 (the thruster holds the pair's integral)."""
-    _group(2, runs, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx, zr,
-           cfg, acc, pwdt, rctl, mf, uff)
-
-
 @nb.njit(parallel=True, cache=True, error_model="numpy")
-def _run_groups0(groups, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx,
-                 zr, cfg, acc, pwdt, rctl, mf, uff):
+def _run_groups(groups, modes, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma,
+                seed, zx, zr, cfg, acc, pwdt, rctl, mf, uff):
     for g in nb.prange(groups.shape[0]):
-        run_group0(groups[g], W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
-                   zx, zr, cfg, acc, pwdt, rctl, mf, uff)
-
-
-@nb.njit(parallel=True, cache=True, error_model="numpy")
-def _run_groups1(groups, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx,
-                 zr, cfg, acc, pwdt, rctl, mf, uff):
-    for g in nb.prange(groups.shape[0]):
-        run_group1(groups[g], W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
-                   zx, zr, cfg, acc, pwdt, rctl, mf, uff)
-
-
-@nb.njit(parallel=True, cache=True, error_model="numpy")
-def _run_groups2(groups, W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed, zx,
-                 zr, cfg, acc, pwdt, rctl, mf, uff):
-    for g in nb.prange(groups.shape[0]):
-        run_group2(groups[g], W, dint, pidp, active, xinit, ref, dfin, dthr, mdis, sigma, seed,
-                   zx, zr, cfg, acc, pwdt, rctl, mf, uff)
-
-
-_RUN_GROUPS = (_run_groups0, _run_groups1, _run_groups2)  # by pair mode
+        run_group(groups[g], modes[g], W, dint, pidp, active, xinit, ref, dfin, dthr, mdis,
+                  sigma, seed, zx, zr, cfg, acc, pwdt, rctl, mf, uff)
 
 
 def pair_modes(pidp: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -609,11 +551,8 @@ def run_lanes(W: np.ndarray, dint: np.ndarray, pidp: np.ndarray, active: np.ndar
             if np.any(key[g] != key[g[0]]):
                 raise ValueError("the runs of a lane group must share integer delays, "
                                  "pair mode and measurement filter flag")
-    # one parallel call per pair mode present (a run's numbers do not depend on its group)
-    for mode in np.unique(modes):
-        sel = np.ascontiguousarray(groups[modes == mode])
-        _RUN_GROUPS[int(mode)](sel, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma,
-                               seed, zx, zr, cfg, acc, float(pwdt), rctl, mf, uff)
+    _run_groups(groups, modes, W, dint, pidp, active, x0, ref, dfin, dthr, mdis, sigma, seed,
+                zx, zr, cfg, acc, float(pwdt), rctl, mf, uff)
 
 
 def supports(batch: KernelBatch) -> bool:
