@@ -61,11 +61,18 @@ def test_continuous_valve_metrics_are_null_in_json(tmp_path):
     assert "u_thruster_command" not in pd.read_csv(out / "trace.csv").columns
 
 
+# explicit gains: the thruster section's keyword arguments without a design search (~5 s each)
+GAINS = {"controller": {"gains": {"fin": {"kp": 2.0, "ki": 0.2, "kd": 1.5},
+                                  "thruster": {"kp": 2.0, "ki": 0.2, "kd": 2.5}}}}
+GAINS_TOML = ("[controller.gains.fin]\nkp = 2.0\nki = 0.2\nkd = 1.5\n"
+              "[controller.gains.thruster]\nkp = 2.0\nki = 0.2\nkd = 2.5\n")
+
+
 def test_scenario_thruster_section():
-    sc = parse_scenario({"thruster": {"model": "pwpf", "tm": 0.4, "min_on": 0.02}})
+    sc = parse_scenario({"thruster": {"model": "pwpf", "tm": 0.4, "min_on": 0.02}, **GAINS})
     kw = build_simulation(sc)["kwargs"]
     assert kw["thruster"] == "pwpf" and kw["pwpf"] == PwpfSettings(tm=0.4, min_on=0.02)
-    assert "thruster" not in build_simulation(parse_scenario({}))["kwargs"]
+    assert "thruster" not in build_simulation(parse_scenario(GAINS))["kwargs"]
     over = sc.with_overrides(**{"thruster.km": 6.0})
     assert build_simulation(over)["kwargs"]["pwpf"].km == 6.0
 
@@ -85,9 +92,9 @@ def test_simulate_bad_thruster_flags(tmp_path, capsys, args, needle):
 
 def test_scenario_bad_thruster_section(tmp_path, capsys):
     p = tmp_path / "s.toml"
-    p.write_text('[thruster]\nmodel = "continuous"\nkm = 3.0\n')
+    p.write_text('[thruster]\nmodel = "continuous"\nkm = 3.0\n' + GAINS_TOML)
     assert "thruster.km" in _err(capsys, ["simulate", str(p), "--out", str(tmp_path / "o")])
-    p.write_text('[thruster]\nmodel = "pwpf"\nu_on = 5.0\n')
+    p.write_text('[thruster]\nmodel = "pwpf"\nu_on = 5.0\n' + GAINS_TOML)
     assert "thruster.u_on" in _err(capsys, ["simulate", str(p), "--out", str(tmp_path / "o")])
 
 
