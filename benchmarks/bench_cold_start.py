@@ -42,7 +42,7 @@ def _run(args: list[str], env: dict[str, str], log: Path) -> dict[str, float]:
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if rc != 0:
         raise SystemExit(f"{' '.join(args)} exited {rc}; see {log}")
-    return {"wall_s": wall, "cpu_s": cpu}
+    return {"wall_s": wall, "cpu_s": cpu, "load_avg_1min_end": os.getloadavg()[0]}
 
 
 def _compiled(log: Path) -> list[str]:
@@ -68,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             if a.debug_cache:
                 env["NUMBA_DEBUG_CACHE"] = "1"
             times: dict[str, dict[str, float]] = {}
+            load0 = os.getloadavg()[0]  # (a shared machine: CPU time grows with the load)
             compiled: list[str] = []
             for phase in ("cold", "warm"):
                 log = root / f"{name}-{phase}.log"
@@ -78,12 +79,15 @@ def main(argv: list[str] | None = None) -> int:
                 env.pop("NUMBA_DEBUG_CACHE", None)
             cold, warm = times["cold"], times["warm"]
             res = {"command": "gpcpid " + " ".join(COMMANDS[name]) + " --out DIR", **times,
+                   "load_avg_1min_start": load0,
                    "ratio_wall": cold["wall_s"] / warm["wall_s"],
                    "ratio_cpu": cold["cpu_s"] / warm["cpu_s"], "compiled": compiled}
             out[name] = res
             print(f"{res['command']}: cold {cold['wall_s']:.1f} s wall / {cold['cpu_s']:.1f} s "
                   f"CPU, warm {warm['wall_s']:.1f} s / {warm['cpu_s']:.1f} s; cold/warm "
-                  f"{res['ratio_wall']:.2f} (wall), {res['ratio_cpu']:.2f} (CPU)", flush=True)
+                  f"{res['ratio_wall']:.2f} (wall), {res['ratio_cpu']:.2f} (CPU); load average "
+                  f"{load0:.1f} -> {cold['load_avg_1min_end']:.1f} -> "
+                  f"{warm['load_avg_1min_end']:.1f}", flush=True)
             if compiled:
                 print("  compiled:", ", ".join(compiled), flush=True)
     if a.json:

@@ -52,6 +52,9 @@ def test_an_output_directory_holding_a_subdirectory_is_foreign(tmp_path, capsys)
 
 def test_a_previous_output_is_still_replaced(tmp_path, capsys):
     out = tmp_path / "out"
+    sc = tmp_path / "gains.toml"  # explicit gains: the output rule without two design searches
+    sc.write_text("[controller.gains.fin]\nkp = 2.0\nki = 0.2\nkd = 1.5\n"
+                  "[controller.gains.thruster]\nkp = 2.0\nki = 0.2\nkd = 2.5\n")
     for _ in range(2):
-        main(["simulate", "--duration", "1", "--out", str(out)])  # success returns
+        main(["simulate", str(sc), "--duration", "1", "--out", str(out)])  # success returns
     assert sorted(os.listdir(out)) == ["design.json", "metrics.json", "roll.png", "trace.csv"]
