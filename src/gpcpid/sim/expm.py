@@ -53,6 +53,43 @@ def _norm1(A: np.ndarray) -> float:
     return norm
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _solve(P: np.ndarray, R: np.ndarray) -> None:
+    """``R <- P^-1 R`` in place (``P`` overwritten): Gaussian elimination with partial
+    pivoting, then back substitution."""
+    n = P.shape[0]
+    for c in range(n):
+        piv = c
+        big = abs(P[c, c])
+        for r in range(c + 1, n):
+            if abs(P[r, c]) > big:
+                big = abs(P[r, c])
+                piv = r
+        if piv != c:
+            for j in range(n):
+                tmp = P[c, j]
+                P[c, j] = P[piv, j]
+                P[piv, j] = tmp
+                tmp = R[c, j]
+                R[c, j] = R[piv, j]
+                R[piv, j] = tmp
+        inv = 1.0 / P[c, c]
+        for r in range(c + 1, n):
+            f = P[r, c] * inv
+            if f != 0.0:
+                for j in range(c, n):
+                    P[r, j] -= f * P[c, j]
+                for j in range(n):
+                    R[r, j] -= f * R[c, j]
+    for c in range(n - 1, -1, -1):
+        inv = 1.0 / P[c, c]
+        for j in range(n):
+            acc = R[c, j]
+            for k in range(c + 1, n):
+                acc -= P[c, k] * R[k, j]
+            R[c, j] = acc * inv
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _expm1(M: np.ndarray, out: np.ndarray) -> None:
     """``out = e^M`` for one small dense matrix: scaling and squaring with the degree-13 Padé
@@ -162,36 +199,7 @@ def _expm1(M: np.ndarray, out: np.ndarray) -> None:
         for j in range(n):
             P[i, j] = V[i, j] - U[i, j]
             R[i, j] = V[i, j] + U[i, j]
-    for c in range(n):
-        piv = c
-        big = abs(P[c, c])
-        for r in range(c + 1, n):
-            if abs(P[r, c]) > big:
-                big = abs(P[r, c])
-                piv = r
-        if piv != c:
-            for j in range(n):
-                tmp = P[c, j]
-                P[c, j] = P[piv, j]
-                P[piv, j] = tmp
-                tmp = R[c, j]
-                R[c, j] = R[piv, j]
-                R[piv, j] = tmp
-        inv = 1.0 / P[c, c]
-        for r in range(c + 1, n):
-            f = P[r, c] * inv
-            if f != 0.0:
-                for j in range(c, n):
-                    P[r, j] -= f * P[c, j]
-                for j in range(n):
-                    R[r, j] -= f * R[c, j]
-    for c in range(n - 1, -1, -1):
-        inv = 1.0 / P[c, c]
-        for j in range(n):
-            acc = R[c, j]
-            for k in range(c + 1, n):
-                acc -= P[c, k] * R[k, j]
-            R[c, j] = acc * inv
+    _solve(P, R)
     for _ in range(s):
         _matmul(R, R, T2)
         _copy(T2, R)

@@ -35,7 +35,10 @@ modulator samples; the valve commands ``-L, 0, +L`` go into a sub-grid ring buff
 thruster's term of the plant update is ``sum_m G[i, m] v[k N + m - dsub - 1]``
 (:mod:`gpcpid.sim.subgrid`) instead of the control-rate taps. The thruster's metric
 accumulators then integrate the valve command on the sub-grid. Without those arguments (or
-``pwp[i, 0] = 0``) the continuous-valve path is the one above, unchanged.
+``pwp[i, 0] = 0``) the continuous-valve path is the one above, unchanged; :func:`run` passes
+None for all four when no run of the batch has an on/off valve, and numba then compiles the
+loop without the modulator (as with ``ssk, ssm`` None: ``x is None`` tests on arguments of
+type none are pruned; docs/performance.md, "First run").
 
 State-space controllers (optional arguments ``ssk, ssm``; a run with ``ssk[i] >= 0``): step 3
 is then the discrete state-space controller ``ssm[ssk[i]]`` (:data:`SS_NMAX` states at most,
