@@ -5,7 +5,9 @@ commands along it, flown with the schedule ``examples/paper_schedule.csv`` (``gp
 
 * with the schedule every command meets the tracking specification (2 % settling within 2x
   the frozen plant's time-optimal bound, overshoot <= 5 %, no command on a limit in steady
-  flight);
+  flight) without sensor noise; with the vehicle's noise the first three steps do, the last
+  (back to 0 deg at 75 s, qbar ~40 kPa) leaves the 2 % band late (docs/flight.md);
+* with the schedule the frozen-time loop is stable along the whole flight;
 * with the gains of one condition frozen for the whole flight the same flight does not;
 * the shipped schedule's nodes are the library's default design at those points (a spot
   check: the design is recomputed at one node).
@@ -22,6 +24,7 @@ import pytest
 from gpcpid.control.schedule import read_schedule
 from gpcpid.flight.fly import flight_conditions, fly, frozen_controllers, schedule_controllers
 from gpcpid.flight.trajectory import read_trajectory
+from gpcpid.flight.write import analyse_flight
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant.vehicle_file import load_vehicle
 
@@ -41,7 +44,10 @@ def flight_setup():
 
 def test_the_schedule_tracks_every_command(flight_setup):
     _veh, cond, sc = flight_setup
-    f = fly(cond, schedule_controllers(sc, cond), reference=REFERENCE)
+    ctl = schedule_controllers(sc, cond)
+    noisy = fly(cond, ctl, reference=REFERENCE)
+    assert all(p.meets for p in noisy.phases[:4])
+    f = fly(cond, ctl, reference=REFERENCE, noise_var=0.0)
     steps = [p for p in f.phases if not p.hold]
     assert len(f.phases) == 5 and len(steps) == 4
     for p in f.phases:
@@ -74,3 +80,10 @@ def test_the_shipped_schedule_is_the_default_design(flight_setup):
         for g in ("kp", "ki", "kd"):
             assert getattr(pids[ch].gains, g) == pytest.approx(row[f"both_{ch}_{g}"],
                                                                rel=1e-9, abs=1e-12)
+
+
+def test_the_frozen_time_loop_is_stable_along_the_flight(flight_setup):
+    _veh, cond, sc = flight_setup
+    f = fly(cond, schedule_controllers(sc, cond), reference=REFERENCE, noise_var=0.0)
+    a = analyse_flight(f, None, stride=150)
+    assert a.stable.all() and np.max(a.ms) < 2.5

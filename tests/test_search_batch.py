@@ -176,8 +176,8 @@ def test_vehicle_design_is_the_same_with_and_without_batches(cond, monkeypatch):
     fast = design_autopilot(condition(cond))
     orig = gpc_auto.maximize
 
-    def sequential(func, lo, hi, step=0.5, tol=1 / 64, *, batch=None):
-        return orig(func, lo, hi, step, tol)
+    def sequential(func, lo, hi, step=0.5, tol=1 / 64, *, batch=None, starts=1):
+        return orig(func, lo, hi, step, tol, starts=starts)
 
     monkeypatch.setattr(gpc_auto, "maximize", sequential)
     slow = design_autopilot(condition(cond))
@@ -192,3 +192,24 @@ def test_search_ends_on_a_negative_plateau():
     r = maximize(lambda x: (True, -1.0, 1.0), [-2, -2], [2, 2], step=1.0, tol=1 / 8)
     np.testing.assert_array_equal(r.x, [-2.0, -2.0])
     assert r.value == -1.0 and r.evaluations == 25 + 3 * 3  # 3 neighbours in the box per step
+
+
+def test_more_starts_are_never_worse_and_escape_a_poor_optimum():
+    """``starts``: the local searches around the next best grid points keep the first search's
+    result unless one is better. On a plateau with a narrow peak between grid points, away
+    from the best grid point's basin, one start ends at the plateau's best grid point; four
+    find the peak."""
+    def f(x):
+        # a broad hill around (0, 0) (value up to 1) and a narrow one at (1.1, 2.9) (up to 5)
+        v = 1.0 - 0.01 * (x[0] ** 2 + x[1] ** 2)
+        peak = 5.0 - 40.0 * ((x[0] - 1.1) ** 2 + (x[1] - 2.9) ** 2)
+        return True, float(max(v, peak)), 1.0
+
+    one = maximize(f, [-4, -4], [4, 4], step=2.0, tol=1 / 64)
+    four = maximize(f, [-4, -4], [4, 4], step=2.0, tol=1 / 64, starts=4)
+    assert one.value < 1.0 + 1e-9
+    assert four.value > 4.9 and four.value >= one.value
+    same = maximize(lambda x: (True, -float(np.sum(x ** 2)), 1.0), [-4, -4], [4, 4], step=2.0,
+                    starts=4)
+    base = maximize(lambda x: (True, -float(np.sum(x ** 2)), 1.0), [-4, -4], [4, 4], step=2.0)
+    np.testing.assert_array_equal(same.x, base.x)

@@ -39,8 +39,8 @@ class SearchResult:
 def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Sequence[float],
              upper: Sequence[float], step: float | Sequence[float] = 0.5,
              tol: float = 1.0 / 64.0, *,
-             batch: Callable[[np.ndarray], Sequence[tuple[bool, float, float]]] | None = None
-             ) -> SearchResult:
+             batch: Callable[[np.ndarray], Sequence[tuple[bool, float, float]]] | None = None,
+             starts: int = 1) -> SearchResult:
     """Maximise ``value`` over the box subject to ``feasible``, with
     ``func(x) -> (feasible, value, ms)``.
 
@@ -56,6 +56,13 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
     the sequential search then never consults are computed but ignored). The search's path, its
     result and the reported ``evaluations`` (points consulted) and ``best_ms`` are those of the
     sequential search with ``func``.
+
+    ``starts > 1`` also searches around each of the next ``starts - 1`` best feasible grid
+    points (in decreasing value; grid order on a tie): a grid of half the spacing over one grid
+    step around the point, then its compass search; the best end point is kept (the first
+    search's on a tie, so the result is never worse than with one start). A feasible region
+    made of thin pieces, which the coarse grid crosses at poor points, otherwise leaves the
+    search at a poor local optimum.
     """
     lo = np.asarray(lower, dtype=float)
     hi = np.asarray(upper, dtype=float)
@@ -107,38 +114,59 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
     grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T
     if batch is not None:
         compute(grid)
-    for pt in grid:
+    feasible: list[tuple[float, int]] = []
+    for i, pt in enumerate(grid):
         ok, v, _ = call(pt)
-        if ok and v > best_v:
-            best_x, best_v = pt.copy(), v
-    if best_x is None:
+        if ok:
+            feasible.append((-v, i))
+    if not feasible:
         return SearchResult(None, -math.inf, best_ms, len(consulted))
+    feasible.sort()
     dirs = np.array([d for d in np.ndindex(*(3,) * len(axes)) if any(c != 1 for c in d)],
                     dtype=float) - 1.0
 
     def inside(x: np.ndarray) -> bool:
         return not (np.any(x < lo - 1e-12) or np.any(x > hi + 1e-12))
 
-    frac = 0.5  # the compass step, a fraction of each axis's grid step
-    smax = float(np.max(steps))
-    while frac * smax >= tol:
-        h = frac * steps
-        improved = True
-        while improved:
-            improved = False
-            for j, d in enumerate(dirs):
-                x = best_x + h * d
-                if not inside(x):
-                    continue
-                if batch is not None and key(x) not in computed:
-                    ahead = [y for y in (best_x + h * dirs[j:]) if inside(y)]
-                    compute(np.array(ahead))
-                ok, v, _ = call(x)
-                # a relative improvement of more than 1e-12 (for a negative best too: with
-                # best * (1 + 1e-12) alone an equal or slightly worse value would count as an
-                # improvement and the search could cycle between equal points)
-                need = best_v * (1.0 + 1e-12) if best_v >= 0 else best_v * (1.0 - 1e-12)
-                if ok and v > need:
-                    best_x, best_v, improved = x, v, True
-        frac /= 2.0
-    return SearchResult(best_x, best_v, best_ms, len(consulted))
+    def better(v: float, than: float) -> bool:
+        # a relative improvement of more than 1e-12 (for a negative best too: with
+        # best * (1 + 1e-12) alone an equal or slightly worse value would count as an
+        # improvement and the search could cycle between equal points)
+        need = than * (1.0 + 1e-12) if than >= 0 else than * (1.0 - 1e-12)
+        return v > need
+
+    def compass(x0: np.ndarray, v0: float) -> tuple[np.ndarray, float]:
+        bx, bv = x0, v0
+        frac = 0.5  # the compass step, a fraction of each axis's grid step
+        smax = float(np.max(steps))
+        while frac * smax >= tol:
+            h = frac * steps
+            improved = True
+            while improved:
+                improved = False
+                for j, d in enumerate(dirs):
+                    x = bx + h * d
+                    if not inside(x):
+                        continue
+                    if batch is not None and key(x) not in computed:
+                        ahead = [y for y in (bx + h * dirs[j:]) if inside(y)]
+                        compute(np.array(ahead))
+                    ok, v, _ = call(x)
+                    if ok and better(v, bv):
+                        bx, bv, improved = x, v, True
+            frac /= 2.0
+        return bx, bv
+
+    best_x, best_v = compass(grid[feasible[0][1]].copy(), -feasible[0][0])
+    extra = 0
+    for _neg, i in feasible[1:max(1, int(starts))]:
+        # a local search around the next best grid point: the box of one grid step around it,
+        # half the grid's spacing, then its compass search
+        x0 = grid[i]
+        sub = maximize(func, np.maximum(lo, x0 - steps), np.minimum(hi, x0 + steps),
+                       step=steps / 2.0, tol=tol, batch=batch)
+        extra += sub.evaluations
+        best_ms = min(best_ms, sub.best_ms)
+        if sub.x is not None and better(sub.value, best_v):
+            best_x, best_v = sub.x, sub.value
+    return SearchResult(best_x, best_v, best_ms, len(consulted) + extra)

@@ -65,6 +65,11 @@ __all__ = [
 # search box in decades: log10 rho, log10 q_integral, log10 q_rate
 SEARCH_BOX = ((-4.0, 12.0), (-9.0, 4.0), (-4.0, 8.0))
 SEARCH_STEP = 2.0
+SEARCH_STARTS = 4
+"""Compass searches per horizon pair, from the best feasible grid points
+(:func:`gpcpid.gpc.search.maximize`'s ``starts``): with one, some flight conditions of the
+paper's envelope ended at a feasible but poor local optimum (ki 0.024 against 2.43 at qbar
+1416 Pa, 571 m/s; docs/assumptions.md)."""
 FILTER_BISECTIONS = 10
 """Bisections of ``log10 Tf`` over :data:`gpcpid.defaults.FILTER_TF_BOX` when the measurement
 filter is designed (to 1/300 of a decade)."""
@@ -279,7 +284,7 @@ def search_gpc(objective: Callable[[np.ndarray, int, int], tuple[bool, float, fl
         many = (None if objective_many is None
                 else (lambda X, p=p, m=m: objective_many(X, p, m)))
         res = maximize(lambda x, p=p, m=m: objective(x, p, m), lo, hi, step=steps,
-                       batch=many)
+                       batch=many, starts=SEARCH_STARTS)
         n_eval += res.evaluations
         best_ms = min(best_ms, res.best_ms)
         if res.x is not None and (best is None or res.value > best[0]):
