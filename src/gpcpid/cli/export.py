@@ -93,7 +93,7 @@ def export_cmd(ctx: click.Context, fmt: str, out: str, schedule: str | None,
         rep = write_verified_export(ex, out, verify, cc=cc)  # staged: an error leaves nothing
     click.echo(f"gpcpid export: wrote {out}/{{{','.join(FILES)}}}  ({ex.kind}, mode "
                f"{ex.mode}, {ex.hash[:19]})")
-    _report_verify(rep, verify)
+    _report_verify(rep, verify, ex.kind)
 
 
 def _build_export(schedule: str | None, allow_unstable: bool, no_limits: bool,
@@ -152,7 +152,7 @@ def _build_export(schedule: str | None, allow_unstable: bool, no_limits: bool,
     return ex
 
 
-def _report_verify(rep: dict[str, Any], verify: str) -> None:
+def _report_verify(rep: dict[str, Any], verify: str, kind: str = "design") -> None:
     """``--verify``: print the comparison (exit 1 if it fails)."""
     py = rep["python"]
     click.echo(f"verify {verify}: {rep['samples']} samples; C vs Python controller (strict "
@@ -163,9 +163,11 @@ def _report_verify(rep: dict[str, Any], verify: str) -> None:
                    + ", ".join(f"{ch} max |diff| {d['max_abs']:.3g} = {d['max_rel_range']:.3g}"
                                " of its range" for ch, d in rep["trace"].items()))
     if not rep["ok"]:
+        hint = ("flown with this schedule: gpcpid fly --schedule, the same actuators"
+                if kind == "schedule" else "simulated with this design: the same design "
+                "flags, horizons and reference model included")
         click.echo(f"gpcpid: error: verify: the C commands differ from the simulator by more "
-                   f"than {rep['tolerance']:g} (was the trace simulated with this design: the "
-                   "same design flags, horizons and reference model included?)", err=True)
+                   f"than {rep['tolerance']:g} (was the trace {hint}?)", err=True)
         sys.exit(1)
     click.echo(f"verify: PASS (tolerance {rep['tolerance']:g})")
 

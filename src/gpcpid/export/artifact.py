@@ -20,7 +20,12 @@ from gpcpid.control.schedule import Schedule
 from gpcpid.errors import InputError
 from gpcpid.export.feedforward_c import feedforward_signals
 from gpcpid.export.literals import c_real, comment_block, double_array
-from gpcpid.export.replay import initial_reading, replay_controllers, replay_schedule
+from gpcpid.export.replay import (
+    initial_reading,
+    replay_controllers,
+    replay_schedule,
+    setpoint_inputs,
+)
 from gpcpid.export.templates import render, template
 from gpcpid.plant.roll import CHANNELS
 from gpcpid.version import VERSION
@@ -111,9 +116,11 @@ class CExport:
         """``(u_fin, u_thruster)`` of the Python reference on a trace (see
         :mod:`gpcpid.export.replay`)."""
         y0 = initial_reading(trace) if y0 is None else float(y0)
-        if self.schedule is not None:
-            return replay_schedule(self.schedule, trace["reference"], trace["roll_measured"],
-                                   trace[self.schedule.x_name], trace[self.schedule.y_name], y0)
+        if self.schedule is not None:  # the set-point path of a flight runs upstream
+            r_seen, uff = setpoint_inputs(trace)
+            return replay_schedule(self.schedule, r_seen, trace["roll_measured"],
+                                   trace[self.schedule.x_name], trace[self.schedule.y_name], y0,
+                                   uff)
         assert self.controllers is not None
         r = np.asarray(trace["reference"], dtype=float)
         Ts = next(iter(self.controllers.values())).Ts
@@ -263,12 +270,40 @@ def filter_lines(rec: Mapping[str, Any] | None) -> list[str]:
 # the replay harness and the self test
 
 
-def replay_harness(step_call: str, sched_cols: Sequence[str]) -> str:
+def _setpoint_parts(ff_step_call: str | None) -> dict[str, str]:
+    """The harness's reading of the optional set-point columns of a ``gpcpid fly`` trace
+    (``reference_seen``, ``ff_fin``, ``ff_thruster``; by header name) and its step call with
+    the feedforward, ``ff_step_call`` (None: the harness of before, without them)."""
+    if ff_step_call is None:
+        return dict.fromkeys(("setpoint_declarations", "setpoint_lookups", "setpoint_reads"),
+                             "")
+    names = ("reference_seen", "ff_fin", "ff_thruster")
+    return {
+        "setpoint_declarations": "".join(f"    int c_{n};\n" for n in names)
+        + "    double ff0 = 0.0;\n    double ff1 = 0.0;\n",
+        "setpoint_lookups": "".join(f'    c_{n} = find_col(fields, nf, "{n}");\n'
+                                    for n in names),
+        "setpoint_reads": ("        if (c_reference_seen >= 0) { /* what the PIDs see */\n"
+                           "            r = num(fields[c_reference_seen], &ok);\n"
+                           "        }\n"
+                           "        ff0 = c_ff_fin >= 0 ? num(fields[c_ff_fin], &ok) : 0.0;\n"
+                           "        ff1 = c_ff_thruster >= 0 ? num(fields[c_ff_thruster], &ok)"
+                           " : 0.0;\n")}
+
+
+def replay_harness(step_call: str, sched_cols: Sequence[str],
+                   ff_step_call: str | None = None) -> str:
     """``gpcpid_replay.c``, calling the autopilot with ``step_call``; ``sched_cols`` the trace
-    columns of the scheduling variables (s0, s1, ...)."""
+    columns of the scheduling variables (s0, s1, ...); ``ff_step_call`` the call with the
+    feedforward commands ``ff0``, ``ff1`` (fin, thruster), made when the trace has an
+    ``ff_fin`` or ``ff_thruster`` column (the reference ``r`` is then the trace's
+    ``reference_seen`` when it has one; None: neither is read)."""
     n = range(len(sched_cols))
+    call = (step_call if ff_step_call is None else
+            f"(c_ff_fin >= 0 || c_ff_thruster >= 0)\n            ? {ff_step_call}\n"
+            f"            : {step_call}")
     return render(
-        "replay.c", step_call=step_call,
+        "replay.c", step_call=call,
         column_declarations="".join(f"    int c_s{i};\n" for i in n),
         value_declarations="".join(f"    double s{i} = 0.0;\n" for i in n),
         column_lookups="".join(
@@ -276,7 +311,8 @@ def replay_harness(step_call: str, sched_cols: Sequence[str]) -> str:
             f'    if (c_s{i} < 0) {{\n'
             f'        return fail("input has no column ", "{name}");\n'
             f'    }}\n' for i, name in enumerate(sched_cols)),
-        value_reads="".join(f"        s{i} = num(fields[c_s{i}], &ok);\n" for i in n))
+        value_reads="".join(f"        s{i} = num(fields[c_s{i}], &ok);\n" for i in n),
+        **_setpoint_parts(ff_step_call))
 
 
 def _selftest_inputs(Ts: float, schedule: Schedule | None) -> dict[str, np.ndarray]:

@@ -98,8 +98,9 @@ def verify_export(export: CExport, src_dir: str | Path, trace: str | Path, *, cc
 
     Returns ``{"ok", "samples", "python": {...}, "trace": {...} or None}``: the differences
     (:func:`~gpcpid.export.replay.compare_commands`) of the C commands from the Python
-    reference replay (strict IEEE; must agree to ``tol`` relative, sample by sample) and, for
-    a design, from the trace's own ``u_fin``/``u_thruster`` (``u_thruster_command`` when the
+    reference replay (strict IEEE; must agree to ``tol`` relative, sample by sample) and, when
+    the trace has them (a design's ``gpcpid simulate`` trace, a schedule's ``gpcpid fly``
+    trace), from the trace's own ``u_fin``/``u_thruster`` (``u_thruster_command`` when the
     trace has it: an on/off thruster, whose modulator is not part of the export) -- the
     simulator kernel, which may fuse multiply-adds: must agree to ``tol`` relative to each
     channel's command range."""
@@ -125,7 +126,8 @@ def verify_export(export: CExport, src_dir: str | Path, trace: str | Path, *, cc
     col = {"fin": "u_fin", "thruster": ("u_thruster_command" if "u_thruster_command" in tr
                                         else "u_thruster")}
     out["trace_columns"] = col
-    if export.kind == "design" and all(col[ch] in tr for ch in CHANNELS):
+    # a design's trace (gpcpid simulate) or a schedule's (gpcpid fly) with its own commands
+    if all(col[ch] in tr for ch in CHANNELS):
         tq = {}
         for ch in CHANNELS:
             d = compare_commands(c[f"u_{ch}"], tr[col[ch]])

@@ -41,13 +41,19 @@ from gpcpid.control.schedule import Schedule
 from gpcpid.errors import InputError
 from gpcpid.plant.roll import CHANNELS
 
-__all__ = ["compare_commands", "filtered_measurement", "initial_reading", "read_trace",
-           "replay_controllers", "replay_schedule"]
+__all__ = ["SETPOINT_COLUMNS", "compare_commands", "filtered_measurement", "initial_reading",
+           "read_trace", "replay_controllers", "replay_schedule", "setpoint_inputs"]
+
+
+#: the optional columns of a trace with the set-point path's outputs (``gpcpid fly``): the
+#: reference the controllers see and the feedforward commands added before their limits
+SETPOINT_COLUMNS = ("reference_seen", "ff_fin", "ff_thruster")
 
 
 def read_trace(path: str | Path, columns: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """Columns of a ``trace.csv`` (``t, reference, roll_measured`` and ``columns``; ``roll``,
-    ``u_fin``, ``u_thruster``, ``u_thruster_command`` when present) as float arrays."""
+    ``u_fin``, ``u_thruster``, ``u_thruster_command`` and the 2-DOF inputs of a ``gpcpid fly``
+    trace, ``reference_seen``, ``ff_fin``, ``ff_thruster``, when present) as float arrays."""
     import pandas as pd
 
     p = Path(path)
@@ -65,7 +71,7 @@ def read_trace(path: str | Path, columns: tuple[str, ...] = ()) -> dict[str, np.
     if len(df) == 0:
         raise InputError("--verify", "trace has no rows", str(p))
     out = {}
-    for c in [*need, "roll", "u_fin", "u_thruster", "u_thruster_command"]:
+    for c in [*need, "roll", "u_fin", "u_thruster", "u_thruster_command", *SETPOINT_COLUMNS]:
         if c in df.columns and c not in out:
             try:
                 out[c] = np.asarray(df[c], dtype=float)
@@ -174,15 +180,46 @@ def replay_controllers(pids: Mapping[str, DiscretePid], reference: np.ndarray,
     return u["fin"], u["thruster"]
 
 
+def _schedule_step(schedule: Schedule, pids: Mapping[str, DiscretePid],
+                   st: dict[str, tuple[float, ...]], r: float, y: float, ffk: np.ndarray
+                   ) -> tuple[float, float]:
+    """One sample of the scheduled controllers with the feedforward commands ``ffk`` (fin,
+    thruster) through the kernel's scalar steps (:func:`gpcpid.control.pid.pid_update`,
+    :func:`gpcpid.control.pid.pair_update`), as :mod:`gpcpid.sim.flight_kernel` calls them;
+    ``st`` (the channels' states) is updated in place."""
+    u = dict.fromkeys(CHANNELS, 0.0)
+    col = {"fin": 0, "thruster": 1}
+    prim = schedule.primary
+    if prim is not None:
+        sec = "thruster" if prim == "fin" else "fin"
+        out = pair_update(tuple(float(v) for v in pids[prim].params()), *st[prim],
+                          tuple(float(v) for v in pids[sec].params()), *st[sec], r, y,
+                          float(ffk[col[prim]]), float(ffk[col[sec]]))
+        u[prim], st[prim], u[sec], st[sec] = out[0], out[1:6], out[6], out[7:12]
+    else:
+        for ch in schedule.channels:
+            out = pid_update(tuple(float(v) for v in pids[ch].params()), *st[ch], r, y,
+                             float(ffk[col[ch]]))
+            u[ch], st[ch] = out[0], out[1:]
+    return u["fin"], u["thruster"]
+
+
 def replay_schedule(schedule: Schedule, reference: np.ndarray, measured: np.ndarray,
-                    sx: np.ndarray, sy: np.ndarray, y0: float) -> tuple[np.ndarray, np.ndarray]:
+                    sx: np.ndarray, sy: np.ndarray, y0: float, uff: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """``(u_fin, u_thruster)`` of the scheduled controller: at every sample the gains are
     interpolated at ``(sx[k], sy[k])`` (:meth:`Schedule.controllers_at`; a NaN holds the last
     valid value, initially the lower edge of the axis) and one controller step runs with the
     state carried over from the previous sample. A scheduled measurement filter
     (:attr:`Schedule.filter_scheduled`) runs with the coefficients of the ``Tf`` interpolated
     at that sample (:func:`gpcpid.control.measurement_filter.measurement_filter_coefficients`),
-    its states carried over, started at rest at ``y0`` with the first sample's coefficients."""
+    its states carried over, started at rest at ``y0`` with the first sample's coefficients.
+
+    ``reference`` is what the controllers see (a ``gpcpid fly`` trace's ``reference_seen``:
+    the set-point path runs upstream, :func:`gpcpid.flight.fly.flight_reference`); ``uff``
+    (``(n, 2)``: fin, thruster) the feedforward commands added before the limits, through the
+    kernel's scalar steps as :mod:`gpcpid.sim.flight_kernel` runs them (None: none, the
+    array steps of before)."""
     r = np.asarray(reference, dtype=float)
     sched_filter = schedule.filter_scheduled
     y = (np.asarray(measured, dtype=float) if sched_filter else
@@ -191,9 +228,11 @@ def replay_schedule(schedule: Schedule, reference: np.ndarray, measured: np.ndar
     n = r.size
     u = {ch: np.zeros(n) for ch in CHANNELS}
     lx, ly = float(schedule.x[0]), float(schedule.y[0])
-    st: dict[str, np.ndarray] = {ch: pid_init_state(float(r[0]), float(y0),
-                                                    schedule.derivative_on)
-                                 for ch in schedule.channels}
+    st: dict[str, Any] = {ch: pid_init_state(float(r[0]), float(y0), schedule.derivative_on)
+                          for ch in schedule.channels}
+    if uff is not None:
+        uff = np.asarray(uff, dtype=float)
+        st = {ch: tuple(float(v) for v in s) for ch, s in st.items()}
     prim = schedule.primary
     for k in range(n):
         vx, vy = float(sx[k]), float(sy[k])
@@ -206,7 +245,10 @@ def replay_schedule(schedule: Schedule, reference: np.ndarray, measured: np.ndar
             if k == 0:
                 mf_state = np.array(measurement_filter_init(c, y0))
             yk, mf_state = measurement_filter_step(c, mf_state, float(y[k]))
-        if prim is not None:
+        if uff is not None:
+            u["fin"][k], u["thruster"][k] = _schedule_step(schedule, pids, st, float(r[k]),
+                                                           float(yk), uff[k])
+        elif prim is not None:
             sec = "thruster" if prim == "fin" else "fin"
             (u[prim][k], u[sec][k], st[prim], st[sec]) = pair_step(
                 pids[prim].params(), st[prim], pids[sec].params(), st[sec], r[k], yk)
@@ -214,6 +256,19 @@ def replay_schedule(schedule: Schedule, reference: np.ndarray, measured: np.ndar
             for ch in schedule.channels:
                 u[ch][k], st[ch] = pid_step(pids[ch].params(), st[ch], r[k], yk)
     return u["fin"], u["thruster"]
+
+
+def setpoint_inputs(trace: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray | None]:
+    """The reference the controllers see and the feedforward commands (``(n, 2)``: fin,
+    thruster; None without them) of a trace: its ``reference_seen`` (else ``reference``) and
+    its ``ff_fin``, ``ff_thruster`` (a missing one 0)."""
+    r = np.asarray(trace.get("reference_seen", trace["reference"]), dtype=float)
+    if "ff_fin" not in trace and "ff_thruster" not in trace:
+        return r, None
+    zero = np.zeros(r.size)
+    uff = np.column_stack([np.asarray(trace.get(f"ff_{ch}", zero), dtype=float)
+                           for ch in CHANNELS])
+    return r, uff
 
 
 def compare_commands(a: np.ndarray, b: np.ndarray) -> dict[str, Any]:

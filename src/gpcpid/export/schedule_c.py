@@ -98,10 +98,13 @@ def _top_lines(sc: Schedule, version: str, h: str, mode: str, info: Mapping[str,
                 "  filtered)."]
     top += ["", *_spec_lines(sc)]
     top += ["",
-            "No reference model and no feedforward: the scheduled PIDs see the raw reference",
-            "  r (schedule.csv records the gains only; a scheduled model-following",
-            "  feedforward would need the plant model of every grid point: not exported,",
-            "  see docs/flight-code.md).",
+            "No reference model and no feedforward inside: gpcpid_step's PIDs see the raw",
+            "  reference r (schedule.csv records the gains only). A flight's set-point path",
+            "  (reference model and model-following feedforward, gpcpid fly --setpoint) is",
+            "  computed upstream by the flight computer (gpcpid.flight.fly.flight_reference)",
+            "  and passed in: gpcpid_step_ff(s, r_seen, y, ff_fin, ff_thruster, ...) adds",
+            "  each feedforward command before the channel's limits, as the simulator does",
+            "  (gpcpid_step is gpcpid_step_ff with zero feedforward; docs/flight-code.md).",
             "",
             "Bumpless transfer: the gains move continuously with the scheduling variables",
             "  (bilinear, clamped); the integral and the derivative filter are stored in",
@@ -111,9 +114,9 @@ def _top_lines(sc: Schedule, version: str, h: str, mode: str, info: Mapping[str,
             "",
             "Units: reference, measurement and commands in degrees; time in seconds;",
             "  scheduling variables in the units of the sweep's grid.",
-            "Timing: call gpcpid_init once, then gpcpid_step exactly once per GPCPID_TS s",
-            "  with the sensor reading of that instant; the commands hold until the next",
-            "  call. One gpcpid_state per autopilot instance."]
+            "Timing: call gpcpid_init once, then gpcpid_step (or gpcpid_step_ff) exactly",
+            "  once per GPCPID_TS s with the sensor reading of that instant; the commands",
+            "  hold until the next call. One gpcpid_state per autopilot instance."]
     return top
 
 
@@ -204,16 +207,18 @@ def _source(sc: Schedule, version: str, h: str, mode: str, vx: str, vy: str,
     return render(
         "schedule_autopilot.c", version=version, hash=h, prelude=template("prelude.c"),
         tables="\n".join(tables), pid_core=template("pid_core.c"),
-        channel_update=channel_update(mode),
+        channel_update=channel_update(mode, True),
         interpolation=blocks(*optional), parameters=_parameters_body(sc, const, any_var),
         channel_init=template("channel_init.c"),
         channel_starts=channel_starts(dict.fromkeys(sc.channels, derr)), vx=vx, vy=vy,
         unused_thruster="" if "thruster" in sc.channels else template("unused_thruster.c"),
+        unused_ff="\n".join(f"    (void)ff_{ch};" for ch in CHANNELS if ch not in sc.channels),
         measurement_filter=mf["measurement_filter"],
         measurement_filter_start=mf["measurement_filter_start"],
         measurement_filter_call=mf["measurement_filter_call"],
-        update=step_calls(mode, sc.channels, "&pf", "&pt",
-                          y="yf" if mf["measurement_filter"] else "y"))
+        update=step_calls(mode, sc.channels, "&pf", "&pt", r="r_seen",
+                          y="yf" if mf["measurement_filter"] else "y",
+                          ff=("ff_fin", "ff_thruster")))
 
 
 def _scheduled_filter_parts(sc: Schedule) -> dict[str, str]:
@@ -257,7 +262,10 @@ def schedule_export(schedule: Schedule, *, info: Mapping[str, Any] | None = None
     hdr = header(_top_lines(sc, version, h, mode, info), interface)
     src = _source(sc, version, h, mode, vx, vy, mf)
     harness = replay_harness("gpcpid_step(&st, (gpcpid_real)r, (gpcpid_real)y, (gpcpid_real)s0, "
-                             "(gpcpid_real)s1)", (sc.x_name, sc.y_name))
+                             "(gpcpid_real)s1)", (sc.x_name, sc.y_name),
+                             "gpcpid_step_ff(&st, (gpcpid_real)r, (gpcpid_real)y, "
+                             "(gpcpid_real)ff0, (gpcpid_real)ff1,\n"
+                             "                             (gpcpid_real)s0, (gpcpid_real)s1)")
     files = {FILES[0]: hdr, FILES[1]: src, FILES[2]: harness}
     return with_selftest(CExport(files=files, hash=h, mode=mode, channels=chans, schedule=sc,
                                  info=info), sc.Ts)

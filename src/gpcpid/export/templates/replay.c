@@ -9,6 +9,9 @@
  * "previous sample", the reference model's start); by default the noise-free roll of the
  * first row (column roll, which equals the simulator's noise-free initial sensor reading for
  * a run that starts at rest), or the first roll_measured if there is no roll column.
+ * For a schedule, the optional columns of a gpcpid fly trace: reference_seen (what the PIDs
+ * see, instead of reference) and ff_fin, ff_thruster (feedforward commands: gpcpid_step_ff
+ * when either is present, a missing one 0).
  * OUT.csv: t,u_fin,u_thruster (17 significant digits), one row per input row.
  * Errors: one line on stderr, exit code 2.
  */
@@ -114,6 +117,7 @@ ${column_declarations}
     double r;
     double y;
 ${value_declarations}
+${setpoint_declarations}
     char where[64];
     gpcpid_state st;
     gpcpid_commands u;
@@ -156,6 +160,7 @@ ${value_declarations}
         return fail("input needs the columns t, reference, roll_measured: ", argv[1]);
     }
 ${column_lookups}
+${setpoint_lookups}
     out = fopen(argv[2], "w");
     if (!out) {
         fclose(in);
@@ -174,6 +179,7 @@ ${column_lookups}
         r = num(fields[c_r], &ok);
         y = num(fields[c_y], &ok);
 ${value_reads}
+${setpoint_reads}
         if (!ok) {
             sprintf(where, "%ld", row + 2);
             fclose(in);

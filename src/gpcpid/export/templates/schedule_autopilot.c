@@ -28,8 +28,9 @@ ${channel_starts}
     s->sched_y = gpcpid_sched_y[0];
 }
 
-gpcpid_commands gpcpid_step(gpcpid_state *s, gpcpid_real r, gpcpid_real y, gpcpid_real ${vx},
-                            gpcpid_real ${vy})
+gpcpid_commands gpcpid_step_ff(gpcpid_state *s, gpcpid_real r_seen, gpcpid_real y,
+                               gpcpid_real ff_fin, gpcpid_real ff_thruster, gpcpid_real ${vx},
+                               gpcpid_real ${vy})
 {
     gpcpid_commands u;
     gpcpid_pid_params pf;
@@ -42,9 +43,16 @@ gpcpid_commands gpcpid_step(gpcpid_state *s, gpcpid_real r, gpcpid_real y, gpcpi
     }
     gpcpid_schedule_params(s->sched_x, s->sched_y, &pf, &pt);
 ${unused_thruster}
+${unused_ff}
 ${measurement_filter_call}
     u.fin = (gpcpid_real)0;
     u.thruster = (gpcpid_real)0;
 ${update}
     return u;
+}
+
+gpcpid_commands gpcpid_step(gpcpid_state *s, gpcpid_real r, gpcpid_real y, gpcpid_real ${vx},
+                            gpcpid_real ${vy})
+{
+    return gpcpid_step_ff(s, r, y, (gpcpid_real)0, (gpcpid_real)0, ${vx}, ${vy});
 }

@@ -33,6 +33,15 @@ void gpcpid_init(gpcpid_state *s, gpcpid_real r0, gpcpid_real y0);
 gpcpid_commands gpcpid_step(gpcpid_state *s, gpcpid_real r, gpcpid_real y, gpcpid_real ${vx},
                             gpcpid_real ${vy});
 
+/* gpcpid_step with the set-point path's outputs of a flight (computed upstream, by the
+ * flight computer's reference model and feedforward: gpcpid.flight.fly.flight_reference):
+ * r_seen [deg] the reference the PIDs see, ff_fin and ff_thruster [deg] the feedforward
+ * commands added to each channel's command before its limits (the secondary's after the
+ * pair's overflow). gpcpid_step(s, r, y, ...) is gpcpid_step_ff(s, r, y, 0, 0, ...). */
+gpcpid_commands gpcpid_step_ff(gpcpid_state *s, gpcpid_real r_seen, gpcpid_real y,
+                               gpcpid_real ff_fin, gpcpid_real ff_thruster, gpcpid_real ${vx},
+                               gpcpid_real ${vy});
+
 /* The parameters the schedule gives at (sx, sy) (clamped; no NaN handling): for
  * telemetry and tests; an unused channel gets all-zero parameters. */
 void gpcpid_schedule_params(gpcpid_real sx, gpcpid_real sy, gpcpid_pid_params *fin,
