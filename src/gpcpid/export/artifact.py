@@ -326,6 +326,9 @@ def _selftest_inputs(Ts: float, schedule: Schedule | None) -> dict[str, np.ndarr
         for name, g in ((schedule.x_name, schedule.x), (schedule.y_name, schedule.y)):
             span = float(g[-1] - g[0]) or 1.0
             tr[name] = np.linspace(g[0] - 0.25 * span, g[-1] + 0.25 * span, k.size)
+        # feedforward commands (gpcpid_step_ff), large enough to reach the limits at times
+        tr["ff_fin"] = 6.0 * np.sin(0.031 * k)
+        tr["ff_thruster"] = 2.0 * np.cos(0.047 * k)
     return tr
 
 
@@ -337,14 +340,19 @@ def _selftest_c(export: CExport, Ts: float) -> str:
         raise InputError("export", "the controller's self-test commands are not finite")
     sched = export.schedule
     arrays = [("st_r", tr["reference"]), ("st_y", tr["roll_measured"])]
-    if sched is not None:
-        arrays += [("st_sx", tr[sched.x_name]), ("st_sy", tr[sched.y_name])]
+    call = "gpcpid_step(&s, (gpcpid_real)st_r[k], (gpcpid_real)st_y[k])"
+    if sched is not None:  # a schedule's self test runs gpcpid_step_ff (gpcpid_step = ff 0)
+        arrays += [("st_sx", tr[sched.x_name]), ("st_sy", tr[sched.y_name]),
+                   ("st_ff_fin", tr["ff_fin"]), ("st_ff_thruster", tr["ff_thruster"])]
+        call = ("gpcpid_step_ff(&s, (gpcpid_real)st_r[k], (gpcpid_real)st_y[k],\n"
+                "                           (gpcpid_real)st_ff_fin[k], "
+                "(gpcpid_real)st_ff_thruster[k],\n"
+                "                           (gpcpid_real)st_sx[k], (gpcpid_real)st_sy[k])")
     arrays += [("st_fin", uf), ("st_thruster", ut)]
     return render(
         "selftest.c", hash=export.hash, samples=str(SELFTEST_SAMPLES),
         tables="\n".join(double_array(name, v, "GPCPID_SELFTEST_N") for name, v in arrays),
-        schedule_arguments=(", (gpcpid_real)st_sx[k], (gpcpid_real)st_sy[k]"
-                            if sched is not None else ""))
+        step_call=call)
 
 
 def with_selftest(export: CExport, Ts: float) -> CExport:

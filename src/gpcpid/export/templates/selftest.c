@@ -24,7 +24,7 @@ double gpcpid_selftest(void)
     }
     gpcpid_init(&s, (gpcpid_real)st_r[0], (gpcpid_real)st_y[0]);
     for (k = 0; k < GPCPID_SELFTEST_N; ++k) {
-        u = gpcpid_step(&s, (gpcpid_real)st_r[k], (gpcpid_real)st_y[k]${schedule_arguments});
+        u = ${step_call};
         d = fabs((double)u.fin - st_fin[k]);
         worst = (d > worst || d != d) ? d : worst;
         d = fabs((double)u.thruster - st_thruster[k]);
