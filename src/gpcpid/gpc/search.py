@@ -36,6 +36,14 @@ class SearchResult:
     evaluations: int
 
 
+def _better(v: float, than: float) -> bool:
+    """A relative improvement of more than 1e-12 (for a negative best too: with
+    ``best * (1 + 1e-12)`` alone an equal or slightly worse value would count as an
+    improvement and the search could cycle between equal points)."""
+    need = than * (1.0 + 1e-12) if than >= 0 else than * (1.0 - 1e-12)
+    return v > need
+
+
 def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Sequence[float],
              upper: Sequence[float], step: float | Sequence[float] = 0.5,
              tol: float = 1.0 / 64.0, *,
@@ -128,13 +136,6 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
     def inside(x: np.ndarray) -> bool:
         return not (np.any(x < lo - 1e-12) or np.any(x > hi + 1e-12))
 
-    def better(v: float, than: float) -> bool:
-        # a relative improvement of more than 1e-12 (for a negative best too: with
-        # best * (1 + 1e-12) alone an equal or slightly worse value would count as an
-        # improvement and the search could cycle between equal points)
-        need = than * (1.0 + 1e-12) if than >= 0 else than * (1.0 - 1e-12)
-        return v > need
-
     def compass(x0: np.ndarray, v0: float) -> tuple[np.ndarray, float]:
         bx, bv = x0, v0
         frac = 0.5  # the compass step, a fraction of each axis's grid step
@@ -152,7 +153,7 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
                         ahead = [y for y in (bx + h * dirs[j:]) if inside(y)]
                         compute(np.array(ahead))
                     ok, v, _ = call(x)
-                    if ok and better(v, bv):
+                    if ok and _better(v, bv):
                         bx, bv, improved = x, v, True
             frac /= 2.0
         return bx, bv
@@ -167,6 +168,6 @@ def maximize(func: Callable[[np.ndarray], tuple[bool, float, float]], lower: Seq
                        step=steps / 2.0, tol=tol, batch=batch)
         extra += sub.evaluations
         best_ms = min(best_ms, sub.best_ms)
-        if sub.x is not None and better(sub.value, best_v):
+        if sub.x is not None and _better(sub.value, best_v):
             best_x, best_v = sub.x, sub.value
     return SearchResult(best_x, best_v, best_ms, len(consulted) + extra)
