@@ -24,7 +24,6 @@ the simulator's whole-flight metrics. A flight's row does not depend on the chun
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import math
@@ -44,19 +43,16 @@ from gpcpid.errors import InputError, check_finite, check_int_range
 from gpcpid.files.jsonio import write_json
 from gpcpid.flight.fly import (
     FlightConditions,
-    FrozenPlants,
     flight_conditions,
-    flight_reference,
+    fly,
     frozen_controllers,
     node_controllers,
     schedule_controllers,
 )
-from gpcpid.flight.phases import TrackingSpec, phase_metrics
+from gpcpid.flight.phases import TrackingSpec
 from gpcpid.flight.trajectory import Trajectory
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant.vehicle import Vehicle
-from gpcpid.sim.flight import PlantPath, simulate_flight
-from gpcpid.sim.signals import parse_reference
 
 __all__ = [
     "CHUNK_FN",
@@ -212,32 +208,22 @@ def _controllers(definition_text: str) -> Any:
     return node_controllers(cond, spec.nodes, design_autopilot, **kw)
 
 
-def _one_flight(spec: FlightCampaignSpec, ctl_src: Any, cond: FlightConditions, seed: int,
-                ref: np.ndarray) -> dict[str, Any]:
-
+def _one_flight(spec: FlightCampaignSpec, ctl_src: Any, cond: FlightConditions, seed: int
+                ) -> dict[str, Any]:
+    """One dispersed flight, flown as ``gpcpid fly`` flies it, and its verdicts."""
     ctl = (schedule_controllers(ctl_src, cond) if spec.controllers == "schedule"
            else ctl_src)
-    r_seen, uff = flight_reference(ref, cond, ctl.gains, setpoint=spec.setpoint,
-                                   authority=spec.authority)
-    veh = cond.vehicle
-    nv = veh.sensor_noise if spec.noise_var is None else float(spec.noise_var)
-    res = simulate_flight(PlantPath(cond.base(), cond.A1, cond.A2, cond.KA3), ctl.gains,
-                          reference=ref, reference_seen=r_seen, feedforward=uff,
-                          noise_var=nv, seed=seed, record=True)
-    roll = res.signal("roll")[0]
-    cmds = [(res.signal("u_fin")[0], veh.fin.limit),
-            (res.signal("u_thruster")[0], veh.thruster.limit)]
-    ph = phase_metrics(cond.t, ref, roll, cmds, FrozenPlants(cond), spec=spec.spec,
-                       actuators=ctl.gains.channels)
+    f = fly(cond, ctl, reference=spec.reference, setpoint=spec.setpoint,
+            authority=spec.authority, noise_var=spec.noise_var, seed=seed, spec=spec.spec)
+    ph = f.phases
     steps = [p for p in ph if not p.hold]
 
     def worst(vals: list[float | None], none: float) -> float:
         v = [none if x is None else x for x in vals]
         return float(max(v)) if v else 0.0
 
-    m = res.metrics.run(0)
-    return {"meets": bool(all(p.meets for p in ph)),
-            "phases_meeting": int(sum(p.meets for p in ph)),
+    m = f.result.metrics.run(0)
+    return {"meets": f.meets, "phases_meeting": int(sum(p.meets for p in ph)),
             "worst_settle_ratio": worst([p.settle_ratio for p in steps], math.inf),
             "worst_overshoot": worst([p.overshoot for p in steps], math.inf),
             "worst_steady_saturation": worst([p.saturated_steady for p in ph], 0.0),
@@ -262,10 +248,10 @@ def run_flight_chunk(spec: FlightCampaignSpec | dict[str, Any], i0: int, i1: int
     rows = []
     for j in range(i1 - i0):
         tr = _dispersed_trajectory(spec.trajectory, float(cols["f_speed"][j]))
-        cond = flight_conditions(veh, tr, duration=spec.duration)
-        cond = _scaled(cond, float(cols["f_Cl_delta_a"][j]), float(cols["f_Cl_p"][j]))
-        ref = _reference(spec.reference, cond.t)
-        rows.append(_one_flight(spec, ctl_src, cond, int(cols["seed"][j]), ref))
+        cond = flight_conditions(veh, tr, duration=spec.duration,
+                                 perturbation=(float(cols["f_Cl_delta_a"][j]),
+                                               float(cols["f_Cl_p"][j])))
+        rows.append(_one_flight(spec, ctl_src, cond, int(cols["seed"][j])))
     out = dict(cols)
     for key in ("meets", "phases_meeting", "worst_settle_ratio", "worst_overshoot",
                 "worst_steady_saturation", "iae", "diverged"):
@@ -281,14 +267,6 @@ def _strip_runtime(text: str) -> str:
         d.pop(k, None)
     d.update(runs=1, seed=0, uncertainty=0.0, speed_scatter=0.0)
     return json.dumps(d, sort_keys=True)
-
-
-def _scaled(cond: FlightConditions, f1: float, f2: float) -> FlightConditions:
-    return dataclasses.replace(cond, A1=cond.A1 * f1, A2=cond.A2 * f2, perturbation=(f1, f2))
-
-
-def _reference(spec: str, t: np.ndarray) -> np.ndarray:
-    return np.asarray(parse_reference(spec).sample(t), dtype=float)
 
 
 def summarize_flights(df: Any, worst: int = _WORST) -> dict[str, Any]:
