@@ -52,13 +52,13 @@ from starlette.requests import Request
 from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
-from gpcpid.defaults import DEFAULT_R, DEFAULT_SERVE_GRACE, DEFAULT_SERVE_TIMEOUT
+from gpcpid.defaults import DEFAULT_SERVE_GRACE, DEFAULT_SERVE_TIMEOUT
 from gpcpid.errors import InputError
 from gpcpid.gpc.law import MAX_HORIZON
-from gpcpid.plant import CONDITIONS
 from gpcpid.resources import MAX_NESTING
 from gpcpid.version import VERSION
 from gpcpid.web import exports, inputs, schema, update
+from gpcpid.web.vehicle import PageVehicle, preset_conditions
 
 __all__ = ["MAX_BODY", "MAX_PENDING", "BusyError", "Jobs", "create_app", "serve", "warm_up"]
 
@@ -376,7 +376,8 @@ def _failure(err: Exception, inp: inputs.Inputs | None, jobs: Jobs) -> Response:
 
 
 def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
-               timeout: float = DEFAULT_SERVE_TIMEOUT) -> Starlette:
+               timeout: float = DEFAULT_SERVE_TIMEOUT,
+               vehicle: PageVehicle | None = None) -> Starlette:
     """The application: the routes of the module docstring on one :class:`Jobs` pool.
 
     Parameters
@@ -387,6 +388,9 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
         Most requests in hand at once (computing or waiting for a worker); beyond, 503.
     timeout : float
         Time limit [s] of one request (waiting and computing); beyond, 503.
+    vehicle : PageVehicle, optional
+        The vehicle of ``gpcpid serve --vehicle`` (:mod:`gpcpid.web.vehicle`): its points are
+        the presets; None: the paper's three conditions.
 
     Returns
     -------
@@ -411,9 +415,10 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
 
     async def defaults(request: Request) -> Response:
         return JSONResponse({
-            "defaults": inputs.DEFAULTS, "capabilities": inputs.capabilities(),
-            "conditions": {k: {"A1": v[0], "A2": v[1], "KA3": v[2], "R": DEFAULT_R[k]}
-                           for k, v in CONDITIONS.items()},
+            "defaults": inputs.DEFAULTS if vehicle is None else vehicle.defaults(
+                inputs.DEFAULTS), "capabilities": inputs.capabilities(),
+            "conditions": preset_conditions() if vehicle is None else vehicle.conditions(),
+            "vehicle": None if vehicle is None else vehicle.info(),
             "baselines": inputs.BASELINES, "anti_windup": list(inputs.ANTI_WINDUP),
             "limits": {"max_duration": inputs.MAX_DURATION, "max_samples":
                        inputs.MAX_SAMPLES, "max_body": MAX_BODY, "max_nesting": MAX_NESTING,
@@ -428,7 +433,8 @@ def create_app(*, workers: int = 2, max_pending: int = MAX_PENDING,
             inp = None
             try:
                 data = await _read_json(request)
-                inp = inputs.parse_inputs(data)  # (its types first: they name the field)
+                # (its types first: they name the field)
+                inp = inputs.parse_inputs(data, vehicle)
                 client, seq = _client(data)
                 resp = await jobs.run(kind, client, seq,
                                       lambda check: work(inp, check, request),
@@ -503,7 +509,8 @@ def warm_up() -> None:
 
 def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = False,
           workers: int = 2, timeout: float = DEFAULT_SERVE_TIMEOUT,
-          echo: Callable[[str], None] | None = None) -> None:
+          echo: Callable[[str], None] | None = None,
+          vehicle: PageVehicle | None = None) -> None:
     """Run the page with uvicorn until SIGINT or SIGTERM.
 
     Parameters
@@ -512,7 +519,7 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
         Where to listen; a ``host`` other than the loopback prints a warning first.
     open_browser : bool
         Open the page in the default browser.
-    workers, timeout : int, float
+    workers, timeout, vehicle : int, float, PageVehicle
         See :func:`create_app`.
     echo : callable, optional
         Where the URL and the warning go (default: stderr).
@@ -537,7 +544,7 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Fal
     url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{port}/"
     say("gpcpid serve: preparing the numerical code ...")
     warm_up()
-    app = create_app(workers=workers, timeout=timeout)
+    app = create_app(workers=workers, timeout=timeout, vehicle=vehicle)
     config = uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False,
                             timeout_graceful_shutdown=DEFAULT_SERVE_GRACE)
     server = uvicorn.Server(config)

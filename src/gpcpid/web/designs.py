@@ -100,7 +100,7 @@ def baseline_controller(inp: Inputs) -> PidSet | None:
     Ts = inp.Ts
     with field_errors("baseline.method"):
         if method == "gpc-paper":
-            Rd = DEFAULT_R.get(inp.base, DEFAULT_R["custom"])
+            Rd = DEFAULT_R.get(inp.preset, DEFAULT_R["custom"])
             kw: dict[str, Any] = {"p": 30, "m": 6, "Ts": Ts, "R_fin": Rd["fin"],
                                   "R_thruster": Rd["thruster"]}
             if capabilities()["weights_keyword"]:

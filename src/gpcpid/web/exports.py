@@ -37,17 +37,48 @@ def design_report(inp: Inputs) -> dict[str, Any]:
     -------
     dict
         :meth:`AutopilotDesign.to_dict` (the ``gpcpid design --json`` shape) with non-finite
-        numbers as null (:func:`gpcpid.files.jsonio.jsonable`).
+        numbers as null (:func:`gpcpid.files.jsonio.jsonable`); with a vehicle, ``vehicle``
+        (``file``, ``point``, ``qbar``, ``speed``, ``altitude``) after ``condition``, as
+        ``gpcpid design --vehicle`` writes it.
     """
     d = design_of(inp)
     with field_errors("design"):
-        return jsonable(d.to_dict())
+        out = jsonable(d.to_dict())
+    if inp.vehicle is None:
+        return out
+    rec = dict(inp.vehicle_record)
+    merged: dict[str, Any] = {}
+    for k, v in out.items():
+        merged[k] = v
+        if k == "condition":
+            merged["vehicle"] = rec
+    merged.setdefault("vehicle", rec)
+    return merged
 
 
 export_design = design_report
 
 
 # ------------------------------------------------------------------ scenario TOML
+def _plant_section(inp: Inputs) -> dict[str, Any]:
+    """The scenario's ``[plant]``: the preset and the request's changes; with a vehicle the
+    whole plant written out on the ``high`` preset (the scenario names no vehicle file)."""
+    p = inp.plant
+    if inp.vehicle is None:
+        plant: dict[str, Any] = {"condition": inp.base}
+        if inp.plant_mode != "preset":
+            plant.update(A1=p.A1, A2=p.A2, KA3=p.KA3)
+        plant["fin"] = {"limit": p.fin.limit, "delay": p.fin.delay}
+        plant["thruster"] = {"limit": p.thruster.limit, "delay": p.thruster.delay}
+        return plant
+    plant = {"condition": "high", "A1": p.A1, "A2": p.A2, "KA3": p.KA3}
+    for part in ("fin", "thruster"):
+        a = getattr(p, part)
+        plant[part] = {"w": a.w, "eta": a.eta, "limit": a.limit, "delay": a.delay}
+    plant["sensor"] = {"k": p.sensor.k, "wn": p.sensor.wn, "xi": p.sensor.xi}
+    return plant
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -159,19 +190,23 @@ def export_scenario(inp: Inputs, which: str = "gpc") -> str:
 
     if which not in ("gpc", "baseline"):
         raise FieldError("which", str(InputError("which", "must be 'gpc' or 'baseline'", which)))
-    p = inp.plant
-    plant: dict[str, Any] = {"condition": inp.base}
-    if inp.plant_mode != "preset":
-        plant.update(A1=p.A1, A2=p.A2, KA3=p.KA3)
-    plant["fin"] = {"limit": p.fin.limit, "delay": p.fin.delay}
-    plant["thruster"] = {"limit": p.thruster.limit, "delay": p.thruster.delay}
+    plant = _plant_section(inp)
     doc: dict[str, Any] = {}
     comments = ["scenario written by gpcpid serve; run it with: gpcpid simulate FILE --out DIR"]
+    if inp.vehicle is not None:
+        rec = dict(inp.vehicle_record)
+        at = f"point {rec['point']}" if rec["point"] is not None else \
+            f"qbar={rec['qbar']!r} Pa, speed={rec['speed']!r} m/s, altitude={rec['altitude']!r}"
+        comments.append(f"plant: the vehicle {inp.vehicle.file} at {at} (its coefficients, "
+                        "actuators and sensor written out)")
     kw = dict(inp.design_kw)
     # "design": no key, so that gpcpid simulate takes the design's own (explicit gains:
     # back-calculation), as the page does
     ctl: dict[str, Any] = dict(anti_windup_kw(inp.anti_windup))
     where = "custom plant" if inp.plant_mode != "preset" else f"{inp.base} altitude"
+    if inp.vehicle is not None:
+        where = f"vehicle {inp.vehicle.vehicle.name}, " + (
+            f"point {inp.base}" if inp.plant_mode == "preset" else "custom plant")
     pids: Mapping[str, DiscretePid] | None
     if which == "gpc":
         doc["name"] = f"GPC-PID, {where}"

@@ -46,6 +46,7 @@ from gpcpid.defaults import (
     DEFAULT_DURATION,
     DEFAULT_MS,
     DEFAULT_R,
+    DEFAULT_SENSOR_NOISE,
     DEFAULT_STEP,
     DEFAULT_TS,
     PAPER_HORIZONS,
@@ -65,6 +66,7 @@ from gpcpid.web.schema import (
     option_types,
     option_value,
 )
+from gpcpid.web.vehicle import PageVehicle
 
 __all__ = [
     "ANTI_WINDUP",
@@ -94,7 +96,7 @@ _P0 = condition("high")  # the actuators' defaults (gpcpid.plant)
 
 DEFAULTS: dict[str, Any] = {
     "plant": {"mode": "preset", "condition": "high", "A1": None, "A2": None, "KA3": None,
-              "physical": dict(PHYSICAL_DEFAULTS),
+              "physical": dict(PHYSICAL_DEFAULTS) | {"altitude": None},
               "fin": {"limit": _P0.fin.limit, "delay": _P0.fin.delay},
               "thruster": {"limit": _P0.thruster.limit, "delay": _P0.thruster.delay}},
     "design": {"actuators": "both", "p": PAPER_HORIZONS[0], "m": PAPER_HORIZONS[1],
@@ -236,6 +238,16 @@ class Inputs:
     noise_var: float
     seed: int
     uncertainty: bool
+    vehicle: PageVehicle | None = None
+    """The vehicle of ``gpcpid serve --vehicle`` (None: the paper's conditions)."""
+    vehicle_record: tuple[tuple[str, Any], ...] = ()
+    """The design report's ``vehicle`` (:meth:`PageVehicle.record`), with a vehicle."""
+
+    @property
+    def preset(self) -> str:
+        """The paper condition whose defaults (manual weights) apply: ``base``, or with a
+        vehicle :meth:`PageVehicle.preset` of the point."""
+        return self.base if self.vehicle is None else self.vehicle.preset(self.base)
 
     @property
     def Ts(self) -> float:
@@ -246,17 +258,47 @@ class Inputs:
         return ACTUATOR_SETS[self.actuators]
 
 
-def _plant(pl: dict[str, Any]) -> tuple[RollPlant, str, str]:
-    base = _choice("plant.condition", pl["condition"], CONDITIONS)
+def _blank(v: Any) -> bool:
+    return v is None or (isinstance(v, str) and not v.strip())
+
+
+def _vehicle_physical(ph: dict[str, Any], veh: PageVehicle
+                      ) -> tuple[RollPlant, tuple[tuple[str, Any], ...]]:
+    """The physical mode with a vehicle: its plant at ``qbar``, ``V`` and (optional)
+    ``altitude`` (:meth:`PageVehicle.physical_plant`), and the report's record."""
+    q = _num("plant.physical.qbar", ph["qbar"])
+    V = _num("plant.physical.V", ph["V"])
+    alt = None if _blank(ph["altitude"]) else _num("plant.physical.altitude", ph["altitude"])
+    with field_errors("plant.physical", {"qbar": "plant.physical.qbar",
+                                         "speed": "plant.physical.V",
+                                         "altitude": "plant.physical.altitude"}):
+        plant = veh.physical_plant(q, V, alt)
+    return plant, veh.record(None, q, V, alt)
+
+
+def _plant(pl: dict[str, Any], veh: PageVehicle | None = None
+           ) -> tuple[RollPlant, str, str, RollPlant, tuple[tuple[str, Any], ...]]:
+    """``(plant, base, mode, p0, record)``: the request's plant, its preset (``p0``: the
+    preset's own plant) and, with a vehicle, the report's record."""
+    base = _choice("plant.condition", pl["condition"], CONDITIONS if veh is None else veh.names)
     mode = _choice("plant.mode", pl["mode"], ("preset", "custom", "physical"))
-    p0 = condition(base)
+    p0 = condition(base) if veh is None else veh.plant_at(base)
+    rec = () if veh is None else veh.record(base)
     top: dict[str, Any] = {}
     if mode == "custom":
         for k in ("A1", "A2", "KA3"):
             v = pl[k] if pl[k] is not None else getattr(p0, k)
             top[k] = _num(f"plant.{k}", v)
+    elif mode == "physical" and veh is not None:
+        q, rec = _vehicle_physical(pl["physical"], veh)
+        p0 = p0.replace(name=q.name)
+        top.update(A1=q.A1, A2=q.A2, KA3=q.KA3)
     elif mode == "physical":
         ph = pl["physical"]
+        if not _blank(ph["altitude"]):
+            raise FieldError("plant.physical.altitude", str(InputError(
+                "altitude", "is taken only with gpcpid serve --vehicle FILE (the vehicle's "
+                "derivative tables); leave it empty", ph["altitude"])))
         vals = {k: _num(f"plant.physical.{k}", ph[k]) for k in PHYSICAL_DEFAULTS}
         with field_errors("plant.physical",
                           {k: f"plant.physical.{k}" for k in PHYSICAL_DEFAULTS}):
@@ -273,10 +315,10 @@ def _plant(pl: dict[str, Any]) -> tuple[RollPlant, str, str]:
             top[part] = dataclasses.replace(getattr(p0, part), limit=lim, delay=dl)
     with field_errors("plant.A1", {"A1": "plant.A1", "A2": "plant.A2", "KA3": "plant.KA3",
                           "A1/KA3": "plant.A1"}):
-        return p0.replace(**top), base, mode
+        return p0.replace(**top), base, mode, p0, rec
 
 
-def _check_size(plant: RollPlant, base: str, actuators: str, Ts: float) -> None:
+def _check_size(plant: RollPlant, p0: RollPlant, actuators: str, Ts: float) -> None:
     """The command line's size rule (:func:`gpcpid.resources.check_design_size`: the
     closed-loop order and the delay buffers at this ``Ts``), before any work. It names the
     delay when the preset's delays would pass at this ``Ts`` (the delay is what is too
@@ -284,7 +326,6 @@ def _check_size(plant: RollPlant, base: str, actuators: str, Ts: float) -> None:
     try:
         check_design_size(plant, actuators, Ts, "Ts")
     except InputError as err:
-        p0 = condition(base)
         usual = plant.replace(fin=dataclasses.replace(plant.fin, delay=p0.fin.delay),
                               thruster=dataclasses.replace(plant.thruster,
                                                            delay=p0.thruster.delay))
@@ -299,7 +340,7 @@ def _check_size(plant: RollPlant, base: str, actuators: str, Ts: float) -> None:
                                          "delay or a larger sample time"), delay))) from None
 
 
-def parse_inputs(req: Any) -> Inputs:
+def parse_inputs(req: Any, vehicle: PageVehicle | None = None) -> Inputs:
     """Check a request with the library's checks.
 
     Parameters
@@ -307,6 +348,11 @@ def parse_inputs(req: Any) -> Inputs:
     req : dict
         The page's form (module docstring); missing keys take :data:`DEFAULTS`, ``client``
         and ``seq`` are ignored here.
+    vehicle : PageVehicle, optional
+        The vehicle of ``gpcpid serve --vehicle``: ``plant.condition`` is one of its points,
+        the defaults are its own (:meth:`PageVehicle.defaults`), the physical mode takes
+        ``qbar``, ``V`` and ``altitude`` only, and the design's ``sensor_noise`` is the file's
+        unless ``design.options`` gives it.
 
     Returns
     -------
@@ -319,9 +365,10 @@ def parse_inputs(req: Any) -> Inputs:
     """
     if not isinstance(req, dict):
         raise FieldError("request", "request: must be a JSON object")
-    check_request(req)  # structure and types (gpcpid.web.schema); the ranges follow
-    r = _merge(DEFAULTS, req, "")
-    plant, base, mode = _plant(r["plant"])
+    # structure and types (gpcpid.web.schema); the ranges follow
+    check_request(req, None if vehicle is None else vehicle.names)
+    r = _merge(DEFAULTS if vehicle is None else vehicle.defaults(DEFAULTS), req, "")
+    plant, base, mode, p0, rec = _plant(r["plant"], vehicle)
     d = r["design"]
     caps = capabilities()
     actuators = _choice("design.actuators", d["actuators"], ACTUATOR_SETS)
@@ -331,7 +378,7 @@ def parse_inputs(req: Any) -> Inputs:
         raise FieldError("design.m", str(InputError(
             "m", f"control horizon must be <= prediction horizon p={p}", m)))
     Ts = _num("design.Ts", d["Ts"], check_positive)
-    _check_size(plant, base, actuators, Ts)
+    _check_size(plant, p0, actuators, Ts)
     kw: dict[str, Any] = {"p": p, "m": m, "Ts": Ts}
     if d["weights"] is not None:
         weights = _choice("design.weights", d["weights"], ("auto", "manual"))
@@ -381,6 +428,11 @@ def parse_inputs(req: Any) -> Inputs:
                              f"{sorted(caps['options'])}")
         with field_errors(f):
             kw[k] = option_value(k, v)
+    if vehicle is not None and "sensor_noise" in names and "sensor_noise" not in kw \
+            and vehicle.vehicle.sensor_noise != DEFAULT_SENSOR_NOISE:
+        # the file's, as gpcpid design --vehicle's (the library's default when it is that:
+        # the same design, and a scenario export that needs no explicit gains)
+        kw["sensor_noise"] = vehicle.vehicle.sensor_noise
     aw = _choice("controller.anti_windup", r["controller"]["anti_windup"], ANTI_WINDUP)
     bl = _choice("baseline.method", r["baseline"]["method"], BASELINES)
     s = r["scenario"]
@@ -403,4 +455,5 @@ def parse_inputs(req: Any) -> Inputs:
                   limits=_bool("scenario.limits", s["limits"]),
                   disturbance=_bool("scenario.disturbance", s["disturbance"]),
                   noise_var=noise, seed=seed,
-                  uncertainty=_bool("scenario.uncertainty", s["uncertainty"]))
+                  uncertainty=_bool("scenario.uncertainty", s["uncertainty"]),
+                  vehicle=vehicle, vehicle_record=rec)

@@ -23,7 +23,14 @@ from collections.abc import Callable
 from functools import lru_cache
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationError, create_model
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    ValidationError,
+    ValidationInfo,
+    create_model,
+)
 from pydantic_core import PydanticCustomError
 
 from gpcpid.errors import InputError
@@ -263,6 +270,18 @@ def Choice(*allowed: Any, nullable: bool = False) -> Any:
     return _t(_optional(_choice(tuple(allowed), nullable)))
 
 
+def _condition(v: Any, info: ValidationInfo) -> Any:
+    """``plant.condition``: one of the paper's conditions, or of the vehicle's points when the
+    page runs on a vehicle file (the validation context's ``conditions``)."""
+    names = tuple((info.context or {}).get("conditions") or CONDITIONS)
+    if v is None or (isinstance(v, str) and v in names):
+        return v
+    raise _fail(f"must be one of {list(names)}")
+
+
+Condition = Annotated[Any, AfterValidator(_condition)]
+
+
 class _Base(BaseModel):
     # every field optional here: the values' defaults are gpcpid.web.inputs.DEFAULTS
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -283,11 +302,12 @@ class PhysicalReq(_Base):
     Cl_delta_a: Num = None
     arm: Num = None
     force_gain: Num = None
+    altitude: NumBlank = None  # (only with gpcpid serve --vehicle: the vehicle's altitude)
 
 
 class PlantReq(_Base):
     mode: Choice("preset", "custom", "physical") = None
-    condition: Choice(*CONDITIONS) = None
+    condition: Condition = None
     A1: Num = None
     A2: Num = None
     KA3: Num = None
@@ -511,8 +531,9 @@ def _message(err: dict[str, Any]) -> tuple[str, str]:
     return field, str(InputError(name, allowed, got))
 
 
-def check_request(data: dict[str, Any]) -> None:
-    """Check a request's structure and types (module docstring).
+def check_request(data: dict[str, Any], conditions: tuple[str, ...] | None = None) -> None:
+    """Check a request's structure and types (module docstring); ``conditions``: the names
+    ``plant.condition`` may take (default: the paper's conditions; a vehicle's points).
 
     Raises
     ------
@@ -520,7 +541,8 @@ def check_request(data: dict[str, Any]) -> None:
         The first bad value: its dotted path and ``"<key>: <allowed> (got <value>)"``.
     """
     try:
-        req = Request.model_validate(data)
+        req = Request.model_validate(
+            data, context={"conditions": conditions} if conditions else None)
     except ValidationError as e:
         raise FieldError(*_message(e.errors()[0])) from None
     opts = req.design.options if req.design is not None else None
