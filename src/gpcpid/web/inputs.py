@@ -428,10 +428,11 @@ def parse_inputs(req: Any, vehicle: PageVehicle | None = None) -> Inputs:
                              f"{sorted(caps['options'])}")
         with field_errors(f):
             kw[k] = option_value(k, v)
-    if vehicle is not None and "sensor_noise" in names and "sensor_noise" not in kw \
-            and vehicle.vehicle.sensor_noise != DEFAULT_SENSOR_NOISE:
-        # the file's, as gpcpid design --vehicle's (the library's default when it is that:
-        # the same design, and a scenario export that needs no explicit gains)
+    if vehicle is not None and weights == "auto" and "sensor_noise" in names \
+            and "sensor_noise" not in kw and vehicle.vehicle.sensor_noise != DEFAULT_SENSOR_NOISE:
+        # the file's, as gpcpid design --vehicle's (only the automatic weights read it; not
+        # passed when it is the library's default: the same design, and a scenario export
+        # that needs no explicit gains)
         kw["sensor_noise"] = vehicle.vehicle.sensor_noise
     aw = _choice("controller.anti_windup", r["controller"]["anti_windup"], ANTI_WINDUP)
     bl = _choice("baseline.method", r["baseline"]["method"], BASELINES)

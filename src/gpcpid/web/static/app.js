@@ -514,6 +514,7 @@ async function draw(data) {
 async function start() {
   meta = await (await fetch("/api/defaults")).json();
   const d = meta.defaults;
+  presetOptions();
   const caps = meta.capabilities;
   const bl = el("baseline.method");
   for (const [k, label] of Object.entries(meta.baselines)) bl.add(new Option(label, k));
@@ -567,11 +568,36 @@ async function start() {
   schedule();
 }
 
+// the preset box lists /api/defaults' conditions (the paper's three, or the points of the
+// vehicle file the server was started with); with a vehicle the physical mode takes only
+// q̄, V and the altitude (the rest of the airframe is the file's)
+function presetOptions() {
+  const sel = el("plant.condition");
+  sel.replaceChildren();
+  for (const [k, c] of Object.entries(meta.conditions)) sel.add(new Option(c.label || k, k));
+  const v = meta.vehicle;
+  const info = el("vehicle-info");
+  info.hidden = !v;
+  if (!v) return;
+  info.textContent = `vehicle ${v.name} (${v.file}), Ts = ${v.Ts} s`;
+  info.title = "gpcpid serve --vehicle " + v.file;
+  const keys = Object.keys(meta.defaults.plant.physical);
+  for (const inp of el("physical").querySelectorAll("input[data-key]")) {
+    inp.closest(".row").hidden = !keys.includes(inp.dataset.key.split(".").pop());
+  }
+}
+
 function setConditionDefaults() {
   const c = meta.conditions[el("plant.condition").value];
   writeField("design.R_fin", c.R.fin);
   writeField("design.R_thruster", c.R.thruster);
   if (el("plant.mode").value !== "custom") for (const k of ["A1", "A2", "KA3"]) writeField("plant." + k, c[k]);
+  // with a vehicle the physical mode starts from the chosen point's flight condition
+  if (meta.vehicle && el("plant.mode").value !== "physical") {
+    writeField("plant.physical.qbar", c.qbar);
+    writeField("plant.physical.V", c.speed);
+    writeField("plant.physical.altitude", c.altitude);
+  }
 }
 
 start().catch((e) => { status("could not start: " + e, "bad"); document.body.dataset.state = "error"; });
