@@ -285,3 +285,74 @@ def test_scenario_export_carries_the_vehicle_plant(other, other_file):
         assert (a.w, a.eta, a.delay, a.limit) == (b.w, b.eta, b.delay, b.limit)
     assert (p.sensor.k, p.sensor.wn, p.sensor.xi) == (1.0, 500.0, 0.7)
     assert str(other_file) in r.text
+
+
+# ------------------------------------------------------------------ the page
+def test_page_lists_the_vehicle_points(other_file):
+    """In a real headless Chromium (Debian's, as tests/test_web_browser.py): the preset box is
+    the vehicle's points, the vehicle is named, the drawn gains are the library's design at
+    the point chosen, and the physical mode asks only for q̄, V and the altitude."""
+    import shutil
+    import tempfile
+    import threading
+    import time
+
+    chromium = shutil.which("chromium") or "/usr/bin/chromium"
+    if not Path(chromium).exists():
+        pytest.skip(f"no chromium at {chromium}")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    import uvicorn
+
+    veh = load_vehicle(other_file)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    app = create_app(timeout=900, vehicle=PageVehicle(veh, str(other_file)))
+    srv = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    th = threading.Thread(target=srv.run, daemon=True)
+    th.start()
+    t0 = time.monotonic()
+    while not srv.started:
+        assert time.monotonic() - t0 < 30 and th.is_alive(), "the server did not start"
+        time.sleep(0.05)
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update"]
+    errors: list[str] = []
+    try:
+        with sync_api.sync_playwright() as pw, tempfile.TemporaryDirectory() as profile:
+            ctx = pw.chromium.launch_persistent_context(profile, executable_path=chromium,
+                                                        headless=True, args=flags)
+            pg = ctx.new_page()
+            pg.on("pageerror", lambda e: errors.append(str(e)))
+            pg.set_default_timeout(60_000)
+            pg.goto(f"http://127.0.0.1:{port}/")
+
+            def drawn(after: int) -> int:
+                pg.wait_for_function(f"Number(document.body.dataset.drawn) > {after} && "
+                                     "document.body.dataset.state === 'ready'")
+                return int(pg.evaluate("Number(document.body.dataset.drawn)"))
+
+            n = drawn(0)
+            opts = pg.eval_on_selector_all('[id="plant.condition"] option', "os => os.map("
+                                           "o => o.value)")
+            assert opts == ["cruise", "dash"]
+            assert "dart" in pg.inner_text("#vehicle-info")
+            assert pg.input_value('[id="design.Ts"]') == "0.01"
+            for point in ("cruise", "dash"):
+                if point != "cruise":
+                    pg.select_option('[id="plant.condition"]', point)
+                    n = drawn(n)
+                d = design_autopilot(veh.plant_at(point), "both", p=30, m=6, Ts=veh.Ts,
+                                     ms=1.6, sensor_noise=veh.sensor_noise)
+                kp = float(pg.get_attribute('[id="m-gpc-kp-fin"]', "data-value"))
+                assert math.isclose(kp, d.channels["fin"].gains.kp, rel_tol=1e-12), point
+            pg.select_option('[id="plant.mode"]', "physical")
+            n = drawn(n)
+            assert pg.is_visible('[id="plant.physical.altitude"]')
+            assert not pg.is_visible('[id="plant.physical.S"]')
+            assert pg.input_value('[id="plant.physical.qbar"]') == "60000"
+            ctx.close()
+    finally:
+        srv.should_exit = True
+        th.join(10)
+    assert not errors, errors
