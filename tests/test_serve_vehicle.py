@@ -287,6 +287,25 @@ def test_scenario_export_carries_the_vehicle_plant(other, other_file):
     assert str(other_file) in r.text
 
 
+def test_paper_name_on_another_plant_is_custom(tmp_path):
+    """A point named after a paper condition whose plant is not that condition's takes the
+    defaults of a custom plant (as ``gpcpid design --vehicle``), never the paper's weights;
+    the paper vehicle's ``low`` takes the paper's (Tables 3-4)."""
+    from gpcpid.defaults import DEFAULT_R
+    from gpcpid.web.inputs import parse_inputs
+
+    f = tmp_path / "named.toml"
+    f.write_text(OTHER.replace("[points.dash]", "[points.low]"), encoding="utf-8")
+    for path, want in ((f, DEFAULT_R["custom"]), (PAPER, DEFAULT_R["low"])):
+        pv = PageVehicle(load_vehicle(path), str(path))
+        assert pv.conditions()["low"]["R"] == want
+        inp = parse_inputs({"plant": {"condition": "low"}, "design": {"weights": "manual"}},
+                           pv)
+        kw = dict(inp.design_kw)
+        assert (kw["R_fin"], kw["R_thruster"]) == (want["fin"], want["thruster"])
+        assert inp.preset == ("custom" if path == f else "low")
+
+
 # ------------------------------------------------------------------ the page
 def test_page_lists_the_vehicle_points(other_file):
     """In a real headless Chromium (Debian's, as tests/test_web_browser.py): the preset box is
