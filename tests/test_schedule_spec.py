@@ -13,6 +13,8 @@ the points that miss the specification, with a scheduled measurement filter.
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 import shutil
 import subprocess
@@ -28,10 +30,12 @@ from gpcpid.control.schedule import read_schedule
 from gpcpid.errors import InputError
 from gpcpid.export.c import compile_replay, run_replay, schedule_export, write_export
 from gpcpid.export.replay import compare_commands, read_trace
+from gpcpid.flight import along as along_mod
+from gpcpid.flight import fly as flight_fly
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant import RollPlant
 from gpcpid.sim.simulate import resolve_controllers
-from gpcpid.sweeps import envelope
+from gpcpid.sweeps import envelope, flight_envelope
 from gpcpid.sweeps.envelope import SweepConfig, parse_axis, run_sweep
 
 TOL = 1e-12
@@ -416,11 +420,36 @@ def test_vehicle_sweep_over_the_trajectory_envelope(tmp_path):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(envelope, "_loop_margins", lambda d: envelope._nan_margins())
         mp.setattr(envelope, "_simulate_default", _fake_sim)
+        # (the along-trajectory check at every 1500th sample: its numbers are
+        # tests/test_along_flight.py's)
+        mp.setattr(flight_envelope, "along_flight",
+                   functools.partial(along_mod.along_flight, stride=1500))
         r = CliRunner().invoke(main, ["sweep", "--vehicle", "examples/paper_vehicle.toml",
                                       "--trajectory", "examples/paper_flight.csv",
                                       "--grid-size", "2:1", "--duration", "5", "--no-plot",
                                       "--out", str(out)])
     assert r.exit_code == 0, r.output
+    # the schedule checked along the trajectory: a 2-point grid over a qbar range of 2800x
+    # cannot hold the specification between its ends, and says so
+    along = pd.read_csv(out / "schedule_along.csv")
+    js0 = json.loads((out / "sweep.json").read_text())["along_trajectory"]
+    assert js0["samples"] == len(along) >= 6
+    assert js0["ms_max"] == pytest.approx(along["ms"][along["stable"] == 1].max(), rel=1e-12)
+    assert js0["pass_share"] == pytest.approx(along["passes"].mean(), rel=1e-12)
+    assert not js0["all_pass"] and js0["pass_share"] < 1
+    assert "gpcpid: warning: sweep: the scheduled loop along the trajectory meets" in r.stderr
+    # each analysed sample's gains are the schedule's at that sample's (qbar, speed)
+    cond = flight_fly.flight_conditions(veh, traj)
+    k = int(along["sample"].iloc[3])
+    vals = read_schedule(out / "schedule.csv", Ts=veh.Ts,
+                         allow_failing_points=True).values_at(float(cond.qbar[k]),
+                                                              float(cond.speed[k]))
+    assert along["A1"].iloc[3] == cond.A1[k]
+    s0 = pd.read_csv(out / "schedule.csv")
+    w = (cond.qbar[k] - s0["qbar"][0]) / (s0["qbar"][1] - s0["qbar"][0])
+    assert 0 < w < 1
+    assert vals["fin"]["kp"] == pytest.approx((1 - w) * s0["both_fin_kp"][0]
+                                              + w * s0["both_fin_kp"][1], rel=1e-12)
     sched = pd.read_csv(out / "schedule.csv")
     q = traj.qbar[traj.qbar > 0]
     assert list(sched["qbar"]) == [float(q.min()), float(q.max())]
@@ -432,8 +461,6 @@ def test_vehicle_sweep_over_the_trajectory_envelope(tmp_path):
         assert (row["A1"], row["A2"], row["KA3"]) == (float(A1), float(A2), float(KA3))
         assert row["both_fin_u_limit"] == veh.fin.limit
         assert row["both_thruster_u_limit"] == veh.thruster.limit
-    import json
-
     js = json.loads((out / "sweep.json").read_text())
     assert js["definition"]["vehicle"] == veh.name
     assert js["definition"]["trajectory_file"] == "examples/paper_flight.csv"

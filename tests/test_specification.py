@@ -201,3 +201,27 @@ def test_feedforward_model_and_zero_error_on_the_nominal_plant(middle) -> None:
     y = setpoint_step(d, n, r_seen, uff)
     np.testing.assert_allclose(y, ym[:, 0], atol=1e-8)
     assert abs(y[-1] - 20.0) < 0.05 * 20.0
+
+
+def test_tightened_specification_and_a_design_with_a_reserve() -> None:
+    """``LoopSpecification.tightened(f)``: ``Ms - 1`` and the noise cap over ``f``, the
+    margins times ``f``; a design with ``reserve=f`` meets the tightened specification by
+    python-control's loop (the gain schedule's nodes: ``gpcpid sweep --spec-reserve``)."""
+    s = LoopSpecification(ms=1.6, sensor_noise=0.09, noise_cap=0.1, margins="mil")
+    t = s.tightened(1.2)
+    assert t.ms == pytest.approx(1.5, rel=1e-15)
+    assert t.noise_cap == pytest.approx(0.1 / 1.2, rel=1e-15)
+    assert (t.gain_margin_db, t.phase_margin_deg) == pytest.approx((7.2, 54.0), rel=1e-15)
+    assert s.tightened(1.0) is s
+    for bad in (0.99, 2.5, math.nan):
+        with pytest.raises(InputError, match="reserve"):
+            s.tightened(bad)
+    d = design_autopilot(condition("middle"), reserve=1.2)
+    assert d.specification.ms == pytest.approx(1.5, rel=1e-15)
+    L = _python_control_loop(d)
+    w = np.geomspace(1e-4, math.pi / TS, 20000)
+    assert np.max(np.abs(1.0 / (1.0 + L(np.exp(1j * w * TS))))) <= 1.5 * (1 + 1e-6)
+    gm, pm = _frd_margins(L, w)
+    assert gm >= 7.2 - 1e-3 and pm >= 54.0 - 1e-2
+    with pytest.raises(InputError, match="reserve"):
+        design_autopilot(condition("middle"), weights="manual", reserve=1.1)

@@ -25,6 +25,7 @@ refined crossovers, the refined ``Ms``) before it is returned.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ from gpcpid.errors import InputError, check_finite, check_nonneg
 
 __all__ = [
     "MARGIN_RULES",
+    "MAX_RESERVE",
     "LoopSpecification",
     "ScreenResult",
     "grid_margins",
@@ -45,6 +47,10 @@ __all__ = [
 
 MARGIN_RULES = ("mil", "none")
 """The flight-control margin rules: MIL-F-9490D's, or none."""
+
+MAX_RESERVE = 2.0
+"""Largest reserve factor of :meth:`LoopSpecification.tightened` (2: half of ``Ms - 1``, twice
+the margins; beyond it no design meets the MIL margins' doubled phase, 90 deg)."""
 
 
 @dataclass(frozen=True)
@@ -89,6 +95,21 @@ class LoopSpecification:
     @property
     def margins_active(self) -> bool:
         return self.margins == "mil"
+
+    def tightened(self, f: float) -> LoopSpecification:
+        """This specification with its frequency-domain constraints tightened by ``f >= 1``:
+        ``Ms - 1`` and the noise cap divided by ``f``, the margins multiplied by it (``f = 1``:
+        itself; ``mt`` and ``overshoot`` unchanged). A design to ``tightened(f)`` meets this
+        specification with that reserve."""
+        f = check_finite("reserve", f)
+        if not 1.0 <= f <= MAX_RESERVE:
+            raise InputError("reserve", f"must be a factor in [1, {MAX_RESERVE:g}] (1: the "
+                             "specification itself)", f)
+        if f == 1.0:
+            return self
+        return dataclasses.replace(
+            self, ms=1.0 + (self.ms - 1.0) / f, noise_cap=self.noise_cap / f,
+            gain_margin_db=self.gain_margin_db * f, phase_margin_deg=self.phase_margin_deg * f)
 
     def to_dict(self) -> dict[str, object]:
         return {"ms": self.ms, "mt": self.mt, "sensor_noise": self.sensor_noise,

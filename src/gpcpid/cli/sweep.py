@@ -68,6 +68,11 @@ __all__ = ["pwpf_sweep_command", "sweep_cmd", "sweep_thruster"]
 @click.option("--ms", "ms", type=float, default=DEFAULT_MS, show_default=True,
               help="Maximum-sensitivity target of the automatic weights (the specification).")
 @spec_options
+@click.option("--spec-reserve", "spec_reserve", type=float, default=1.0, show_default=True,
+              help="Design every point to the specification tightened by this factor in "
+                   "[1, 2] (Ms - 1 and the noise cap divided by it, the margins times it), so "
+                   "that the gains interpolated between the points still meet it (1: the "
+                   "specification itself; automatic weights only).")
 @click.option("--r-fin", "r_fin", type=float, default=None,
               help=f"Manual move weight R of the fin channel "
                    f"[{DEFAULT_R['custom']['fin']:g} with --weights manual].")
@@ -102,8 +107,8 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
               margins: str | None = None, overshoot: str | None = None,
               filter_tf: str | None = None, vehicle: str | None = None,
               trajectory: str | None = None, grid_size: str | None = None,
-              condition: str | None = None, actuators: str | None = None,
-              noise: float | None = None,
+              spec_reserve: float = 1.0, condition: str | None = None,
+              actuators: str | None = None, noise: float | None = None,
               thruster: str | None = None, km: str | None = None, tm: str | None = None,
               u_on: str | None = None, u_off: str | None = None, min_on: float | None = None,
               substeps: int | None = None) -> None:
@@ -120,6 +125,8 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
                                 ("--noise-cap", noise_cap), ("--margins", margins),
                                 ("--overshoot", overshoot), ("--filter-tf", filter_tf))
                  if v is not None]
+        if spec_reserve != 1.0:
+            given.append("--spec-reserve")
         if given or ms != DEFAULT_MS:
             raise InputError(given[0] if given else "--ms", "is an option of the envelope "
                              "sweep's designs (the --pwpf sweep runs the design of "
@@ -172,7 +179,7 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
     cfg = SweepConfig(grid="physical" if physical else "aero", x=x, y=y, KA3=ka3, p=p, m=m,
                       Ts=ts, R_fin=r_fin, R_thruster=r_thruster, duration=duration, step=step,
                       weights=weights, ms=ms, **spec, **thr, vehicle=veh,
-                      vehicle_file=vehicle, trajectory_file=trajectory)
+                      vehicle_file=vehicle, trajectory_file=trajectory, reserve=spec_reserve)
     with locked_out(out, "sweep"):
         df = run_sweep(out, cfg, workers=workers, progress=sys.stderr.isatty(),
                        plot=not no_plot)
@@ -184,6 +191,12 @@ def sweep_cmd(out: str, a1: str | None, a2: str | None, ka3: float, qbar: str | 
              f"the fin alone at {fin_miss}): flagged in schedule.csv (both_meets_spec, "
              "both_spec_reason) and on the heat maps; gpcpid export --schedule refuses them "
              "without --allow-failing-points")
+    along = df.attrs.get("along_trajectory")
+    if along is not None and not along["all_pass"]:
+        warn("sweep", f"the scheduled loop along the trajectory meets the specification at "
+             f"{100 * along['pass_share']:.0f} % of {along['samples']} analysed samples (Ms "
+             f"max {along['ms_max']:.3g}; schedule_along.csv): a denser --grid-size or "
+             "--spec-reserve > 1 closes the gaps between the points")
     n_fail = int(df["fin_fails"].sum())
     click.echo(f"gpcpid sweep: {len(df)} points ({cfg.grid} grid {x.name} x {y.name}, "
                f"{cfg.weights} weights); "

@@ -100,7 +100,8 @@ DESIGN_FLAGS = {"Ts": "--ts", "p": "--p", "m": "--m", "R": "--r", "R_fin": "--r-
                 "reference_authority": "--reference-model", "Q": "--q-integral",
                 "A1": "--a1", "A2": "--a2", "qbar": "--qbar", "speed": "--speed",
                 "sensor_noise": "--sensor-noise", "noise_cap": "--noise-cap",
-                "margins": "--margins", "overshoot": "--overshoot", "filter_tf": "--filter-tf"}
+                "margins": "--margins", "overshoot": "--overshoot", "filter_tf": "--filter-tf",
+                "reserve": "--spec-reserve"}
 TUNE_FLAGS = {**DESIGN_FLAGS, "tf": "--tf", "delay": "--delay", "method": "--method",
               "kind": "--kind", "tau_c": "--tau-c", "u_limit": "--u-limit"}
 #: flags that only one tuning method reads (a flag given for another method is refused)

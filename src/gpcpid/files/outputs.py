@@ -73,6 +73,7 @@ COMMAND_FILES: dict[str, frozenset[str]] = {
     "fly": frozenset({"trace.csv", "metrics.json", "along.csv", "flight.png", "gains.png",
                       "along.png"}),
     "sweep": frozenset({"sweep.csv", "schedule.csv", "heatmaps.png", "sweep.json",
+                        "schedule_along.csv",
                         "pwpf_sweep.csv", "pwpf_tradeoff.png", "pwpf_sweep.json"}),  # --pwpf
     "reproduce": frozenset({"claims.json", "report.md", "report.html", "figures"}),
     "export": frozenset({"gpcpid_autopilot.h", "gpcpid_autopilot.c", "gpcpid_replay.c",

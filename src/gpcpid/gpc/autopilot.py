@@ -243,7 +243,7 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
                      noise_var: float | None = None, noise_authority: float | None = None,
                      reference_authority: float | str | None = "auto",
                      setpoint_weight: float | str = "auto",
-                     feedforward: bool | str = "auto",
+                     feedforward: bool | str = "auto", reserve: float = 1.0,
                      **kw: Any) -> AutopilotDesign:
     """Design the GPC-based PID of every actuator in use (paper section 3).
 
@@ -316,6 +316,14 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         reference enters through the integral: no set-point overshoot from the PID's zeros)
         and 1 on a pair's secondary (whose steady-state command must vanish: it has no
         integral to cancel a ``-kp y`` term); 1 everywhere (the paper's) with manual weights.
+    reserve : float
+        Design to the specification tightened by this factor in ``[1, 2]``
+        (:meth:`gpcpid.analysis.specification.LoopSpecification.tightened`: ``Ms - 1`` and the
+        noise cap divided by it, the margins multiplied by it; default 1: the specification
+        itself), so that the design meets the specification with a reserve (a gain schedule's
+        nodes, whose interpolated gains between the nodes must still meet it:
+        ``gpcpid sweep --spec-reserve``). The design's ``specification`` is the tightened one.
+        Automatic weights only.
     **kw
         Forwarded to the channel designs (``Q``, ``q_scale``, ``q_integral``, ``kappa``,
         ``reduction``, ``numerator``, ``tail``, ``tau_f``, ``delay_rule``, ``derivative_on``,
@@ -341,7 +349,7 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         noise_var=noise_var, noise_authority=noise_authority,
         reference_authority=reference_authority, setpoint_weight=setpoint_weight, channel_kw=kw,
         sensor_noise=sensor_noise, noise_cap=noise_cap, margins=margins, overshoot=overshoot,
-        filter_tf=filter_tf, feedforward=feedforward)
+        filter_tf=filter_tf, feedforward=feedforward, reserve=reserve)
     if opts.mode == "manual" and opts.allocation == "independent":
         hp, hm = opts.horizons[0]
         return _complete(plant, opts, _independent_channels(plant, opts),
@@ -374,10 +382,7 @@ def _checked(plant: RollPlant, opts: AutopilotOptions,
     step = DEFAULT_STEP if opts.reference_authority is not None else 1.0
     failure = ("ms", "")
     for f in _MARGINS:
-        grid = dataclasses.replace(spec, ms=1.0 + (spec.ms - 1.0) / f,
-                                   noise_cap=spec.noise_cap / f,
-                                   gain_margin_db=spec.gain_margin_db * f,
-                                   phase_margin_deg=spec.phase_margin_deg * f)
+        grid = spec.tightened(f)
         g = _searched_gains(plant, dataclasses.replace(opts, spec=grid), models)
         d = _complete(plant, opts, _channel_designs(plant, opts, prep, g), g)
         chk = check_specification(d, spec, limits, step)

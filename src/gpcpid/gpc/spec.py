@@ -307,7 +307,8 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
                               noise_cap: float | None = None, margins: str | None = None,
                               overshoot: float | str | None = None,
                               filter_tf: float | str | None = None,
-                              feedforward: bool | str = "auto") -> AutopilotOptions:
+                              feedforward: bool | str = "auto",
+                              reserve: float = 1.0) -> AutopilotOptions:
     """Validate :func:`gpcpid.gpc.autopilot.design_autopilot`'s keywords (the first bad one
     raises its one-line :class:`InputError`) and resolve the mode-dependent defaults."""
     names = _channels(plant, actuators)
@@ -334,6 +335,15 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
     spec = resolve_specification(ms=ms, mt=mt, sensor_noise=sensor_noise, noise_cap=noise_cap,
                                  margins=margins, overshoot=overshoot, noise_var=noise_var,
                                  noise_authority=noise_authority) if mode == "auto" else None
+    if isinstance(reserve, bool) or not isinstance(reserve, (int, float)):
+        raise InputError("reserve", "must be a number in [1, 2] (1: the specification itself)",
+                         reserve)
+    if spec is None and reserve != 1.0:
+        raise InputError("reserve", "applies to automatic weights only (a manual design has no "
+                         "specification to tighten)", reserve)
+    if spec is not None:
+        spec = spec.tightened(float(reserve))
+        ms = spec.ms
     nv = 0.0 if spec is None else spec.sensor_noise
     na = DEFAULT_NOISE_CAP if spec is None else spec.noise_cap
     ftf = resolve_filter_tf(filter_tf, mode)

@@ -25,7 +25,6 @@ design JSON's ``specification_check``).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -56,10 +55,8 @@ tightened by the next factor (:func:`tightened`)."""
 
 def tightened(spec: LoopSpecification, f: float) -> LoopSpecification:
     """``spec`` with its grid constraints tightened by ``f >= 1``: ``Ms - 1`` and the noise cap
-    divided by ``f``, the margins multiplied by it."""
-    return dataclasses.replace(spec, ms=1.0 + (spec.ms - 1.0) / f, noise_cap=spec.noise_cap / f,
-                               gain_margin_db=spec.gain_margin_db * f,
-                               phase_margin_deg=spec.phase_margin_deg * f)
+    divided by ``f``, the margins multiplied by it (:meth:`LoopSpecification.tightened`)."""
+    return spec.tightened(f)
 
 
 @dataclass(frozen=True)

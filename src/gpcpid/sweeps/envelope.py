@@ -14,7 +14,7 @@ filter designed with the weights; ``SweepConfig``'s ``ms``, ``sensor_noise``, ``
 (``R_fin``, ``R_thruster``: 125, 250 unless given; horizons 30, 6), as before issue 20. A
 point whose design misses the specification is kept with its best design and flagged
 (:mod:`gpcpid.sweeps.point_design`): columns ``{design}_weights`` (``auto``,
-``auto-relaxed``, ``manual``, ``manual-fallback``), ``{design}_meets_spec`` and
+``auto-nominal``, ``auto-relaxed``, ``manual``, ``manual-fallback``), ``{design}_meets_spec`` and
 ``{design}_spec_reason`` in ``sweep.csv`` and ``schedule.csv``, an X on the heat maps, the
 counts in ``sweep.json`` (``spec_misses``, ``design_kinds``); ``gpcpid export --schedule``
 refuses such a schedule unless told otherwise. The simulations run each point's whole design
@@ -97,7 +97,7 @@ from gpcpid.gpc.spec import WEIGHT_MODES, check_ms, resolve_filter_tf, resolve_s
 from gpcpid.plant.roll import RollPlant, from_physical
 from gpcpid.sim.simulate import resolve_controllers
 from gpcpid.sim.simulate import simulate as run_simulation
-from gpcpid.sweeps.flight_envelope import vehicle_plant
+from gpcpid.sweeps.flight_envelope import schedule_along, vehicle_plant
 from gpcpid.sweeps.point_design import DESIGN_KINDS, design_point
 
 __all__ = [
@@ -186,6 +186,7 @@ class SweepConfig:
     vehicle: Any = None
     vehicle_file: str | None = None
     trajectory_file: str | None = None
+    reserve: float = 1.0  # each node designed to specification().tightened(reserve)
 
     def __post_init__(self) -> None:
         if self.grid not in ("aero", "physical"):
@@ -220,6 +221,10 @@ class SweepConfig:
             object.__setattr__(self, "pwpf", PwpfSettings())
         if self.thruster == "continuous" and self.pwpf is not None:
             raise InputError("--thruster", "modulator settings need --thruster pwpf")
+        if self.weights == "manual" and self.reserve != 1.0:
+            raise InputError("--spec-reserve", "applies to automatic weights only (manual "
+                             "designs have no specification to tighten)", self.reserve)
+        self.specification().tightened(self.reserve)  # (checks the factor)
 
     def specification(self) -> Any:
         """The :class:`gpcpid.analysis.specification.LoopSpecification` of every point."""
@@ -481,6 +486,11 @@ def _run_sweep(outp: Path, cfg: SweepConfig, workers: int, progress: bool, plot:
                                     for k in DESIGN_KINDS if (df[f"{t}_weights"] == k).any()}
                                 for t in ("both", "fin")},
                "wall_s": time.perf_counter() - t0, "workers": workers}
+    if cfg.vehicle is not None and cfg.trajectory_file is not None:
+        summary["along_trajectory"] = schedule_along(
+            outp / "schedule.csv", cfg.vehicle, cfg.trajectory_file, cfg.specification(),
+            outp / "schedule_along.csv")
+        df.attrs["along_trajectory"] = summary["along_trajectory"]
     write_json(outp / "sweep.json", json.loads(json.dumps(summary, default=float)))
     return df
 

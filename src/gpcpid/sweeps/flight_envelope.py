@@ -7,6 +7,16 @@ spaced linearly (``ny`` points): the rectangle that holds the whole flight in th
 ``(qbar, speed)`` plane, so the schedule never clamps along the flight (its corners are points
 the flight does not reach).
 
+**The schedule along the trajectory** (:func:`schedule_along`): a schedule's nodes meet the
+specification, but the gains it interpolates between them need not (a bilinear blend of two
+designs that sit on their constraints is not one). The sweep therefore checks the schedule it
+wrote where the flight will use it: the frozen-time loop (:func:`gpcpid.flight.along.
+along_flight`) of the vehicle's nominal plant and the scheduled gains at the analysed samples
+of the nominal trajectory, against the sweep's specification (``schedule_along.csv``, the
+summary under ``along_trajectory`` in ``sweep.json``). Where it misses, a denser grid
+(``--grid-size``: the interpolation error shrinks with the square of the cell) and nodes
+designed with a reserve (``--spec-reserve``) close the gaps (docs/flight.md).
+
 The plant at a grid point is :meth:`gpcpid.plant.vehicle.Vehicle.plant` (the vehicle's
 actuators, sensor and aerodynamic derivatives). A vehicle whose derivatives are tables over
 altitude or Mach needs the altitude: it is the atmosphere's altitude of the density
@@ -21,11 +31,15 @@ from typing import Any
 
 import numpy as np
 
+from gpcpid.control.schedule import read_schedule
 from gpcpid.errors import InputError
+from gpcpid.flight.along import along_flight, write_along_csv
+from gpcpid.flight.fly import flight_conditions, schedule_controllers
+from gpcpid.flight.trajectory import read_trajectory
 from gpcpid.plant.atmosphere import ALTITUDE_RANGE, altitude_from_density, density
 from gpcpid.plant.roll import RollPlant
 
-__all__ = ["point_altitude", "trajectory_axes", "vehicle_plant"]
+__all__ = ["point_altitude", "schedule_along", "trajectory_axes", "vehicle_plant"]
 
 
 def point_altitude(vehicle: Any, qbar: float, speed: float) -> float | None:
@@ -58,3 +72,19 @@ def trajectory_axes(traj: Any, nx: int, ny: int) -> tuple[str, str]:
     qa = f"{float(qp.min())!r}:{float(qp.max())!r}:{nx if qp.max() > qp.min() else 1}:log"
     va = f"{float(v.min())!r}:{float(v.max())!r}:{ny if v.max() > v.min() else 1}"
     return qa, va
+
+
+def schedule_along(schedule_csv: Any, vehicle: Any, trajectory_file: str, spec: Any,
+                   out_csv: Any, *, stride: int | None = None) -> dict[str, Any]:
+    """The frozen-time loop of the schedule ``schedule_csv`` along the nominal trajectory
+    (module docstring): writes ``out_csv`` (:func:`gpcpid.flight.along.write_along_csv`) and
+    returns the summary (:meth:`~gpcpid.flight.along.AlongFlight.summary` and ``pass_share``,
+    the share of analysed samples meeting the whole specification)."""
+    sched = read_schedule(schedule_csv, Ts=vehicle.Ts, allow_failing_points=True)
+    cond = flight_conditions(vehicle, read_trajectory(trajectory_file, field="--trajectory"))
+    ctl = schedule_controllers(sched, cond)
+    plants = [cond.plant(k) for k in range(cond.n)]
+    ctls = [ctl.at(k) for k in range(cond.n)]
+    a = along_flight(plants, ctls, cond.Ts, times=cond.t, spec=spec, stride=stride)
+    write_along_csv(a, out_csv)
+    return {**a.summary(), "pass_share": float(np.mean(a.passes))}

@@ -7,6 +7,12 @@ change them for every point): the design is returned only when its exact check
 (:func:`gpcpid.gpc.verify.check_specification`) meets the specification, so such a point
 meets it (``weights = "auto"``).
 
+With a reserve (``cfg.reserve > 1``, ``gpcpid sweep --spec-reserve``) every point is designed
+to the specification tightened by it (:meth:`gpcpid.analysis.specification.LoopSpecification.
+tightened`), so that the gains interpolated between the nodes still meet the specification
+itself; a point where no such design exists takes the design to the specification itself
+(``"auto-nominal"``). Every verdict is against the specification itself.
+
 A point whose automatic design misses the specification (``design_autopilot`` raises its
 one-line :class:`~gpcpid.errors.InputError`) is kept, flagged ``meets_spec = False`` with the
 reason, with the best design the sweep can give it, tried in this order:
@@ -42,7 +48,7 @@ from gpcpid.plant.roll import RollPlant
 
 __all__ = ["DESIGN_KINDS", "PointDesign", "design_point"]
 
-DESIGN_KINDS = ("auto", "auto-relaxed", "manual", "manual-fallback")
+DESIGN_KINDS = ("auto", "auto-nominal", "auto-relaxed", "manual", "manual-fallback")
 """How a point's design was made (column ``{design}_weights``; module docstring)."""
 
 _ERRORS = (InputError, np.linalg.LinAlgError, ValueError)
@@ -76,7 +82,7 @@ def _verdict(d: AutopilotDesign, cfg: Any) -> tuple[bool, str]:
 def _auto(plant: RollPlant, acts: str, cfg: Any, **spec: Any) -> AutopilotDesign:
     kw = {**_spec_kwargs(cfg), **spec}
     return design_autopilot(plant, acts, p=cfg.p, m=cfg.m, Ts=cfg.Ts, ms=cfg.ms,
-                            filter_tf=cfg.filter_tf, **kw)
+                            filter_tf=cfg.filter_tf, reserve=cfg.reserve, **kw)
 
 
 def _manual(plant: RollPlant, acts: str, cfg: Any, fallback: bool) -> AutopilotDesign:
@@ -113,6 +119,12 @@ def design_point(plant: RollPlant, acts: str, cfg: Any) -> PointDesign:
         return PointDesign(_auto(plant, acts, cfg), "auto", True, "")
     except _ERRORS as err:
         first = err
+    if cfg.reserve != 1.0:  # no design with the reserve: the specification itself
+        try:
+            nominal = dataclasses.replace(cfg, reserve=1.0)
+            return PointDesign(_auto(plant, acts, nominal), "auto-nominal", True, "")
+        except _ERRORS:
+            pass
     for kind in ("auto-relaxed", "manual-fallback"):
         try:
             d = (_auto(plant, acts, cfg, margins="none", overshoot="none")
