@@ -317,13 +317,10 @@ def design_autopilot(plant: RollPlant, actuators: str = "both", *, p: int | None
         and 1 on a pair's secondary (whose steady-state command must vanish: it has no
         integral to cancel a ``-kp y`` term); 1 everywhere (the paper's) with manual weights.
     reserve : float
-        Design to the specification tightened by this factor in ``[1, 2]``
-        (:meth:`gpcpid.analysis.specification.LoopSpecification.tightened`: ``Ms - 1`` and the
-        noise cap divided by it, the margins multiplied by it; default 1: the specification
-        itself), so that the design meets the specification with a reserve (a gain schedule's
-        nodes, whose interpolated gains between the nodes must still meet it:
-        ``gpcpid sweep --spec-reserve``). The design's ``specification`` is the tightened one.
-        Automatic weights only.
+        Design to the specification tightened by this factor in ``[1, 2]`` (automatic
+        weights; :meth:`~gpcpid.analysis.specification.LoopSpecification.tightened`, which
+        becomes the design's ``specification``): a gain schedule's nodes, whose interpolated
+        gains must still meet it (``gpcpid sweep --spec-reserve``). Default 1: itself.
     **kw
         Forwarded to the channel designs (``Q``, ``q_scale``, ``q_integral``, ``kappa``,
         ``reduction``, ``numerator``, ``tail``, ``tau_f``, ``delay_rule``, ``derivative_on``,
