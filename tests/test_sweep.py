@@ -96,10 +96,12 @@ def _cli(*args):
 
 
 def test_cli_physical_grid(tmp_path):
+    # (manual weights: the grid and the CLI are the subject; the default designs at the points
+    # are tests/test_schedule_spec.py's)
     r = _cli("--out", str(tmp_path / "p"), "--qbar", "1000:50000:2:log", "--speed", "300:600:2",
-             "--duration", "30", "--no-plot")
+             "--duration", "30", "--no-plot", "--weights", "manual")
     assert r.returncode == 0, r.stderr
-    assert "4 points (physical grid qbar x speed, auto weights)" in r.stdout
+    assert "4 points (physical grid qbar x speed, manual weights)" in r.stdout
     df = pd.read_csv(tmp_path / "p" / "sweep.csv")
     assert {"qbar", "speed", "A1", "A2"} <= set(df.columns)
 
@@ -120,8 +122,9 @@ def test_cli_errors_one_line_exit_2(tmp_path, args, field):
 
 
 def test_parallel_points_equal_serial(tmp_path):
+    # (manual weights: the process pool is the subject, not the designs)
     cfg = SweepConfig(grid="aero", x=parse_axis("A1", "0.5:5:2:log"),
-                      y=parse_axis("A2", "0.2:0.2:1"), duration=20.0)
+                      y=parse_axis("A2", "0.2:0.2:1"), duration=20.0, weights="manual")
     a = run_sweep(tmp_path / "a", cfg, workers=1, plot=False)
     b = run_sweep(tmp_path / "b", cfg, workers=2, plot=False)
     pd.testing.assert_frame_equal(a, b, check_exact=True)
