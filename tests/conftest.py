@@ -32,7 +32,9 @@ WARM_UPS = {
         "from gpcpid.sim.flight import PlantPath, pid_parameters, simulate_flight\n"
         "n = 40\n"
         "path = PlantPath(p, np.full(n, p.A1), np.full(n, p.A2), np.full(n, p.KA3))\n"
-        "simulate_flight(path, pid_parameters([d.pids()]), reference=np.ones(n))\n"),
+        "simulate_flight(path, pid_parameters([d.pids()]), reference=np.ones(n))\n"
+        "two = PlantPath(p, np.full((2, n), p.A1), np.full(n, p.A2), np.full(n, p.KA3))\n"
+        "simulate_flight(two, pid_parameters([d.pids()]), noise_var=0.09, seed=[1, 2])\n"),
 }
 
 

@@ -10,6 +10,8 @@ lane kernel is bit for bit.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -83,6 +85,10 @@ def batch():
     plants, ctls = _cases()
     args = _capture(mp, plants, ctls, **KW)
     assert _kernel_lanes.supports(args)
+    # (the SimulationResult of the captured call froze the batch's reference_seen array: a
+    # writable copy, as the kernel sees it inside simulate, keeps the kernels' signatures
+    # those of simulate, compiled once)
+    args = dataclasses.replace(args, rctl=args.rctl.copy())
     return plants, ctls, args
 
 
