@@ -51,15 +51,16 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from gpcpid.errors import InputError
+from gpcpid.files.tomlfile import read_toml
 from gpcpid.plant import atmosphere
 from gpcpid.plant.roll import Actuator, Sensor
 from gpcpid.plant.vehicle import FlightPoint, Table, Vehicle
-from gpcpid.resources import MAX_NAME_CHARS, MAX_SCENARIO_BYTES, check_nesting
+from gpcpid.resources import MAX_NAME_CHARS, check_nesting
 
 if sys.version_info >= (3, 11):
-    import tomllib
+    pass
 else:  # pragma: no cover
-    import tomli as tomllib
+    pass
 
 __all__ = ["QBAR_TOLERANCE", "VehicleFile", "check_point_qbar", "load_vehicle", "parse_vehicle"]
 
@@ -298,49 +299,9 @@ def _build(spec: VehicleFile, default_name: str) -> Vehicle:
 def load_vehicle(path: str | Path) -> Vehicle:
     """Read and validate a vehicle TOML file (the vehicle's name defaults to the file's
     stem)."""
-    p = Path(path)
-    text = ""
-    try:
-        if p.is_dir():
-            raise InputError("vehicle_file", "is a directory, not a vehicle TOML file",
-                             str(path))
-        if not p.is_file():
-            raise InputError("vehicle_file", "file not found (a vehicle TOML file, "
-                             "docs/vehicle.md)", str(path))
-        if p.stat().st_size > MAX_SCENARIO_BYTES:
-            raise InputError("vehicle_file", f"file larger than {MAX_SCENARIO_BYTES} bytes",
-                             str(path))
-        text = p.read_text(encoding="utf-8")
-        data = tomllib.loads(text)
-    except InputError:
-        raise
-    except RecursionError:
-        raise InputError("vehicle_file", "tables and arrays nested too deeply",
-                         str(path)) from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError("vehicle_file", f"cannot read file ({err.__class__.__name__})",
-                         str(path)) from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError("vehicle_file", f"invalid TOML: {str(err).splitlines()[0]}",
-                         str(path)) from None
-    except ValueError:  # tomllib's int() of an integer past Python's digit limit
-        raise InputError(_long_integer_key(text), "integers must have at most "
-                         f"{sys.get_int_max_str_digits() or 4300} digits", str(path)) from None
-    return parse_vehicle(data, source=str(path), name=p.stem)
+    data = read_toml(path, field="vehicle_file",
+                     not_found="file not found (a vehicle TOML file, docs/vehicle.md)",
+                     directory="is a directory, not a vehicle TOML file")
+    return parse_vehicle(data, source=str(path), name=Path(path).stem)
 
 
-def _long_integer_key(text: str) -> str:
-    """The dotted key of the first integer in ``text`` longer than Python converts
-    (``vehicle_file`` when it is not on a ``key = value`` line)."""
-    limit = sys.get_int_max_str_digits() or 4300
-    table = ""
-    for line in text.splitlines():
-        head = re.match(r"^\s*\[+\s*([^\]]+?)\s*\]+", line)
-        if head:
-            table = head.group(1).replace('"', "").replace(" ", "")
-            continue
-        m = re.match(r"^\s*([A-Za-z0-9_.\-\"' ]+?)\s*=\s*[+-]?([0-9_]+)", line)
-        if m and len(m.group(2).replace("_", "")) > limit:
-            key = m.group(1).replace('"', "").replace("'", "").replace(" ", "")
-            return f"{table}.{key}" if table else key
-    return "vehicle_file"

@@ -79,7 +79,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 import sys
 from pathlib import Path
 from typing import Any, Literal
@@ -96,16 +95,17 @@ from gpcpid.defaults import (
     PAPER_HORIZONS,
 )
 from gpcpid.errors import InputError
+from gpcpid.files.tomlfile import read_toml
 from gpcpid.plant import condition as make_condition
 from gpcpid.plant.perturb import perturb
-from gpcpid.resources import MAX_NAME_CHARS, MAX_SCENARIO_BYTES, check_nesting
+from gpcpid.resources import MAX_NAME_CHARS, check_nesting
 from gpcpid.sim.metrics import MetricOptions, unavailable_metrics
 from gpcpid.sim.signals import Disturbances, parse_reference
 
 if sys.version_info >= (3, 11):
-    import tomllib
+    pass
 else:  # pragma: no cover
-    import tomli as tomllib
+    pass
 
 # (the design, the PID, the PWPF modulator and the simulator compile numba code: they are
 # imported inside the functions that build a run, so that validating a scenario stays light)
@@ -312,46 +312,7 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError("scenario", "file not found", str(path))
-    try:
-        if p.stat().st_size > MAX_SCENARIO_BYTES:
-            raise InputError("scenario", f"file larger than {MAX_SCENARIO_BYTES} bytes",
-                             str(path))
-        text = p.read_text(encoding="utf-8")
-        data = tomllib.loads(text)
-    except InputError:
-        raise
-    except RecursionError:
-        raise InputError("scenario", "tables and arrays nested too deeply", str(path)) from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError("scenario", f"cannot read file ({err.__class__.__name__})",
-                         str(path)) from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError("scenario", f"invalid TOML: {str(err).splitlines()[0]}",
-                         str(path)) from None
-    except ValueError:  # tomllib's int() of an integer past Python's digit limit
-        raise InputError(_long_integer_key(text), "integers must have at most "
-                         f"{sys.get_int_max_str_digits() or 4300} digits", str(path)) from None
-    return parse_scenario(data, source=str(path))
-
-
-def _long_integer_key(text: str) -> str:
-    """The dotted key (``table.key``) of the first integer in ``text`` longer than Python
-    converts (``"scenario"`` when it is not on a ``key = value`` line)."""
-    limit = sys.get_int_max_str_digits() or 4300
-    table = ""
-    for line in text.splitlines():
-        head = re.match(r"^\s*\[+\s*([^\]]+?)\s*\]+", line)
-        if head:
-            table = head.group(1).replace('"', "").replace(" ", "")
-            continue
-        m = re.match(r"^\s*([A-Za-z0-9_.\-\"' ]+?)\s*=\s*[+-]?([0-9_]+)", line)
-        if m and len(m.group(2).replace("_", "")) > limit:
-            key = m.group(1).replace('"', "").replace("'", "").replace(" ", "")
-            return f"{table}.{key}" if table else key
-    return "scenario"
+    return parse_scenario(read_toml(path, field="scenario"), source=str(path))
 
 
 def design_plant(sc: Scenario):
