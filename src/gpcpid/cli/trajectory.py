@@ -12,9 +12,6 @@ written beside it and renamed over it (all or nothing) with the umask's normal m
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import click
 
 from gpcpid.cli.options import fmt
@@ -30,9 +27,7 @@ from gpcpid.defaults import (
     DEFAULT_TRAJECTORY_THRUST_ACCEL,
     DEFAULT_TRAJECTORY_V0,
 )
-from gpcpid.errors import InputError
-from gpcpid.files.outputs import OutputLock
-from gpcpid.resources import MAX_COMPONENT_BYTES, MAX_PATH_BYTES
+from gpcpid.files.outputs import OutputLock, check_out_file
 
 # (the trajectory module (the plant package loads scipy) is imported inside the command, so
 # that gpcpid --help stays fast)
@@ -45,46 +40,10 @@ _FLAGS = {"profile": "--profile", "h0": "--h0", "v0": "--v0", "gamma": "--gamma"
 _OWN_HEADERS = ("t,qbar,speed,altitude,mach", "t,qbar,speed")
 
 
-def _own_output(p: Path) -> bool:
-    """Whether the regular file ``p`` is a previous ``gpcpid trajectory`` output (its first
-    line is the header this command writes)."""
-    try:
-        with open(p, encoding="utf-8", errors="replace") as fh:
-            first = fh.readline(4096).rstrip("\r\n")
-    except OSError:
-        return False
-    return first in _OWN_HEADERS
-
-
-def check_out_file(out: str, field: str = "--out") -> Path:
-    """The output rule for the one CSV file of ``gpcpid trajectory`` (module docstring);
-    returns the path. Writes nothing."""
-    if not isinstance(out, str) or not out.strip():
-        raise InputError(field, "must be a non-empty file path ending in .csv", out)
-    if any(ord(c) < 32 for c in out):
-        raise InputError(field, "must not contain NUL, newline or other control characters")
-    try:
-        raw = os.fsencode(out)
-    except UnicodeError:
-        raise InputError(field, "must be encodable in the filesystem encoding") from None
-    if len(raw) > MAX_PATH_BYTES or any(len(c) > MAX_COMPONENT_BYTES for c in raw.split(b"/")):
-        raise InputError(field, f"path at most {MAX_PATH_BYTES} bytes and "
-                         f"{MAX_COMPONENT_BYTES} bytes per name", f"{len(raw)} bytes")
-    p = Path(out)
-    if not p.name.lower().endswith(".csv") or p.name.lower() == ".csv":
-        raise InputError(field, "must name a .csv file (the trajectory)", out)
-    parent = p.absolute().parent
-    if not parent.is_dir():
-        raise InputError(field, "parent directory must exist (it is not created)", str(parent))
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(field, "parent directory must be writable", str(parent))
-    if p.is_symlink() or (p.exists() and not p.is_file()):
-        raise InputError(field, "must be a regular file (a directory or link of that name "
-                         "exists)", out)
-    if p.exists() and not _own_output(p):
-        raise InputError(field, "exists and is not a previous `gpcpid trajectory` output; "
-                         "choose a new file", out)
-    return p
+def check_trajectory_out(out: str) -> None:
+    """The output rule for the one CSV file (module docstring;
+    :func:`gpcpid.files.outputs.check_out_file`)."""
+    check_out_file(out, "trajectory", _OWN_HEADERS)
 
 
 @click.command("trajectory")
@@ -121,13 +80,13 @@ def trajectory_cmd(profile: str, h0: float, v0: float, gamma: float | None, beta
     as a CSV file for --trajectory. See docs/flight.md."""
     from gpcpid.flight.trajectory import generate_trajectory, write_trajectory
 
-    check_out_file(out)  # the output rule, before any work
+    check_trajectory_out(out)  # the output rule, before any work
     with OutputLock(out, "trajectory", "--out"):
         with flag_names(_FLAGS):
             traj = generate_trajectory(profile, h0=h0, v0=v0, gamma=gamma, beta=beta,
                                        thrust_accel=thrust_accel, h_end=h_end,
                                        duration=duration, dt=dt)
-        check_out_file(out)  # once more, just before the write
+        check_trajectory_out(out)  # once more, just before the write
         write_trajectory(traj, out)
     assert traj.altitude is not None
     click.echo(f"gpcpid trajectory: wrote {out} ({len(traj)} rows, t 0 .. {fmt(traj.duration)} "

@@ -58,6 +58,7 @@ __all__ = [
     "Interrupted",
     "OutputLock",
     "check_out",
+    "check_out_file",
     "cli_guard",
     "fault_line",
     "is_own_output",
@@ -127,16 +128,17 @@ def is_own_output(entry: os.DirEntry[str], allowed: frozenset[str]) -> bool:
                for e in os.scandir(entry.path))
 
 
-def check_out(out: Any, command: str, field: str = "--out") -> Path:
-    """Check ``out`` against the output rule (module docstring) for ``command``; returns it
-    as a :class:`~pathlib.Path`. Writes nothing."""
+def _checked_path(out: Any, field: str, what: str) -> tuple[Path, str]:
+    """The checks shared by a directory and a file output: a non-empty, encodable,
+    bounded path (``what``: "directory path" or "file path ending in .csv") whose parent
+    directory exists and is writable."""
     if not isinstance(out, (str, os.PathLike)):
-        raise InputError(field, "must be a directory path", type(out).__name__)
+        raise InputError(field, f"must be a {what}", type(out).__name__)
     text = os.fspath(out)
     if isinstance(text, bytes):
         text = os.fsdecode(text)
     if not text.strip():
-        raise InputError(field, "must be a non-empty directory path", text)
+        raise InputError(field, f"must be a non-empty {what}", text)
     if any(ord(c) < 32 for c in text):
         raise InputError(field, "must not contain NUL, newline or other control characters")
     try:
@@ -148,7 +150,8 @@ def check_out(out: Any, command: str, field: str = "--out") -> Path:
                          f"{MAX_COMPONENT_BYTES} bytes per name", f"{len(raw)} bytes")
     p = Path(text)
     if p.name in ("", ".", ".."):
-        raise InputError(field, "must name a directory (not '.', '..' or '/')", text)
+        raise InputError(field, "must name a directory (not '.', '..' or '/')"
+                         if what == "directory path" else f"must be a {what}", text)
     try:
         parent = p.absolute().parent
         st_parent = parent.is_dir()
@@ -159,6 +162,37 @@ def check_out(out: Any, command: str, field: str = "--out") -> Path:
         raise InputError(field, "parent directory must exist (it is not created)", str(parent))
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(field, "parent directory must be writable", str(parent))
+    return p, text
+
+
+def check_out_file(out: Any, command: str, headers: tuple[str, ...],
+                   field: str = "--out") -> Path:
+    """The output rule for a command whose output is one ``.csv`` file (``gpcpid
+    trajectory``): the path checks of a directory output; an existing file is replaced only
+    when it is a previous output of ``command`` (its first line is one of ``headers``), a
+    directory or link of that name is refused. Returns the path; writes nothing."""
+    p, text = _checked_path(out, field, "file path ending in .csv")
+    if not p.name.lower().endswith(".csv") or p.name.lower() == ".csv":
+        raise InputError(field, f"must name a .csv file (the {command} output)", text)
+    if p.is_symlink() or (p.exists() and not p.is_file()):
+        raise InputError(field, "must be a regular file (a directory or link of that name "
+                         "exists)", text)
+    if p.exists():
+        try:
+            with open(p, encoding="utf-8", errors="replace") as fh:
+                first = fh.readline(4096).rstrip("\r\n")
+        except OSError:
+            first = None
+        if first not in headers:
+            raise InputError(field, f"exists and is not a previous `gpcpid {command}` output; "
+                             "choose a new file", text)
+    return p
+
+
+def check_out(out: Any, command: str, field: str = "--out") -> Path:
+    """Check ``out`` against the output rule (module docstring) for ``command``; returns it
+    as a :class:`~pathlib.Path`. Writes nothing."""
+    p, text = _checked_path(out, field, "directory path")
     if p.is_symlink() or (p.exists() and not p.is_dir()):
         raise InputError(field, "must be a directory (a file or link of that name exists)",
                          text)
