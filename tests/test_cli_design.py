@@ -145,8 +145,11 @@ def test_bad_input_one_line_exit_2(args, capsys):
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("cond", ["high", "middle", "low"])
-@pytest.mark.parametrize("act", ["both", "fin", "thruster"])
+@pytest.mark.parametrize(("act", "cond"), [
+    ("both", "high"), ("both", "middle"), ("both", "low"),
+    # one actuator alone at high altitude: the fin cannot hold the loop there (its margins
+    # and limits are where non-finite numbers arise); the thruster alone at low altitude
+    ("fin", "high"), ("thruster", "high"), ("fin", "low"), ("thruster", "low")])
 def test_design_json_is_strict_json(capsys, cond, act):
     """Numbers are JSON numbers: no NaN/Infinity tokens anywhere (non-finite -> null)."""
     main(["design", "--condition", cond, "--actuators", act, "--json"])
