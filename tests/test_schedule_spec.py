@@ -482,4 +482,17 @@ def test_vehicle_sweep_over_the_trajectory_envelope(tmp_path):
                                   "--trajectory", "examples/paper_flight.csv", "--qbar",
                                   "1:2:2", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and "--trajectory" in r.stderr
+    # the reserve: a factor in [1, 2], automatic weights only, not for --pwpf
+    for extra, why in ((["--spec-reserve", "5"], "must be a factor in [1, 2]"),
+                       (["--spec-reserve", "nan"], "must be"),
+                       (["--spec-reserve", "1.1", "--weights", "manual"], "automatic weights")):
+        r = CliRunner().invoke(main, ["sweep", "--vehicle", "examples/paper_vehicle.toml",
+                                      "--trajectory", "examples/paper_flight.csv", *extra,
+                                      "--out", str(tmp_path / "x")])
+        lines = r.stderr.strip().splitlines()
+        assert r.exit_code == 2 and len(lines) == 1, r.stderr
+        assert lines[0].startswith("gpcpid: error: --spec-reserve: ") and why in lines[0]
+    r = CliRunner().invoke(main, ["sweep", "--pwpf", "--spec-reserve", "1.1",
+                                  "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "--spec-reserve" in r.stderr
     assert not (tmp_path / "x").exists()
