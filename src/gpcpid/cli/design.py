@@ -43,7 +43,7 @@ from gpcpid.cli.validate import (
     unread_flags_line,
 )
 from gpcpid.defaults import DEFAULT_KAPPA, DEFAULT_MS, DEFAULT_Q_INTEGRAL, DEFAULT_TS
-from gpcpid.files.jsonio import dumps
+from gpcpid.files.jsonio import dumps, insert_after
 
 # (the design and the controllers compile numba code: they are imported inside the functions,
 # so that gpcpid --help stays fast)
@@ -95,15 +95,7 @@ def vehicle_line(v: dict[str, Any]) -> str:
 
 def with_vehicle(d: dict[str, Any], rec: dict[str, Any] | None) -> dict[str, Any]:
     """The design's JSON with ``vehicle`` (the record of ``--vehicle``) after ``condition``."""
-    if rec is None:
-        return d
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        out[k] = v
-        if k == "condition":
-            out["vehicle"] = rec
-    out.setdefault("vehicle", rec)
-    return out
+    return d if rec is None else insert_after(d, "condition", "vehicle", rec)
 
 
 def spec_lines(d: dict[str, Any]) -> list[str]:

@@ -473,8 +473,7 @@ def vehicle_plant(veh: Any, path: str, point: str | None, qbar: float | None,
     """The plant of ``--vehicle`` at ``--point NAME`` or ``--qbar PA --speed MS
     [--altitude M]`` (a vehicle with one point: that point by default), and its record
     (``file``, ``point``, ``qbar``, ``speed``, ``altitude``) for the outputs."""
-    from gpcpid.plant import CONDITIONS
-    from gpcpid.plant import condition as make_condition
+    from gpcpid.plant import CONDITIONS, preset_name
     from gpcpid.plant.vehicle_file import check_point_qbar  # pydantic: as above
 
     flat = qbar is not None or speed is not None or altitude is not None
@@ -489,10 +488,8 @@ def vehicle_plant(veh: Any, path: str, point: str | None, qbar: float | None,
         with flag_names({"point": "--point"}):
             pt = veh.point(point)
         plant = veh.plant_at(point)
-        if plant.name in CONDITIONS and plant != make_condition(plant.name):
-            # a point named after a preset condition but another plant: not the preset's name
-            # (the defaults and the comparisons that go by the name must not take it for it)
-            plant = plant.replace(name="custom")
+        if plant.name in CONDITIONS:  # a paper-named point with another plant: "custom"
+            plant = plant.replace(name=preset_name(plant))
         return plant, {"file": path, "point": point, "qbar": pt.qbar, "speed": pt.speed,
                        "altitude": pt.altitude}
     for flag, v in (("--qbar", qbar), ("--speed", speed)):

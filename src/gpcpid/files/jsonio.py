@@ -20,7 +20,19 @@ import numpy as np
 
 from gpcpid.files.modes import public_mode
 
-__all__ = ["dumps", "jsonable", "replaced_atomically", "write_json"]
+__all__ = ["dumps", "insert_after", "jsonable", "replaced_atomically", "write_json"]
+
+
+def insert_after(d: dict[str, Any], after: str, key: str, value: Any) -> dict[str, Any]:
+    """A copy of ``d`` with ``key: value`` right after the key ``after`` (at the end when ``d``
+    has no ``after``), so that a record added to a JSON document sits where readers look."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out[k] = v
+        if k == after:
+            out[key] = value
+    out.setdefault(key, value)
+    return out
 
 
 def jsonable(obj: Any, digits: int | None = None) -> Any:

@@ -10,6 +10,7 @@ from gpcpid.plant.roll import (
     Sensor,
     condition,
     from_physical,
+    preset_name,
 )
 from gpcpid.plant.vehicle import FlightPoint, Table, Vehicle
 
@@ -25,4 +26,5 @@ __all__ = [
     "Vehicle",
     "condition",
     "from_physical",
+    "preset_name",
 ]

@@ -40,6 +40,7 @@ __all__ = [
     "Sensor",
     "condition",
     "from_physical",
+    "preset_name",
 ]
 
 CHANNELS = ("fin", "thruster")
@@ -226,6 +227,14 @@ def condition(name: str) -> RollPlant:
         raise InputError("condition", f"must be one of {list(CONDITIONS)}", name)
     A1, A2, KA3 = CONDITIONS[name]
     return RollPlant(A1=A1, A2=A2, KA3=KA3, name=name)
+
+
+def preset_name(plant: RollPlant) -> str:
+    """The paper condition whose defaults (manual weights, the comparisons that go by the
+    name) apply to ``plant``: its name when it is that condition's plant, else ``"custom"``
+    (a vehicle's point named ``high`` but another plant must not be taken for the paper's)."""
+    return plant.name if plant.name in CONDITIONS and plant == condition(plant.name) \
+        else "custom"
 
 
 def from_physical(*, qbar: float, S: float, d: float, V: float, Ixx: float,

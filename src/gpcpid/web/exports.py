@@ -14,7 +14,7 @@ import numpy as np
 
 from gpcpid.control.pid import DiscretePid
 from gpcpid.errors import InputError
-from gpcpid.files.jsonio import jsonable
+from gpcpid.files.jsonio import insert_after, jsonable
 from gpcpid.web.designs import anti_windup_kw, baseline_controller, design_of, gpc_controller
 from gpcpid.web.inputs import BASELINES, FieldError, Inputs, design_params, field_errors
 
@@ -46,14 +46,7 @@ def design_report(inp: Inputs) -> dict[str, Any]:
         out = jsonable(d.to_dict())
     if inp.vehicle is None:
         return out
-    rec = dict(inp.vehicle_record)
-    merged: dict[str, Any] = {}
-    for k, v in out.items():
-        merged[k] = v
-        if k == "condition":
-            merged["vehicle"] = rec
-    merged.setdefault("vehicle", rec)
-    return merged
+    return insert_after(out, "condition", "vehicle", dict(inp.vehicle_record))
 
 
 export_design = design_report

@@ -18,7 +18,7 @@ import dataclasses
 from typing import Any
 
 from gpcpid.defaults import DEFAULT_R
-from gpcpid.plant import CONDITIONS, RollPlant, condition
+from gpcpid.plant import CONDITIONS, RollPlant, preset_name
 from gpcpid.plant.vehicle import Vehicle
 from gpcpid.plant.vehicle_file import check_point_qbar
 
@@ -51,13 +51,12 @@ class PageVehicle:
     def preset(self, name: str) -> str:
         """The paper condition whose defaults (manual weights) apply at point ``name``: the
         name when the point's plant is that condition's, else ``"custom"``."""
-        plant = self.vehicle.plant_at(name)
-        return name if name in CONDITIONS and plant == condition(name) else "custom"
+        return preset_name(self.vehicle.plant_at(name))
 
     def plant_at(self, name: str) -> RollPlant:
         """The plant at point ``name`` (named ``custom`` when :meth:`preset` says so)."""
         plant = self.vehicle.plant_at(name)
-        return plant if self.preset(name) == name else plant.replace(name="custom")
+        return plant.replace(name=preset_name(plant))
 
     def physical_plant(self, qbar: float, speed: float, altitude: float | None) -> RollPlant:
         """The plant at the flight condition ``qbar`` [Pa], ``speed`` [m/s], ``altitude`` [m]
