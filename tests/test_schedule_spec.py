@@ -13,7 +13,6 @@ the points that miss the specification, with a scheduled measurement filter.
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import shutil
@@ -32,10 +31,11 @@ from gpcpid.export.c import compile_replay, run_replay, schedule_export, write_e
 from gpcpid.export.replay import compare_commands, read_trace
 from gpcpid.flight import along as along_mod
 from gpcpid.flight import fly as flight_fly
+from gpcpid.flight import write as flight_write
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.plant import RollPlant
 from gpcpid.sim.simulate import resolve_controllers
-from gpcpid.sweeps import envelope, flight_envelope
+from gpcpid.sweeps import envelope
 from gpcpid.sweeps.envelope import SweepConfig, parse_axis, run_sweep
 
 TOL = 1e-12
@@ -421,9 +421,10 @@ def test_vehicle_sweep_over_the_trajectory_envelope(tmp_path):
         mp.setattr(envelope, "_loop_margins", lambda d: envelope._nan_margins())
         mp.setattr(envelope, "_simulate_default", _fake_sim)
         # (the along-trajectory check at every 1500th sample: its numbers are
-        # tests/test_along_flight.py's)
-        mp.setattr(flight_envelope, "along_flight",
-                   functools.partial(along_mod.along_flight, stride=1500))
+        # tests/test_along_flight.py's; the sweep passes its own stride, None, which a
+        # functools.partial would let override this one)
+        mp.setattr(flight_write, "along_flight",
+                   lambda *a, **k: along_mod.along_flight(*a, **{**k, "stride": 1500}))
         r = CliRunner().invoke(main, ["sweep", "--vehicle", "examples/paper_vehicle.toml",
                                       "--trajectory", "examples/paper_flight.csv",
                                       "--grid-size", "2:1", "--duration", "5", "--no-plot",

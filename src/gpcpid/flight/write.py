@@ -31,10 +31,11 @@ import numpy as np
 from gpcpid.analysis.specification import LoopSpecification
 from gpcpid.files.jsonio import write_json
 from gpcpid.flight.along import AlongFlight, along_flight, write_along_csv
-from gpcpid.flight.fly import Flight
+from gpcpid.flight.fly import Flight, FlightConditions, FlightControllers
 from gpcpid.flight.plots import along_figure, flight_figure, gains_figure
 
-__all__ = ["CORNERS", "FLY_FILES", "analyse_flight", "worst_corner", "write_flight"]
+__all__ = ["CORNERS", "FLY_FILES", "analyse_conditions", "analyse_flight", "worst_corner",
+           "write_flight"]
 
 #: the +-30 % corners of (A1, A2) the frozen-time search for the worst perturbation tries
 CORNERS = ((0.7, 0.7), (0.7, 1.3), (1.3, 0.7), (1.3, 1.3))
@@ -46,10 +47,18 @@ def analyse_flight(flight: Flight, spec: LoopSpecification | None, *,
                    stride: int | None = None) -> AlongFlight:
     """The frozen-time analysis of ``flight``'s plant and controllers along it
     (:func:`gpcpid.flight.along.along_flight`; ``stride`` its choice of samples)."""
-    c = flight.conditions
-    plants = [c.plant(k) for k in range(c.n)]
-    ctls = [flight.controllers.at(k) for k in range(c.n)]
-    return along_flight(plants, ctls, c.Ts, times=c.t, spec=spec, stride=stride)
+    return analyse_conditions(flight.conditions, flight.controllers, spec, stride=stride)
+
+
+def analyse_conditions(cond: FlightConditions, controllers: FlightControllers,
+                       spec: LoopSpecification | None, *, stride: int | None = None
+                       ) -> AlongFlight:
+    """The frozen-time analysis of the plant of ``cond`` and ``controllers`` at each of its
+    samples (:func:`gpcpid.flight.along.along_flight`; ``stride`` its choice of samples),
+    without flying them."""
+    plants = [cond.plant(k) for k in range(cond.n)]
+    ctls = [controllers.at(k) for k in range(cond.n)]
+    return along_flight(plants, ctls, cond.Ts, times=cond.t, spec=spec, stride=stride)
 
 
 def worst_corner(make_conditions: Any, controllers_for: Any, spec: LoopSpecification | None,
@@ -64,10 +73,7 @@ def worst_corner(make_conditions: Any, controllers_for: Any, spec: LoopSpecifica
     rank = []
     for f1, f2 in corners:
         cond = make_conditions(float(f1), float(f2))
-        ctl = controllers_for(cond)
-        plants = [cond.plant(k) for k in range(cond.n)]
-        ctls = [ctl.at(k) for k in range(cond.n)]
-        a = along_flight(plants, ctls, cond.Ts, times=cond.t, spec=spec, stride=stride)
+        a = analyse_conditions(cond, controllers_for(cond), spec, stride=stride)
         ms = np.where(a.stable, a.ms, np.inf)
         miss = float(np.mean(~a.passes)) if spec is not None else float(np.mean(~a.stable))
         rank.append({"A1": float(f1), "A2": float(f2), "miss_share": miss,

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from gpcpid.analysis.specification import LoopSpecification
+from gpcpid.analysis.specification import MAX_RESERVE, LoopSpecification
 from gpcpid.control.measurement_filter import check_filter_tf
 from gpcpid.defaults import (
     DEFAULT_FILTER_TF,
@@ -336,8 +336,8 @@ def resolve_autopilot_options(plant: Any, actuators: Any, *, p: int | None, m: i
                                  margins=margins, overshoot=overshoot, noise_var=noise_var,
                                  noise_authority=noise_authority) if mode == "auto" else None
     if isinstance(reserve, bool) or not isinstance(reserve, (int, float)):
-        raise InputError("reserve", "must be a number in [1, 2] (1: the specification itself)",
-                         reserve)
+        raise InputError("reserve", f"must be a number in [1, {MAX_RESERVE:g}] (1: the "
+                         "specification itself)", reserve)
     if spec is None and reserve != 1.0:
         raise InputError("reserve", "applies to automatic weights only (a manual design has no "
                          "specification to tighten)", reserve)

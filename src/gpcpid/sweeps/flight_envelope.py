@@ -33,9 +33,10 @@ import numpy as np
 
 from gpcpid.control.schedule import read_schedule
 from gpcpid.errors import InputError
-from gpcpid.flight.along import along_flight, write_along_csv
+from gpcpid.flight.along import write_along_csv
 from gpcpid.flight.fly import flight_conditions, schedule_controllers
 from gpcpid.flight.trajectory import read_trajectory
+from gpcpid.flight.write import analyse_conditions
 from gpcpid.plant.atmosphere import ALTITUDE_RANGE, altitude_from_density, density
 from gpcpid.plant.roll import RollPlant
 
@@ -82,9 +83,6 @@ def schedule_along(schedule_csv: Any, vehicle: Any, trajectory_file: str, spec: 
     the share of analysed samples meeting the whole specification)."""
     sched = read_schedule(schedule_csv, Ts=vehicle.Ts, allow_failing_points=True)
     cond = flight_conditions(vehicle, read_trajectory(trajectory_file, field="--trajectory"))
-    ctl = schedule_controllers(sched, cond)
-    plants = [cond.plant(k) for k in range(cond.n)]
-    ctls = [ctl.at(k) for k in range(cond.n)]
-    a = along_flight(plants, ctls, cond.Ts, times=cond.t, spec=spec, stride=stride)
+    a = analyse_conditions(cond, schedule_controllers(sched, cond), spec, stride=stride)
     write_along_csv(a, out_csv)
     return {**a.summary(), "pass_share": float(np.mean(a.passes))}
