@@ -15,6 +15,8 @@ import os
 import subprocess
 import sys
 
+import numba
+
 _PLANT = ("from gpcpid.plant import condition\n"
           "from gpcpid.gpc.autopilot import design_autopilot\n"
           "from gpcpid.sim.simulate import simulate\n"
@@ -40,7 +42,14 @@ WARM_UPS = {
 
 def pytest_configure(config) -> None:
     if getattr(config, "workerinput", None) is not None:  # an xdist worker
+        # one thread per worker: the workers already fill the cores, and numba's parallel
+        # kernels or BLAS threads on top of them only oversubscribe (tests that compare thread
+        # counts set them themselves)
+        numba.set_num_threads(1)
         return
+    # BLAS reads its thread count when numpy is first imported: set before the workers start
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
     if not getattr(config.option, "numprocesses", None):
         return
     env = {**os.environ, "MPLBACKEND": "Agg"}

@@ -21,6 +21,7 @@ from gpcpid.analysis.loop_model import LoopModel
 from gpcpid.control.pid import PidGains, loop_controller, pid_tf_coefficients
 from gpcpid.gpc.autopilot import design_autopilot
 from gpcpid.gpc.channel import reduce_and_discretize
+from gpcpid.gpc.memo import SEARCHES
 from gpcpid.gpc.search import maximize
 from gpcpid.gpc.weights import GpcProblem
 from gpcpid.plant import condition
@@ -180,7 +181,10 @@ def test_vehicle_design_is_the_same_with_and_without_batches(cond, monkeypatch):
         return orig(func, lo, hi, step, tol, starts=starts)
 
     monkeypatch.setattr(gpc_auto, "maximize", sequential)
+    SEARCHES.clear()  # search again (gpcpid.gpc.memo), one candidate at a time
     slow = design_autopilot(condition(cond))
+    assert SEARCHES.info()["hits"] == 0
+    SEARCHES.clear()  # (not kept for later tests: searched under the patch)
     assert fast.tuning.to_dict() == slow.tuning.to_dict()
     for ch in fast.channels:
         assert fast.channels[ch].gains == slow.channels[ch].gains

@@ -64,7 +64,7 @@ def test_results_do_not_depend_on_thread_count_or_recording():
     try:
         numba.set_num_threads(1)
         r1 = simulate(plants, _ctl(), **kw)
-        numba.set_num_threads(max(1, n0))
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         r2 = simulate(plants, _ctl(), **kw)
     finally:
         numba.set_num_threads(n0)
@@ -72,9 +72,10 @@ def test_results_do_not_depend_on_thread_count_or_recording():
     # without traces the lane kernel runs (gpcpid.sim.lanes): bit-identical to itself for
     # any thread count, equal to the traced kernel to rounding (FMA contraction differs between
     # scalar and packed code; docs/performance.md)
-    r3 = simulate(plants, _ctl(), record=False, **kw)
-    numba.set_num_threads(1)
     try:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        r3 = simulate(plants, _ctl(), record=False, **kw)
+        numba.set_num_threads(1)
         r4 = simulate(plants, _ctl(), record=False, **kw)
     finally:
         numba.set_num_threads(n0)

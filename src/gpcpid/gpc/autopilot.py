@@ -49,6 +49,7 @@ from gpcpid.gpc.channel import (
 )
 from gpcpid.gpc.integral import loop_ki, runtime_integral
 from gpcpid.gpc.law import GpcPid
+from gpcpid.gpc.memo import SEARCHES, exact_key
 from gpcpid.gpc.spec import AutopilotOptions, resolve_autopilot_options
 from gpcpid.gpc.verify import SpecificationCheck, check_specification
 from gpcpid.gpc.weights import TuningInfo, design_gains, joint_gpc, manual_q, search_weights
@@ -459,12 +460,21 @@ def _searched_gains(plant: RollPlant, opts: AutopilotOptions,
     limits = [plant.actuator(ch).limit for ch in names]
     joint = opts.allocation == "joint"
     model = LoopModel.from_roll(plant, names, opts.Ts)  # also the final design's loop_model()
-    x, hp, hm, n_eval, ftf = search_weights(model, models, list(opts.horizons), spec=spec,
-                                       joint=joint, integral=opts.integral, names=names,
-                                       tau_f=opts.tau_f, tail=opts.tail,
-                                       numerator=opts.numerator, limits=limits,
-                                       move_weights=opts.move_weights,
-                                       filter_tf=opts.filter_tf)
+    # the search is a pure function of these (the full-order loop is the plant's at Ts):
+    # memoised in this process (gpcpid.gpc.memo), the result copied out
+    key = exact_key(("search_weights", plant, names, opts.Ts, models, opts.horizons, spec,
+                     joint, opts.integral, opts.tau_f, opts.tail, opts.numerator, limits,
+                     opts.move_weights, opts.filter_tf))
+    hit = SEARCHES.get(key)
+    if hit is None:
+        hit = search_weights(model, models, list(opts.horizons), spec=spec, joint=joint,
+                             integral=opts.integral, names=names, tau_f=opts.tau_f,
+                             tail=opts.tail, numerator=opts.numerator, limits=limits,
+                             move_weights=opts.move_weights, filter_tf=opts.filter_tf)
+        hit[0].setflags(write=False)
+        SEARCHES.put(key, hit)
+    x, hp, hm, n_eval, ftf = hit
+    x = x.copy()
     gpcs, Qs, Rl = design_gains(models, x, p=hp, m=hm, joint=joint, tau_f=opts.tau_f,
                                 tail=opts.tail, numerator=opts.numerator, limits=limits,
                                 move_weights=opts.move_weights)
