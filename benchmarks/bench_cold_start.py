@@ -2,7 +2,7 @@
 numba cache (cold: every kernel the command uses is compiled) and then again with the cache
 that run wrote (warm), each in a fresh subprocess; prints wall and CPU time and their ratios.
 
-    python benchmarks/bench_cold_start.py                       # both commands
+    python benchmarks/bench_cold_start.py                       # every command
     python benchmarks/bench_cold_start.py --only compare --json cold.json
 
 The cold run points ``NUMBA_CACHE_DIR`` at a new empty directory (numba then writes every
@@ -28,6 +28,8 @@ from pathlib import Path
 COMMANDS = {
     "reproduce": ["reproduce", "--quiet"],
     "compare": ["compare", "--runs", "20", "--quiet"],
+    # the default Monte Carlo (1000 runs per controller)
+    "compare-default": ["compare", "--quiet"],
 }
 
 

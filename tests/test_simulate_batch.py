@@ -11,6 +11,7 @@ from scipy import stats
 
 import gpcpid.sim.rng as _rng
 from gpcpid.control.pid import DiscretePid, PidGains
+from gpcpid.errors import InputError
 from gpcpid.plant import condition
 from gpcpid.plant.perturb import perturb
 from gpcpid.sim.signals import Disturbances
@@ -180,3 +181,38 @@ def test_batch_metrics_shape_and_signals():
                                         "rms_fin", "rms_thruster", "saturated_fin",
                                         "saturated_thruster", "diverged"}
     assert SIGNALS[:4] == ("reference", "roll", "roll_rate", "roll_measured")
+
+
+def test_scalar_kernel_without_traces_gives_the_traced_runs_numbers():
+    """``kernel="scalar"`` without traces: the numbers of the same runs with traces (the same
+    scalar kernel), bit for bit; the lane kernel's (``"auto"``) to rounding. A designed
+    autopilot (pair mode, measurement filter, reference model) and plain PIDs, with noise."""
+    from gpcpid.gpc.autopilot import design_autopilot
+
+    for cond, ctl in (("middle", _ctl()), ("high", None)):
+        plants = [perturb(condition(cond), A1=a) for a in (0.8, 1.0, 1.25)]
+        ctl = ctl if ctl is not None else design_autopilot(condition(cond))
+        kw = {"duration": 30.0, "noise_var": 0.09, "seed": [3, 4, 5]}
+        traced = simulate(plants, ctl, **kw)
+        scalar = simulate(plants, ctl, record=False, kernel="scalar", **kw)
+        lanes = simulate(plants, ctl, record=False, **kw)
+        assert scalar.traces is None
+        assert np.array_equal(scalar.integrators, traced.integrators)
+        for name in traced.metrics.NAMES:
+            a, b, c = (getattr(r.metrics, name) for r in (traced, scalar, lanes))
+            assert np.array_equal(a, b, equal_nan=a.dtype != bool), name
+            if a.dtype == bool:
+                assert np.array_equal(a, c), name
+            else:
+                np.testing.assert_allclose(c, a, rtol=1e-9, atol=1e-12, err_msg=name)
+    # a batch past the serial limits: traced on the threads (run_batch), "scalar" one run
+    # after the other on this thread: the same numbers
+    plants = [perturb(condition("low"), A2=a) for a in np.linspace(0.7, 1.3, 70)]
+    kw = {"duration": 3.0, "noise_var": 0.09, "seed": list(range(70))}
+    traced = simulate(plants, _ctl(), **kw)
+    scalar = simulate(plants, _ctl(), record=False, kernel="scalar", **kw)
+    for name in traced.metrics.NAMES:
+        a, b = getattr(traced.metrics, name), getattr(scalar.metrics, name)
+        assert np.array_equal(a, b, equal_nan=a.dtype != bool), name
+    with pytest.raises(InputError, match="kernel"):
+        simulate(condition("high"), _ctl(), duration=1.0, kernel="lanes")

@@ -94,6 +94,8 @@ DEFAULT_STEP = 20.0
 """The roll set-point step [deg] (the paper's 20 deg)."""
 DEFAULT_REFERENCE = f"step:{DEFAULT_STEP:g}"
 """The reference of a run, as ``gpcpid simulate --reference`` reads it."""
+DEFAULT_KERNEL = "auto"
+"""The simulator's kernel (``simulate(kernel=...)``): the lane kernel without traces."""
 DEFAULT_UNCERTAINTY = 0.3
 """Relative dispersion of A1 and A2 (the paper's +-30 %)."""
 DEFAULT_COMPARE_RUNS = 1000

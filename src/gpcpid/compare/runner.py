@@ -243,7 +243,10 @@ def compute_comparison(opt: CompareOptions, say: Callable[[str], None]
         mc_plants = [plant.replace(A1=float(a), A2=float(c))
                      for a, c in zip(draws["A1"], draws["A2"], strict=True)]
         if b.kernel:
-            mres = simulate(mc_plants, b.runnable, record=False, **sim_kw,
+            # (the scalar kernel on this thread, as the traced rows above: the lane kernel
+            # would save a few seconds here and costs ~2 min of compile on a cold start, the
+            # threaded scalar one ~20 s per controller kind; docs/performance.md)
+            mres = simulate(mc_plants, b.runnable, record=False, kernel="scalar", **sim_kw,
                             **b.sim_kwargs)
             cols = mres.metrics.columns()
         else:

@@ -465,16 +465,17 @@ def _uses_pwpf(batch: KernelBatch) -> bool:
     return bool(np.any(pwp[:, 0] > 0.5) or not (pwp[0, 9] == 0.0 and not np.signbit(pwp[0, 9])))
 
 
-def run(batch: KernelBatch) -> None:
-    """Run ``batch`` on this kernel: :func:`run_one` per run on this thread for one run or a
-    small batch (no thread wake-up, nothing more to compile), :func:`run_batch` otherwise."""
+def run(batch: KernelBatch, serial: bool = False) -> None:
+    """Run ``batch`` on this kernel: :func:`run_one` per run on this thread for one run, a
+    small batch or ``serial`` (no thread wake-up, nothing more to compile), :func:`run_batch`
+    otherwise (the same numbers, bit for bit)."""
     args = batch.arrays()
     if batch.ssk is None:  # explicit None (not omitted): one run_one signature for both paths
         args = (*args, None, None)
     if not _uses_pwpf(batch):  # (pwp, G, dsub, ctrace): the loop without the modulator
         args = (*args[:17], None, None, None, None, *args[21:])
-    if batch.n == 1 or (batch.n <= SERIAL_MAX_RUNS
-                        and batch.n * batch.n_samples <= SERIAL_RUN_STEPS):
+    if serial or batch.n == 1 or (batch.n <= SERIAL_MAX_RUNS
+                                  and batch.n * batch.n_samples <= SERIAL_RUN_STEPS):
         for i in range(batch.n):
             run_one(i, *args)
     else:

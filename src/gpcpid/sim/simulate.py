@@ -32,10 +32,11 @@ from typing import Any
 import numpy as np
 
 from gpcpid.control.pid import DiscretePid
-from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_REFERENCE
+from gpcpid.defaults import DEFAULT_DURATION, DEFAULT_KERNEL, DEFAULT_REFERENCE
 from gpcpid.errors import InputError, check_nonneg, check_positive
 from gpcpid.plant.roll import RollPlant
-from gpcpid.sim import kernel, lanes
+from gpcpid.sim import kernel as scalar
+from gpcpid.sim import lanes
 from gpcpid.sim.discretize import discretize_plants
 from gpcpid.sim.layout import ACC, NSIG, SIGNALS
 from gpcpid.sim.metrics import MetricOptions, finalize
@@ -62,6 +63,7 @@ __all__ = [
 ]
 
 _MAX_TRACE_BYTES = 4 * 2**30
+KERNELS = ("auto", "scalar")
 
 
 def simulate(plant: RollPlant | Sequence[RollPlant], controllers: Any, *,
@@ -71,7 +73,8 @@ def simulate(plant: RollPlant | Sequence[RollPlant], controllers: Any, *,
              limits: bool = True, record: bool = True,
              metric_options: MetricOptions | None = None,
              divergence_bound: float = 1e4, x0: Any = None, thruster: str = "continuous",
-             pwpf: Any = None, reference_model: Any = None) -> SimulationResult:
+             pwpf: Any = None, reference_model: Any = None,
+             kernel: str = DEFAULT_KERNEL) -> SimulationResult:
     """Simulate one run or a batch of runs of the closed roll loop.
 
     Parameters
@@ -114,7 +117,21 @@ def simulate(plant: RollPlant | Sequence[RollPlant], controllers: Any, *,
         The autopilot's reference model (the controllers see its trajectory, the metrics the
         raw reference). ``None`` (default): the model of each design given as ``controllers``
         (``AutopilotDesign.reference_model``), none for plain PIDs; ``False``: none.
+    kernel : {"auto", "scalar"}
+        Which numba kernel runs the loop (the same equations, :mod:`gpcpid.sim.step`).
+        ``"auto"`` (default): the scalar kernel (:mod:`gpcpid.sim.kernel`, threads over the
+        runs of a large batch) with traces, the SIMD lane kernel (:mod:`gpcpid.sim.lanes`)
+        without, whatever the batch's size, so that a run's metrics never depend on its
+        batch. ``"scalar"``: the scalar kernel's loop, one run after the other on the calling
+        thread, with or without traces: the numbers of the same runs with ``record=True``,
+        bit for bit (equal to ``"auto"``'s without traces to rounding: FMA contraction
+        differs between scalar and packed code, docs/performance.md); about a quarter of the
+        lane kernel's throughput on two cores, and nothing to compile on a cold start beyond
+        the traced runs' loop (what a command running a few batches without traces next to
+        traced runs uses: ``gpcpid compare``).
     """
+    if kernel not in KERNELS:
+        raise InputError("kernel", f"must be one of {list(KERNELS)}", kernel)
     plants, ctls, sss, rms, nv, seeds = _runs(plant, controllers, reference_model, noise_var,
                                               seed)
     n = len(plants)
@@ -142,8 +159,12 @@ def simulate(plant: RollPlant | Sequence[RollPlant], controllers: Any, *,
                             seeds=seeds, limits=limits, bound=bound, options=opts, x0=x0,
                             pwpf=pw_set, record=record)
     # without traces: the lane kernel (it hands what it does not implement to the scalar
-    # kernel); with traces: the scalar kernel, one run on this thread. docs/performance.md
-    (kernel.run if record else lanes.run)(batch)
+    # kernel), unless the scalar one is asked for; with traces: the scalar kernel.
+    # docs/performance.md
+    if record or kernel == "scalar":
+        scalar.run(batch, serial=kernel == "scalar")
+    else:
+        lanes.run(batch)
     acc = batch.acc
     met = finalize(acc, Ts=Ts, options=opts, n_samples=nk)
     return SimulationResult(t=t, traces=batch.traces if record else None, inputs=inp,
