@@ -49,10 +49,11 @@ def test_expm_stack_serial_and_parallel_agree_with_scipy():
     from gpcpid.sim import expm as ex
 
     rng = np.random.default_rng(0)
-    M = rng.normal(size=(ex.SERIAL_STACK + 3, 5, 5)) * 0.5
-    par = ex.expm_stack(M)  # a stack this large: the parallel function
+    M = rng.normal(size=(300, 5, 5)) * 0.5
+    par = ex.expm_batch(M)  # the parallel function (stacks of SERIAL_STACK or more)
     ser = ex.expm_serial(M)
     np.testing.assert_array_equal(par, ser)
+    np.testing.assert_array_equal(ex.expm_stack(M), ser)
     for i in (0, 7, M.shape[0] - 1):
         np.testing.assert_allclose(ser[i], expm(M[i]), rtol=1e-12, atol=1e-14)
     np.testing.assert_array_equal(ex.expm_stack(M[:20]), ser[:20])

@@ -225,10 +225,12 @@ def expm_batch(M: np.ndarray) -> np.ndarray:
     return out
 
 
-SERIAL_STACK = 256
-"""Stacks under this many matrices go to :func:`expm_serial` (an ``11 x 11`` exponential
-costs ~10-20 us compiled: a few ms for the whole stack, while compiling the parallel
-:func:`expm_batch` costs seconds on a cold numba cache; docs/performance.md, "First run")."""
+SERIAL_STACK = 100_000
+"""Stacks under this many matrices go to :func:`expm_serial` (the same numbers, bit for bit).
+An ``11 x 11`` exponential costs ~13 us compiled (13 ms per 1000 serial, 7 ms on two
+threads), while compiling the parallel :func:`expm_batch` costs 8 s of CPU on a cold numba
+cache: below ~1e5 matrices (1.3 s of work) the threads are not worth their first compile
+(``gpcpid compare``'s 1000 perturbed plants paid it; docs/performance.md, "First run")."""
 
 
 def expm_stack(M: np.ndarray) -> np.ndarray:
