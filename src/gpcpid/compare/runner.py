@@ -245,7 +245,7 @@ def compute_comparison(opt: CompareOptions, say: Callable[[str], None]
         if b.kernel:
             # (the scalar kernel on this thread, as the traced rows above: the lane kernel
             # would save a few seconds here and costs ~2 min of compile on a cold start, the
-            # threaded scalar one ~20 s per controller kind; docs/performance.md)
+            # threaded scalar one ~2 s per controller kind; docs/performance.md)
             mres = simulate(mc_plants, b.runnable, record=False, kernel="scalar", **sim_kw,
                             **b.sim_kwargs)
             cols = mres.metrics.columns()
